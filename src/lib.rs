@@ -19,6 +19,7 @@
 pub mod bench;
 pub mod cli;
 pub mod io;
+pub mod mesh;
 pub mod run;
 pub mod scene;
 

@@ -10,9 +10,12 @@
 //! is in README.md ("Scene files").
 
 use floe_core::sampling::Lattice;
+use crate::mesh::Mesh;
+use floe_core::clusters::ClusterLimits;
 use floe_core::{
-    Boundary, ContainerShape, DfsphParams, FluidMaterial, HeatMaterial, Params, Particles, Phase,
-    PressureSolver, Simulation, ThermalMaterial, Vec3, WcsphParams,
+    Boundary, ClusterKind, ContainerShape, Coupling, DfsphParams, FluidMaterial, HeatMaterial,
+    Params, Particles, Phase, PhaseBlend, PressureSolver, Simulation, SolidMaterial,
+    ThermalMaterial, Vec3, WcsphParams,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -46,9 +49,8 @@ pub struct SceneFile {
     pub materials: BTreeMap<String, MaterialSection>,
     #[serde(default)]
     pub liquid: Vec<LiquidBlock>,
-    /// Solid blocks: parsed so that the error can say they are not supported yet.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub solid: Vec<toml::Table>,
+    pub solid: Vec<SolidBlock>,
     #[serde(default)]
     pub obstacle: Vec<Obstacle>,
     #[serde(default)]
@@ -97,6 +99,11 @@ pub struct SimulationSection {
     /// Refuse a scene whose heat conduction alone would need more time
     /// steps than this per frame.
     pub max_steps_per_frame: u32,
+    /// "blend" (paper eqs. (2)(3): the solid pushes the liquid) or
+    /// "coupled" (the liquid pushes the solid too).
+    pub coupling: String,
+    /// s: shape matching's reference sub-step; stiffness is per sub-step.
+    pub solid_substep: f32,
 }
 
 impl Default for SimulationSection {
@@ -122,6 +129,8 @@ impl Default for SimulationSection {
             xsph: 0.02,
             wall_friction: WALL_FRICTION,
             max_steps_per_frame: 10_000,
+            coupling: "blend".into(),
+            solid_substep: 0.002,
         }
     }
 }
@@ -229,6 +238,12 @@ pub struct MaterialSection {
     pub cluster_depth: Option<u32>,
     pub cluster_min: Option<u32>,
     pub cluster_max: Option<u32>,
+    /// "particle" (one cluster per particle) or "tet" (one per tetrahedron).
+    pub clusters: Option<String>,
+    /// 1/s: relaxation towards each cluster's rigid motion.
+    pub damping: Option<f64>,
+    /// Coulomb friction coefficient of the solid on walls and other pieces.
+    pub friction: Option<f64>,
 }
 
 impl MaterialSection {
@@ -252,6 +267,9 @@ impl MaterialSection {
                 cluster_depth: Some(2),
                 cluster_min: Some(8),
                 cluster_max: Some(64),
+                clusters: Some("particle".into()),
+                damping: Some(400.0),
+                friction: Some(0.5),
             }),
             // A paraffin-like wax: softens between 48 and 62 °C.
             "wax" => Some(Self {
@@ -271,6 +289,9 @@ impl MaterialSection {
                 cluster_depth: Some(2),
                 cluster_min: Some(8),
                 cluster_max: Some(64),
+                clusters: Some("particle".into()),
+                damping: Some(400.0),
+                friction: Some(0.5),
             }),
             _ => None,
         }
@@ -296,7 +317,10 @@ impl MaterialSection {
             stiffness,
             cluster_depth,
             cluster_min,
-            cluster_max
+            cluster_max,
+            clusters,
+            damping,
+            friction
         )
     }
 }
@@ -333,6 +357,88 @@ pub struct LiquidBlock {
     /// m/s.
     #[serde(default)]
     pub velocity: [f32; 3],
+}
+
+/// A cylinder `{ center, radius, height, axis }` (m); `axis` defaults to +y.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderShape {
+    pub center: [f32; 3],
+    pub radius: f32,
+    pub height: f32,
+    #[serde(default = "default_axis")]
+    pub axis: [f32; 3],
+}
+
+fn default_axis() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+/// A closed triangle mesh file `{ file, scale, offset }`: vertices are
+/// scaled, then offset (m). A relative path is relative to the scene file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MeshShape {
+    pub file: String,
+    #[serde(default = "default_scale")]
+    pub scale: f32,
+    #[serde(default)]
+    pub offset: [f32; 3],
+}
+
+fn default_scale() -> f32 {
+    1.0
+}
+
+/// `[[solid]]`: a block of solid particles joined by its own tetrahedra.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidBlock {
+    #[serde(default = "default_material")]
+    pub material: String,
+    #[serde(rename = "box", skip_serializing_if = "Option::is_none")]
+    pub box_: Option<BoxShape>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sphere: Option<SphereShape>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cylinder: Option<CylinderShape>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<MeshShape>,
+    /// °C; default 10 °C below the material's solidus.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<f64>,
+    /// m/s.
+    #[serde(default)]
+    pub velocity: [f32; 3],
+    /// rad/s, about the block's centre of mass.
+    #[serde(default)]
+    pub angular_velocity: [f32; 3],
+    /// The whole block is held in place.
+    #[serde(default)]
+    pub pinned: bool,
+    /// The block's particles inside this box are held in place.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pinned_region: Option<BoxShape>,
+}
+
+impl SolidBlock {
+    /// The shapes given, by key.
+    fn shapes(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if self.box_.is_some() {
+            v.push("box");
+        }
+        if self.sphere.is_some() {
+            v.push("sphere");
+        }
+        if self.cylinder.is_some() {
+            v.push("cylinder");
+        }
+        if self.mesh.is_some() {
+            v.push("mesh");
+        }
+        v
+    }
 }
 
 fn default_material() -> String {
@@ -764,29 +870,54 @@ pub fn resolve(
         validate_material(&full, src, &name)?;
         materials.insert(name, full);
     }
-    for (k, b) in scene.liquid.iter().enumerate() {
-        if !materials.contains_key(&b.material) {
-            match MaterialSection::preset(&b.material) {
+    let used = scene
+        .liquid
+        .iter()
+        .enumerate()
+        .map(|(k, b)| ("liquid", k, &b.material))
+        .chain(
+            scene
+                .solid
+                .iter()
+                .enumerate()
+                .map(|(k, b)| ("solid", k, &b.material)),
+        );
+    for (table, k, name) in used {
+        if !materials.contains_key(name) {
+            match MaterialSection::preset(name) {
                 Some(p) => {
-                    materials.insert(b.material.clone(), p);
+                    materials.insert(name.clone(), p);
                 }
                 None => {
                     let mut known: Vec<String> = materials.keys().cloned().collect();
                     known.extend(PRESETS.iter().map(|s| s.to_string()));
                     known.sort();
                     known.dedup();
-                    return Err(src.error(&[Element("liquid", k), Field("material")], format!("unknown material \"{}\": known materials are {} (define others under [materials.NAME])", b.material, known.join(", "))));
+                    return Err(src.error(&[Element(table, k), Field("material")], format!("unknown material \"{name}\": known materials are {} (define others under [materials.NAME])", known.join(", "))));
                 }
             }
         }
     }
     scene.materials = materials;
 
-    if !scene.solid.is_empty() {
-        return Err(src.error(&[Element("solid", 0)], "[[solid]] blocks are not supported by this version of floe yet: remove them (solids come with the solid-phase release)"));
+    if scene.liquid.is_empty() && scene.solid.is_empty() {
+        return Err(src.error(&[], "the scene has no [[liquid]] or [[solid]] block: add one, e.g. [[liquid]] with box = { min = [..], max = [..] }"));
     }
-    if scene.liquid.is_empty() {
-        return Err(src.error(&[], "the scene has no [[liquid]] block: add one, e.g. [[liquid]] with box = { min = [..], max = [..] }"));
+    if s_coupling(&scene.simulation.coupling).is_none() {
+        return Err(src.error(
+            &[sim, Field("coupling")],
+            format!(
+                "unknown coupling \"{}\": use \"blend\" (default; paper eqs. (2)(3)) or \"coupled\" (the liquid pushes the solid)",
+                scene.simulation.coupling
+            ),
+        ));
+    }
+    let substep = scene.simulation.solid_substep;
+    if !(substep > 0.0 && substep <= 0.1) {
+        return Err(src.error(
+            &[sim, Field("solid_substep")],
+            format!("solid_substep is a time in (0, 0.1] s (0.002 is the default), got {substep}"),
+        ));
     }
 
     let lattice = Lattice::new(cmin, cmax, r);
@@ -838,6 +969,63 @@ pub fn resolve(
             return Err(src.error(&[Element("liquid", k)], format!("the block gets no particles at particle_radius = {r} m (spacing {spacing} m): make it at least one spacing wide on every axis or decrease particle_radius")));
         }
         total = total.saturating_add(count);
+    }
+    let mut solid_bytes: u64 = 0;
+    for k in 0..scene.solid.len() {
+        let solidus = {
+            let m = &scene.materials[&scene.solid[k].material];
+            m.melting_point.or(m.solidus).unwrap_or(0.0)
+        };
+        let b = &mut scene.solid[k];
+        let at = |f| [Element("solid", k), Field(f)];
+        let t = *b.temperature.get_or_insert(solidus - 10.0);
+        if t < ABSOLUTE_ZERO || !t.is_finite() {
+            return Err(src.error(&at("temperature"), format!("temperature {t} °C is below absolute zero (−273.15 °C)")));
+        }
+        if t > solidus {
+            return Err(src.error(&at("temperature"), format!("a solid block starts at or below its material's melting point ({solidus} °C), got {t} °C: lower the temperature, or make it a [[liquid]] block")));
+        }
+        if b.velocity.iter().chain(&b.angular_velocity).any(|v| !v.is_finite()) {
+            return Err(src.error(&at("velocity"), "velocity (m/s) and angular_velocity (rad/s) must be three finite numbers each"));
+        }
+        if let Some(p) = &b.pinned_region {
+            if !Vec3::from(p.min).cmplt(Vec3::from(p.max)).all() {
+                return Err(src.error(&at("pinned_region"), format!("the pinned region needs min < max on every axis, got min {:?} max {:?}", p.min, p.max)));
+            }
+        }
+        let shapes = b.shapes();
+        if shapes.len() != 1 {
+            let message = if shapes.is_empty() {
+                "the block needs a shape: box = { min, max }, sphere = { center, radius }, cylinder = { center, radius, height, axis } or mesh = { file }".to_string()
+            } else {
+                format!("a block has one shape, this one has {}: keep one", shapes.join(" and "))
+            };
+            return Err(src.error(&[Element("solid", k)], message));
+        }
+        let (lo, hi) = solid_bounds(b, src).map_err(|m| src.error(&at(shapes[0]), m))?;
+        if !lo.cmplt(hi).all() {
+            return Err(src.error(&at(shapes[0]), "the shape is empty: give it a positive size on every axis"));
+        }
+        if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
+            return Err(src.error(&at(shapes[0]), format!("the block ({lo}..{hi}) extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", c.min, c.max)));
+        }
+        let bound = lattice.count_bound(lo, hi);
+        let cluster_max = scene.materials[&b.material].cluster_max.unwrap_or(64) as u64;
+        let per_particle = if scene.materials[&b.material].clusters.as_deref() == Some("tet") { 6 } else { 1 };
+        solid_bytes = solid_bytes.saturating_add(bound.saturating_mul(200 + per_particle * cluster_max * 40));
+        total = total.saturating_add(bound);
+        if bound < 50_000_000 {
+            let points = sample_solid(b, &lattice, src).map_err(|m| src.error(&at(shapes[0]), m))?;
+            if points.is_empty() {
+                return Err(src.error(&[Element("solid", k)], format!("the block gets no particles at particle_radius = {r} m (spacing {spacing} m): make it at least one spacing wide on every axis or decrease particle_radius")));
+            }
+            if let Some(p) = &b.pinned_region {
+                let (plo, phi) = (Vec3::from(p.min), Vec3::from(p.max));
+                if !points.iter().any(|x| x.cmpge(plo).all() && x.cmple(phi).all()) {
+                    return Err(src.error(&at("pinned_region"), "the pinned region holds none of the block's particles: move it over the part to hold"));
+                }
+            }
+        }
     }
     for (k, o) in scene.obstacle.iter().enumerate() {
         let (lo, hi) = (Vec3::from(o.box_.min), Vec3::from(o.box_.max));
@@ -893,16 +1081,114 @@ pub fn resolve(
     let cells = floe_core::neighbors::Grid::cell_count(cmin, cmax, 4.0 * r);
     let needed = total
         .saturating_mul(BYTES_PER_PARTICLE)
+        .saturating_add(solid_bytes)
         .saturating_add(boundary.saturating_mul(120))
         .saturating_add(cells.saturating_mul(8));
     if total > u32::MAX as u64 / 2 || needed > available_memory {
         let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
         return Err(src.error(&[sim, Field("particle_radius")], format!(
-            "this scene needs about {total} liquid particles and {boundary} boundary particles (about {:.1} GiB), more than the {:.1} GiB available: increase particle_radius (doubling it needs 8× fewer particles) or shrink the liquid blocks",
+            "this scene needs about {total} particles and {boundary} boundary particles (about {:.1} GiB), more than the {:.1} GiB available: increase particle_radius (doubling it needs 8× fewer particles) or shrink the liquid blocks",
             gib(needed), gib(available_memory)
         )));
     }
     Ok(scene)
+}
+
+/// Deepest cluster search a material may ask for.
+pub const MAX_CLUSTER_DEPTH: u32 = 16;
+/// Largest cluster a material may ask for.
+pub const MAX_CLUSTER_SIZE: u32 = 4096;
+
+/// The engine's coupling mode of a scene's `coupling` key.
+fn s_coupling(name: &str) -> Option<Coupling> {
+    match name {
+        "blend" => Some(Coupling::Blend),
+        "coupled" => Some(Coupling::Coupled),
+        _ => None,
+    }
+}
+
+/// The file a mesh key names, relative to the scene file's folder.
+fn mesh_path(src: &Source, file: &str) -> PathBuf {
+    let p = Path::new(file);
+    if p.is_absolute() {
+        return p.to_path_buf();
+    }
+    match Path::new(&src.file).parent() {
+        Some(dir) if !src.file.starts_with('<') => dir.join(p),
+        _ => p.to_path_buf(),
+    }
+}
+
+/// A mesh block's mesh, read, checked closed and placed.
+fn load_mesh(m: &MeshShape, src: &Source) -> Result<Mesh, String> {
+    if !(m.scale > 0.0 && m.scale.is_finite()) || m.offset.iter().any(|v| !v.is_finite()) {
+        return Err(format!("mesh scale must be positive and offset finite, got scale {} offset {:?}", m.scale, m.offset));
+    }
+    let path = mesh_path(src, &m.file);
+    let mut mesh = Mesh::load(&path).map_err(|e| format!("{e} (check mesh.file; a relative path is relative to the scene file)"))?;
+    let open = mesh.open_edges();
+    if open > 0 {
+        return Err(format!("{}: the mesh is not closed ({open} edges do not belong to exactly two faces): a solid needs a watertight surface; close its holes in a mesh editor", path.display()));
+    }
+    mesh.transform(m.scale, Vec3::from(m.offset));
+    Ok(mesh)
+}
+
+/// The bounding box of a solid block's shape.
+fn solid_bounds(b: &SolidBlock, src: &Source) -> Result<(Vec3, Vec3), String> {
+    if let Some(bx) = &b.box_ {
+        return Ok((Vec3::from(bx.min), Vec3::from(bx.max)));
+    }
+    if let Some(sp) = &b.sphere {
+        if !(sp.radius > 0.0) {
+            return Err(format!("the sphere's radius must be positive (m), got {}", sp.radius));
+        }
+        let c = Vec3::from(sp.center);
+        return Ok((c - Vec3::splat(sp.radius), c + Vec3::splat(sp.radius)));
+    }
+    if let Some(cy) = &b.cylinder {
+        let axis = Vec3::from(cy.axis);
+        if !(cy.radius > 0.0 && cy.height > 0.0) || !(axis.length() > 0.0) {
+            return Err(format!("the cylinder needs a positive radius and height (m) and a non-zero axis, got radius {} height {} axis {:?}", cy.radius, cy.height, cy.axis));
+        }
+        let a = axis.normalize() * (0.5 * cy.height);
+        let c = Vec3::from(cy.center);
+        // Each axis extends by the half height along it and the radius across.
+        let across = Vec3::ONE - (axis.normalize() * axis.normalize());
+        let ext = a.abs() + across.max(Vec3::ZERO).powf(0.5) * cy.radius;
+        return Ok((c - ext, c + ext));
+    }
+    if let Some(m) = &b.mesh {
+        return Ok(load_mesh(m, src)?.bounds());
+    }
+    Err("no shape".into())
+}
+
+/// The lattice points of a solid block, in lattice order.
+fn sample_solid(b: &SolidBlock, lattice: &Lattice, src: &Source) -> Result<Vec<Vec3>, String> {
+    let mut out = Vec::new();
+    if let Some(bx) = &b.box_ {
+        lattice.box_points(Vec3::from(bx.min), Vec3::from(bx.max), |p| out.push(p));
+    } else if let Some(sp) = &b.sphere {
+        lattice.sphere_points(Vec3::from(sp.center), sp.radius, |p| out.push(p));
+    } else if let Some(cy) = &b.cylinder {
+        let (lo, hi) = solid_bounds(b, src)?;
+        let (c, axis) = (Vec3::from(cy.center), Vec3::from(cy.axis).normalize());
+        let slack = 1.0e-4 * lattice.spacing;
+        let inside = |p: Vec3| {
+            let along = (p - c).dot(axis);
+            let across = (p - c - axis * along).length();
+            along.abs() <= 0.5 * cy.height + slack && across <= cy.radius + slack
+        };
+        lattice.points_where(lo, hi, inside, |p| out.push(p));
+    } else if let Some(m) = &b.mesh {
+        out = load_mesh(m, src)?.lattice_points(lattice);
+        if out.is_empty() {
+            return Err(format!("the mesh {} has no interior at this particle_radius (spacing {} m): scale it up or decrease particle_radius", m.file, lattice.spacing));
+        }
+    }
+    Ok(out)
 }
 
 /// Absolute zero in °C.
@@ -970,6 +1256,19 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
             format!("phase_blend is \"binary\" or \"continuous\", got \"{blend}\""),
         ));
     }
+    let kind = m.clusters.as_deref().unwrap_or("");
+    if kind != "particle" && kind != "tet" {
+        return Err(src.error(
+            &at("clusters"),
+            format!("clusters is \"particle\" (one per particle, the default) or \"tet\" (one per tetrahedron), got \"{kind}\""),
+        ));
+    }
+    for (key, v) in [("damping", m.damping), ("friction", m.friction)] {
+        let v = v.unwrap_or(f64::NAN);
+        if !(v >= 0.0 && v.is_finite()) {
+            return Err(src.error(&at(key), format!("{key} of material \"{name}\" must be zero or positive, got {v}")));
+        }
+    }
     let stiffness = m.stiffness.unwrap_or(f64::NAN);
     if !(stiffness > 0.0 && stiffness <= 1.0) {
         return Err(src.error(
@@ -982,16 +1281,22 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
         m.cluster_min.unwrap_or(0),
         m.cluster_max.unwrap_or(0),
     );
-    if depth == 0 {
+    if depth == 0 || depth > MAX_CLUSTER_DEPTH {
         return Err(src.error(
             &at("cluster_depth"),
-            "cluster_depth (n, layers of neighbour tetrahedra) must be at least 1",
+            format!("cluster_depth (n, layers of neighbour tetrahedra) is 1 to {MAX_CLUSTER_DEPTH}, got {depth}"),
         ));
     }
     if lo == 0 || lo > hi {
         return Err(src.error(
             &at("cluster_min"),
             format!("need 1 ≤ cluster_min ≤ cluster_max, got {lo} and {hi}"),
+        ));
+    }
+    if hi > MAX_CLUSTER_SIZE {
+        return Err(src.error(
+            &at("cluster_max"),
+            format!("cluster_max is at most {MAX_CLUSTER_SIZE} particles (shape matching costs grow with it), got {hi}"),
         ));
     }
     Ok(())
@@ -1038,6 +1343,9 @@ pub fn params(scene: &SceneFile) -> Params {
             })
             .collect(),
         heat: scene.materials.values().map(heat_material).collect(),
+        solids: scene.materials.values().map(solid_material).collect(),
+        coupling: s_coupling(&s.coupling).unwrap_or(Coupling::Blend),
+        solid_substep: s.solid_substep,
         thermal_time_scale: scene.thermal.time_scale,
         air_temperature: scene.air.temperature,
         air_heat_transfer: scene.air.heat_transfer,
@@ -1054,9 +1362,33 @@ pub fn params(scene: &SceneFile) -> Params {
         reorder_interval: s.reorder_interval,
         container_min: Vec3::from(scene.container.min),
         container_max: Vec3::from(scene.container.max),
+        container_lid: !scene.container.open_top,
         motion: s.motion,
         xsph: s.xsph,
         wall_friction: s.wall_friction,
+    }
+}
+
+/// The engine's solid description of a resolved material.
+fn solid_material(m: &MaterialSection) -> SolidMaterial {
+    let d = SolidMaterial::default();
+    SolidMaterial {
+        stiffness: m.stiffness.map_or(d.stiffness, |v| v as f32),
+        clusters: ClusterLimits {
+            depth: m.cluster_depth.unwrap_or(d.clusters.depth),
+            min: m.cluster_min.unwrap_or(d.clusters.min),
+            max: m.cluster_max.unwrap_or(d.clusters.max),
+        },
+        cluster_kind: match m.clusters.as_deref() {
+            Some("tet") => ClusterKind::Tet,
+            _ => ClusterKind::Particle,
+        },
+        blend: match m.phase_blend.as_deref() {
+            Some("continuous") => PhaseBlend::Continuous,
+            _ => PhaseBlend::Binary,
+        },
+        damping: m.damping.map_or(d.damping, |v| v as f32),
+        friction: m.friction.map_or(d.friction, |v| v as f32),
     }
 }
 
@@ -1099,14 +1431,66 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
     };
     let names: Vec<&String> = scene.materials.keys().collect();
     let mut particles = Particles::default();
-    let mut taken = std::collections::HashSet::new();
+    let mut taken = std::collections::HashMap::new();
+    // Solids first, each with its own tets; then liquids fill around them.
+    let mut tets = Vec::new();
+    for (k, b) in scene.solid.iter().enumerate() {
+        let at = [Key::Element("solid", k)];
+        let mi = names.iter().position(|n| **n == b.material).unwrap_or(0);
+        let rho0 = params.materials[mi].density;
+        let mass = rho0 * (2.0 * r).powi(3);
+        let points = sample_solid(b, &lattice, src).map_err(|m| src.error(&at, m))?;
+        let mut keys = Vec::with_capacity(points.len());
+        let mut kept = Vec::with_capacity(points.len());
+        for p in points {
+            if inside_obstacle(p) {
+                continue;
+            }
+            let key = lattice.key(p);
+            if let Some(&other) = taken.get(&key) {
+                return Err(src.error(&at, format!("the block overlaps [[solid]] block {} (both claim the particle at {p}): move one of them; blocks may touch but not overlap", other + 1)));
+            }
+            taken.insert(key, k);
+            keys.push(key);
+            kept.push(p);
+        }
+        if kept.is_empty() {
+            return Err(src.error(&at, "the block lies inside an obstacle: move it"));
+        }
+        let centre = kept.iter().sum::<Vec3>() / kept.len() as f32;
+        let (v, w) = (Vec3::from(b.velocity), Vec3::from(b.angular_velocity));
+        let first = particles.len() as u32;
+        let temperature = b.temperature.unwrap_or(-10.0);
+        let region = b.pinned_region.map(|p| (Vec3::from(p.min), Vec3::from(p.max)));
+        for p in kept {
+            particles.push(
+                p,
+                v + w.cross(p - centre),
+                mass,
+                rho0,
+                mi as u16,
+                &params.heat[mi].state,
+                temperature,
+                Phase::Solid,
+            );
+            let held = b.pinned || region.is_some_and(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all());
+            *particles.pinned.last_mut().unwrap() = held;
+        }
+        tets.extend(
+            floe_core::tetra::lattice_tetrahedra(&keys)
+                .into_iter()
+                .map(|t| t.map(|v| v + first)),
+        );
+    }
     for (k, b) in scene.liquid.iter().enumerate() {
         let mi = names.iter().position(|n| **n == b.material).unwrap_or(0);
         let rho0 = params.materials[mi].density;
         let mass = rho0 * (2.0 * r).powi(3);
         let before = particles.len();
         let mut add = |p: Vec3| {
-            if !inside_obstacle(p) && taken.insert(lattice.key(p)) {
+            let key = lattice.key(p);
+            if !inside_obstacle(p) && !taken.contains_key(&key) {
+                taken.insert(key, usize::MAX);
                 particles.push(
                     p,
                     Vec3::from(b.velocity),
@@ -1143,13 +1527,9 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
         cmin - margin,
         cmax + margin,
     );
-    Ok(Simulation::new(
-        params,
-        particles,
-        boundary,
-        cmin - margin,
-        cmax + margin,
-    ))
+    let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
+    sim.set_tets(tets);
+    Ok(sim)
 }
 
 /// The resolved scene as TOML (every default filled in).

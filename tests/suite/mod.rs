@@ -6,6 +6,7 @@ mod heat;
 mod hydrostatic;
 mod obstacles;
 mod outputs;
+mod solid;
 
 use floe::scene::{self, Source};
 use floe_core::Simulation;

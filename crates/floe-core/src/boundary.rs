@@ -71,6 +71,8 @@ pub struct Boundary {
     /// Index into `bodies`.
     pub body: Vec<u16>,
     pub bodies: Vec<BodyKind>,
+    /// The obstacle boxes `[min, max]` (m), for the solid's contact stage.
+    pub obstacles: Vec<(Vec3, Vec3)>,
     /// The grid of boundary particles, built once.
     pub grid: Grid,
 }
@@ -102,6 +104,7 @@ impl Boundary {
             volume: Vec::new(),
             body: Vec::new(),
             bodies: CONTAINER_BODIES.to_vec(),
+            obstacles: obstacles.to_vec(),
             grid: Grid::new(grid_min, grid_max, kernel.support()),
         };
         let lo = container.min - Vec3::splat(r);

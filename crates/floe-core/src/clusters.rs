@@ -1,5 +1,5 @@
 //! Shape-matching clusters grown through neighbouring tetrahedra (paper
-//! §2.2; DESIGN.md §1.2). Groundwork for the solid: not yet used by the step.
+//! §2.2; DESIGN.md §1.2), built by [`crate::solid`].
 //!
 //! The cluster of particle `i` starts with the particles of the tets that
 //! contain `i`; layer `k` adds the particles of every tet that shares a
@@ -7,8 +7,11 @@
 //! Growth goes `depth` layers deep, further while the cluster has fewer than
 //! `min` particles and the solid has more to give, and stops at `max`
 //! particles: when a layer would overshoot, its particles are taken nearest
-//! first in the rest shape (ties by stable id), so the result is
-//! deterministic. Because growth follows tets, not a radius, two solids that
+//! first in the rest shape, whole shells of equally distant particles at a
+//! time (a symmetric solid keeps symmetric clusters; ties by stable id only
+//! if a cluster would otherwise have under 4 particles), so the result is
+//! deterministic. A per-tet cluster ([`Seed::Tet`]) starts from the tet's
+//! four particles and grows the same way. Because growth follows tets, not a radius, two solids that
 //! are not connected never share a cluster.
 
 use crate::tetra::{Incidence, Tet};
@@ -49,6 +52,15 @@ impl Clusters {
     }
 }
 
+/// Where a cluster starts growing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Seed {
+    /// The cluster of a particle: it and the tets that contain it.
+    Particle(u32),
+    /// The cluster of a tet: its four particles.
+    Tet(u32),
+}
+
 /// One cluster per particle that belongs to a tet, grown over `tets`;
 /// `rest` are rest positions and `id` stable ids (for ties).
 pub fn per_particle(
@@ -58,25 +70,48 @@ pub fn per_particle(
     id: &[u32],
     limits: ClusterLimits,
 ) -> Clusters {
-    let n = rest.len();
+    let seeds: Vec<(Seed, ClusterLimits)> = (0..rest.len())
+        .filter(|&i| !incidence.of(i).is_empty())
+        .map(|i| (Seed::Particle(i as u32), limits))
+        .collect();
+    grow(tets, incidence, rest, id, &seeds)
+}
+
+/// One cluster per seed, in the seeds' order, each grown with its limits.
+pub fn grow(
+    tets: &[Tet],
+    incidence: &Incidence,
+    rest: &[Vec3],
+    id: &[u32],
+    seeds: &[(Seed, ClusterLimits)],
+) -> Clusters {
     let mut out = Clusters {
-        offsets: vec![0],
+        offsets: Vec::with_capacity(seeds.len() + 1),
         members: Vec::new(),
     };
+    out.offsets.push(0);
     // Generation stamps instead of clearing sets for every cluster.
     let mut tet_seen = vec![u32::MAX; tets.len()];
-    let mut particle_seen = vec![u32::MAX; n];
+    let mut particle_seen = vec![u32::MAX; rest.len()];
     let (mut frontier, mut next, mut layer) = (Vec::new(), Vec::new(), Vec::new());
-    for centre in 0..n {
-        if incidence.of(centre).is_empty() {
-            continue;
-        }
-        let stamp = centre as u32;
+    for (k, &(seed, limits)) in seeds.iter().enumerate() {
+        let stamp = k as u32;
         let start = out.members.len();
-        out.members.push(centre as u32);
-        particle_seen[centre] = stamp;
         frontier.clear();
-        frontier.extend_from_slice(incidence.of(centre));
+        // The point members are sorted around: the seed particle, or the
+        // seed tet's centroid.
+        let centre = match seed {
+            Seed::Particle(i) => {
+                out.members.push(i);
+                particle_seen[i as usize] = stamp;
+                frontier.extend_from_slice(incidence.of(i as usize));
+                rest[i as usize]
+            }
+            Seed::Tet(t) => {
+                frontier.push(t);
+                tets[t as usize].iter().map(|&v| rest[v as usize]).sum::<Vec3>() * 0.25
+            }
+        };
         for &t in &frontier {
             tet_seen[t as usize] = stamp;
         }
@@ -92,17 +127,33 @@ pub fn per_particle(
                     }
                 }
             }
-            let c = rest[centre];
             layer.sort_by(|&a, &b| {
                 let (da, db) = (
-                    (rest[a as usize] - c).length_squared(),
-                    (rest[b as usize] - c).length_squared(),
+                    (rest[a as usize] - centre).length_squared(),
+                    (rest[b as usize] - centre).length_squared(),
                 );
                 da.total_cmp(&db).then(id[a as usize].cmp(&id[b as usize]))
             });
             let room = (limits.max as usize).saturating_sub(out.members.len() - start);
             let full = layer.len() >= room;
-            out.members.extend(layer.iter().take(room));
+            let mut take = room.min(layer.len());
+            if take < layer.len() && take > 0 {
+                // Do not split a shell of equally distant particles: which
+                // of them to keep would be an arbitrary (id) choice that
+                // makes a symmetric solid respond lopsidedly. Keep the
+                // shells that fit, unless that leaves a cluster too small
+                // to match (under 4 particles): then cut by id.
+                let dist = |v: u32| (rest[v as usize] - centre).length_squared();
+                let edge = dist(layer[take]);
+                let mut shell = take;
+                while shell > 0 && (dist(layer[shell - 1]) - edge).abs() <= 1e-6 * edge {
+                    shell -= 1;
+                }
+                if out.members.len() - start + shell >= 4 {
+                    take = shell;
+                }
+            }
+            out.members.extend(layer.iter().take(take));
             let size = out.members.len() - start;
             if full || (depth >= limits.depth && size >= limits.min as usize) {
                 break;
@@ -229,13 +280,19 @@ mod tests {
         let solid = Solid::lattice(&block(5, 5, 5, [0, 0, 0]));
         let a = solid.grow(3, 1, 20);
         assert_eq!(a, solid.grow(3, 1, 20));
-        // Members are taken layer by layer, each layer nearest first: a
-        // cluster cut at 20 is the first 20 members of the uncut one.
+        // Members are taken layer by layer, each layer nearest first and
+        // in whole shells of equal distance: a cluster cut at 20 is a prefix
+        // of the uncut one, ending at a shell boundary.
         let whole = solid.grow(3, 1, 10_000);
         for k in 0..a.len() {
             let (cut, full) = (a.of(k), whole.of(k));
-            assert_eq!(cut.len(), 20.min(full.len()));
+            assert!(cut.len() <= 20 && cut.len() >= 4);
             assert_eq!(cut, &full[..cut.len()]);
+            if cut.len() < full.len() {
+                let d = |v: u32| (solid.rest[v as usize] - solid.rest[full[0] as usize]).length_squared();
+                let (last, next) = (d(cut[cut.len() - 1]), d(full[cut.len()]));
+                assert!(last != next || cut.len() == 4, "cluster {k} splits a shell");
+            }
         }
         // Within a layer, nearer comes first: the centre (2,2,2)'s first
         // layer starts with its 6 face neighbours at distance 1.

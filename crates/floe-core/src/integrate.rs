@@ -1,6 +1,12 @@
-//! Stage 7 of the step (DESIGN.md §2), the part that exists so far: position
-//! integration `x += Δt v` (symplectic Euler: the velocities are already the
-//! end-of-step ones) and the container guard.
+//! Stage 7 of the step (DESIGN.md §2), first half: the final motion and the
+//! container guard. The solid's contacts follow in [`crate::contact`].
+//!
+//! Liquid particles move by `x += Δt v_SPH` (symplectic Euler: the
+//! velocities are already the end-of-step ones). With a solid, each
+//! particle blends the two results from the same start state by its weight
+//! β (paper eqs. (2)(3)): `v = β v_SPH + (1 − β) v_SM`,
+//! `x = β (x + Δt v_SPH) + (1 − β) x_SM`. In coupled mode the same formula
+//! applies, `x_SM`/`v_SM` having started from the SPH result.
 //!
 //! The guard is a safety net, not the boundary model: boundary particles keep
 //! the liquid in. A particle whose centre would pass the container's wall
@@ -9,21 +15,38 @@
 //! a count above zero means the time step or resolution is too coarse for the
 //! flow, and it is reported in the stats (`clamped`).
 //!
-//! Reads: velocities. Writes: positions (and velocities of guarded particles).
+//! Reads: velocities, β, the shape-matching result. Writes: positions and
+//! velocities.
 
 use crate::params::Params;
 use crate::particles::Particles;
+use glam::Vec3;
 use rayon::prelude::*;
 
-/// Move every particle by `Δt v`; returns how many the guard had to stop.
-pub fn advance_positions(p: &mut Particles, params: &Params, dt: f32) -> u32 {
+/// Move every particle to the end of the step; `sm` is `(x_SM, v_SM)` when
+/// there is a solid. Returns how many particles the guard had to stop.
+pub fn advance_positions(
+    p: &mut Particles,
+    params: &Params,
+    sm: Option<(&[Vec3], &[Vec3])>,
+    dt: f32,
+) -> u32 {
     let r = params.particle_radius;
-    let lo = params.container_min - glam::Vec3::splat(r);
-    let hi = params.container_max + glam::Vec3::splat(r);
+    let lo = params.container_min - Vec3::splat(r);
+    let hi = params.container_max + Vec3::splat(r);
+    let beta = &p.beta;
     p.x.par_iter_mut()
         .zip(p.v.par_iter_mut())
-        .map(|(x, v)| {
+        .enumerate()
+        .map(|(i, (x, v))| {
             let mut next = *x + *v * dt;
+            if let Some((xs, vs)) = sm {
+                let b = beta[i];
+                if b < 1.0 {
+                    next = next * b + xs[i] * (1.0 - b);
+                    *v = *v * b + vs[i] * (1.0 - b);
+                }
+            }
             let mut hit = false;
             for a in 0..3 {
                 if next[a] < lo[a] {

@@ -9,12 +9,12 @@
 //! 1. [`neighbors`] — uniform grid, CSR neighbour lists, Morton reordering
 //! 2. [`density`] — SPH density with Akinci boundary particles ([`boundary`])
 //! 3. [`heat`] — conduction, air, held-temperature walls; the thermal state ([`enthalpy`])
+//! 4. [`topology`] — the solid's structure ([`solid`]: [`tetra`], [`clusters`]) and β
 //! 5. [`sph`] — non-pressure forces and the pressure solve ([`sph::dfsph`] or [`sph::wcsph`])
-//! 7. [`integrate`] — positions and the container guard
+//! 6. [`shape_matching`] — the solid's motion, `x_SM`, `v_SM`
+//! 7. [`integrate`] — the blend of both motions and the container guard;
+//!    [`contact`] — the solid against floor, walls, obstacles and other pieces
 //!
-//! (Stages 4 and 6 — topology, shape matching — come with the solid; the
-//! tested building blocks [`tetra`], [`clusters`] and [`shape_matching`] are
-//! not called by the step yet.)
 //! References are cited by key ([BK17], [AIAT12], …); the full list is in
 //! `docs/papers.md` of the repository.
 //!
@@ -42,6 +42,9 @@
 //!     thermal_time_scale: 1.0,
 //!     air_temperature: 20.0,
 //!     air_heat_transfer: 25.0,
+//!     solids: vec![SolidMaterial::default()],
+//!     coupling: Coupling::Blend,
+//!     solid_substep: 0.002,
 //!     body_temperature: vec![None; 6], // the six container faces: insulated
 //!     cfl: 0.4,
 //!     dt_min: 1e-6,
@@ -49,6 +52,7 @@
 //!     reorder_interval: 16,
 //!     container_min: min,
 //!     container_max: max,
+//!     container_lid: true,
 //!     motion: true,
 //!     xsph: 0.02,
 //!     wall_friction: 0.0,
@@ -70,6 +74,7 @@
 
 pub mod boundary;
 pub mod clusters;
+pub mod contact;
 pub mod density;
 pub mod enthalpy;
 pub mod heat;
@@ -82,15 +87,20 @@ pub mod reduce;
 pub mod sampling;
 pub mod shape_matching;
 mod simulation;
+pub mod solid;
 pub mod sph;
 pub mod step;
 pub mod tetra;
+pub mod topology;
 pub mod timestep;
 
 pub use boundary::{BodyKind, Boundary, ContainerShape, Side};
 pub use enthalpy::ThermalMaterial;
 pub use glam::Vec3;
 pub use kernel::CubicSpline;
-pub use params::{DfsphParams, FluidMaterial, HeatMaterial, Params, PressureSolver, WcsphParams};
+pub use params::{
+    ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, Params, PhaseBlend,
+    PressureSolver, SolidMaterial, WcsphParams,
+};
 pub use particles::{Particles, Phase};
-pub use simulation::{FrameReport, Measures, Simulation};
+pub use simulation::{FrameReport, Measures, Simulation, SolidStats};

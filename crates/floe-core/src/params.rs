@@ -26,6 +26,72 @@ pub struct HeatMaterial {
     pub conductivity_liquid: f64,
 }
 
+/// How a solid particle's blend weight β follows its thermal state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PhaseBlend {
+    /// β = 0 while solid, 1 once liquid (water and ice).
+    Binary,
+    /// β rises from 0 at the solidus to 1 at the liquidus with the latent
+    /// fraction (wax, lava: a viscoelastic middle).
+    Continuous,
+}
+
+/// Which particles seed shape-matching clusters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClusterKind {
+    /// One cluster per solid particle (the paper's choice).
+    Particle,
+    /// One cluster per tetrahedron: more clusters, slightly stiffer, slower.
+    Tet,
+}
+
+/// A material's properties used by the solid (shape matching, contact).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolidMaterial {
+    /// Shape-matching stiffness α ∈ (0, 1]: the fraction of the gap to the
+    /// goal closed per `Params::solid_substep` ([`crate::shape_matching`]).
+    pub stiffness: f32,
+    /// Cluster growth: layers of neighbour tets, min and max particles.
+    pub clusters: crate::clusters::ClusterLimits,
+    pub cluster_kind: ClusterKind,
+    pub blend: PhaseBlend,
+    /// Rate (1/s) at which velocities relax towards each cluster's rigid
+    /// motion: damps vibration, conserves linear and angular momentum.
+    pub damping: f32,
+    /// Coulomb friction coefficient of solid particles against walls,
+    /// obstacles and other solid pieces.
+    pub friction: f32,
+}
+
+impl Default for SolidMaterial {
+    fn default() -> Self {
+        Self {
+            stiffness: 1.0,
+            clusters: crate::clusters::ClusterLimits {
+                depth: 2,
+                min: 8,
+                max: 64,
+            },
+            cluster_kind: ClusterKind::Particle,
+            blend: PhaseBlend::Binary,
+            damping: 400.0,
+            friction: 0.5,
+        }
+    }
+}
+
+/// How the solid's motion and the liquid's are combined (paper §2.6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Coupling {
+    /// Eqs. (2)(3): SPH and shape matching from the same start state, blended
+    /// per particle by β. The solid pushes the liquid; the liquid does not
+    /// push the solid.
+    Blend,
+    /// Every particle goes through SPH as if liquid; shape matching starts
+    /// from that result, so the liquid pushes the solid too.
+    Coupled,
+}
+
 /// The pressure solver, chosen by name in the scene.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PressureSolver {
@@ -89,6 +155,13 @@ pub struct Params {
     pub materials: Vec<FluidMaterial>,
     /// Their thermal properties, indexed the same way.
     pub heat: Vec<HeatMaterial>,
+    /// Their solid properties, indexed the same way.
+    pub solids: Vec<SolidMaterial>,
+    pub coupling: Coupling,
+    /// Shape-matching reference sub-step (s): the stiffness α is the gap
+    /// closed per sub-step of this length whatever the time step, and steps
+    /// longer than it are split ([`crate::shape_matching`]).
+    pub solid_substep: f32,
     /// Speed-up of every heat exchange (1 = physical time).
     pub thermal_time_scale: f64,
     /// Air temperature (°C).
@@ -108,6 +181,8 @@ pub struct Params {
     /// Liquid is kept inside `[container_min, container_max]` (m).
     pub container_min: Vec3,
     pub container_max: Vec3,
+    /// True when the container has a lid (face at `max.y`).
+    pub container_lid: bool,
     /// False: thermal-only mode, particles do not move.
     pub motion: bool,
     /// XSPH velocity smoothing ε (dimensionless, 0 = off): the numerical

@@ -49,6 +49,15 @@ pub struct Particles {
     pub kappa_density: Vec<f32>,
     /// DFSPH: accumulated stiffness of the divergence solve, the same way.
     pub kappa_divergence: Vec<f32>,
+    /// Blend weight β ∈ [0, 1] of the final motion (paper eqs. (2)(3)): 1
+    /// moves with SPH, 0 with shape matching. Set by the topology stage.
+    pub beta: Vec<f32>,
+    /// Reference position (m): where the particle sits in the rest shape of
+    /// its solid, taken when it joined the solid. Every cluster's rest shape
+    /// is built from these, never from current positions (DESIGN.md §1.3).
+    pub reference: Vec<Vec3>,
+    /// Held in place (a clamped end of a beam): never moves.
+    pub pinned: Vec<bool>,
 }
 
 impl Particles {
@@ -77,6 +86,9 @@ impl Particles {
         self.pressure.reserve(n);
         self.kappa_density.reserve(n);
         self.kappa_divergence.reserve(n);
+        self.beta.reserve(n);
+        self.reference.reserve(n);
+        self.pinned.reserve(n);
     }
 
     /// Append one particle at rest density with the thermal state of
@@ -107,6 +119,12 @@ impl Particles {
         self.pressure.push(0.0);
         self.kappa_density.push(0.0);
         self.kappa_divergence.push(0.0);
+        self.beta.push(match phase {
+            Phase::Liquid => 1.0,
+            Phase::Solid => 0.0,
+        });
+        self.reference.push(x);
+        self.pinned.push(false);
     }
 
     /// Move particle `order[k]` to slot `k`, for every array. `scratch` is
@@ -126,6 +144,9 @@ impl Particles {
         permute_into(&mut self.pressure, order, &mut scratch.f32s);
         permute_into(&mut self.kappa_density, order, &mut scratch.f32s);
         permute_into(&mut self.kappa_divergence, order, &mut scratch.f32s);
+        permute_into(&mut self.beta, order, &mut scratch.f32s);
+        permute_into(&mut self.reference, order, &mut scratch.vec3s);
+        permute_into(&mut self.pinned, order, &mut scratch.bools);
     }
 }
 
@@ -138,6 +159,7 @@ pub struct PermuteScratch {
     f64s: Vec<f64>,
     vec3s: Vec<Vec3>,
     phases: Vec<Phase>,
+    bools: Vec<bool>,
 }
 
 fn permute_into<T: Copy>(data: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {

@@ -98,6 +98,36 @@ impl Lattice {
         }
     }
 
+    /// The lattice points in the box `[lo, hi]` for which `inside` holds, in
+    /// lattice order (cylinders, meshes: any shape with a membership test).
+    pub fn points_where(
+        &self,
+        lo: Vec3,
+        hi: Vec3,
+        inside: impl Fn(Vec3) -> bool,
+        mut f: impl FnMut(Vec3),
+    ) {
+        let [(i0, i1), (j0, j1), (k0, k1)] = self.range(lo, hi);
+        for k in k0..=k1 {
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    let p = self.point(i, j, k);
+                    if inside(p) {
+                        f(p);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Upper bound of the particles a shape inside `[lo, hi]` gets.
+    pub fn count_bound(&self, lo: Vec3, hi: Vec3) -> u64 {
+        self.range(lo, hi)
+            .iter()
+            .map(|&(s, e)| (e - s + 1).max(0) as u64)
+            .product()
+    }
+
     /// Integer lattice coordinates of a lattice point (for de-duplication).
     pub fn key(&self, p: Vec3) -> [i64; 3] {
         let q = (p - self.origin) / self.spacing;

@@ -1,32 +1,253 @@
-//! Shape matching (Müller et al. 2005 [MHTG05]; paper §2.3): the rotation of
-//! a cluster's deformation. Groundwork for stage 6 of the step: the stage
-//! itself (clusters, goals, blending) comes with the solid.
+//! Stage 6 of the step (DESIGN.md §2): shape matching (Müller et al. 2005
+//! [MHTG05]; paper §2.3) gives every solid particle `v_SM` and `x_SM`.
 //!
-//! The rotational part `R` of the moment matrix `A = Σ m (x − c)(x⁰ − c⁰)ᵀ`
-//! is found with the robust iteration of Müller, Bender, Chentanez & Macklin
-//! 2016 [MBCM16]: starting from the cluster's last rotation (a warm start),
-//! rotate `R` about `ω = Σ_k r_k × a_k / (|Σ_k r_k · a_k| + ε)` (columns `r_k`
-//! of `R`, `a_k` of `A`) by `|ω|` until it stops turning. The result is always
-//! a proper rotation (a unit quaternion), also for an inverted cluster
-//! (`det A < 0`), where a polar decomposition would return a reflection.
+//! Per cluster (in parallel): the weighted centre `c`, the moment matrix
+//! `A = Σ w_j (x_j − c)(x⁰_j − c⁰)ᵀ` and its rotational part `R`, found with
+//! the robust iteration of Müller, Bender, Chentanez & Macklin 2016
+//! [MBCM16]: from the cluster's last rotation (a warm start), rotate `R`
+//! about `ω = Σ_k r_k × a_k / (|Σ_k r_k · a_k| + ε)` (columns `r_k` of `R`,
+//! `a_k` of `A`) by `|ω|` until it stops turning. The result is always a
+//! proper rotation, also for an inverted cluster (`det A < 0`), where a polar
+//! decomposition would return a reflection. The goals are
+//! `g_j = R (x⁰_j − c⁰) + c`. `R` comes from `A` itself, not from
+//! `A A_qq⁻¹`: only then is `Σ w (x − c) × (g − x) = 0`, i.e. matching does
+//! not spin the cluster.
+//!
+//! Per particle (in parallel, a fixed-order gather): the goal `g` and the
+//! cluster's rigid velocity `u = v_c + ω_c × (x − c)` averaged over the
+//! clusters it belongs to, then
+//!
+//! `v ← v + α_s (g − x)/δ + δ a + k_d (u − v)`,  `x ← x + δ v`,
+//!
+//! the paper's update (DESIGN.md §1.3) with a damping term. With member
+//! weights `w = m/n` ([`crate::solid`]) both averaged corrections change
+//! neither linear nor angular momentum (a test), and since `x` moves by the
+//! new velocity, `Σ m x × v` is kept exactly by the step.
+//!
+//! **Stiffness independent of the time step.** Applied once per step of
+//! length `Δt`, a fixed α makes a beam sag by `∝ Δt² g / α`: the same ice
+//! would soften whenever the CFL step grows. Here `α` is the stiffness per
+//! reference sub-step `τ` (`Params::solid_substep`): a step is split into
+//! `k = ⌈Δt/τ⌉` sub-steps of `δ = Δt/k ≤ τ`, each with
+//! `α_s = α (δ/τ)²`. The static gap per cluster is then `τ² g / α` and the
+//! spring rate `√α / τ`, whatever `Δt` (the cantilever test runs two time
+//! steps). `k_d = 1 − e^{−ζ δ}` turns the material's damping rate `ζ` (1/s)
+//! into the same damping per second at any `δ`.
+//!
+//! `a` is gravity in blend mode; in coupled mode shape matching starts from
+//! the SPH result, `a = (v_SPH − v)/Δt`. Pinned particles stay put.
+//!
+//! Reads: positions, start velocities, masses, materials, the solid.
+//! Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]) and the warm-start rotations.
 
-use glam::{Mat3, Quat, Vec3};
+use crate::boundary::Boundary;
+use crate::contact;
+use crate::neighbors::NeighborLists;
+use crate::params::Params;
+use crate::particles::Particles;
+use crate::solid::Solid;
+use rayon::prelude::*;
+use glam::{DMat3, DQuat, Mat3, Vec3};
+
+/// Rotation iterations per match at most (warm-started, 1–3 are typical).
+const MAX_ROTATION_ITERATIONS: u32 = 20;
+
+/// One cluster's best rigid fit in the current sub-step.
+#[derive(Clone, Copy, Debug, Default)]
+struct Frame {
+    rotation: Mat3,
+    /// The first member's position, and the centre relative to it: goals
+    /// and gaps are formed in these small relative coordinates (absolute
+    /// f32 positions round to 3·10⁻⁸ m at 0.3 m, a bias that made a
+    /// spinning cube drift).
+    origin: Vec3,
+    centre: Vec3,
+    velocity: Vec3,
+    spin: Vec3,
+}
+
+/// The stage's result and scratch.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    /// `x_SM` (m), valid for particles in a cluster.
+    pub x: Vec<Vec3>,
+    /// `v_SM` (m/s), the same.
+    pub v: Vec<Vec3>,
+    frames: Vec<Frame>,
+}
+
+
+/// What the contact stage needs, to resolve contacts in every sub-step.
+pub struct Contacts<'a> {
+    pub boundary: &'a Boundary,
+    pub neighbours: &'a NeighborLists,
+    pub scratch: &'a mut contact::Scratch,
+}
+
+/// Shape matching over a step of length `dt` from positions `p.x` and
+/// velocities `v0`; `v_sph` is the SPH result in coupled mode (None in blend
+/// mode). Contacts are resolved after every sub-step, so a resting solid
+/// has a static equilibrium. Leaves `x_SM`, `v_SM` in `s`.
+#[allow(clippy::too_many_arguments)]
+pub fn solve(
+    p: &Particles,
+    solid: &mut Solid,
+    params: &Params,
+    v0: &[Vec3],
+    v_sph: Option<&[Vec3]>,
+    contacts: Contacts,
+    s: &mut Scratch,
+    dt: f32,
+) {
+    s.x.clear();
+    s.x.extend_from_slice(&p.x);
+    s.v.clear();
+    s.v.extend_from_slice(v0);
+    if solid.clusters.is_empty() {
+        return;
+    }
+    let tau = params.solid_substep;
+    let k = (dt / tau).ceil().max(1.0);
+    let delta = dt / k;
+    let scale = (delta / tau).powi(2);
+    s.frames.resize(solid.clusters.len(), Frame::default());
+    for _ in 0..k as u32 {
+        match_clusters(solid, &s.x, &s.v, &mut s.frames);
+        let frames = &s.frames;
+        let solid = &*solid;
+        s.x.par_iter_mut()
+            .zip(s.v.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, (x, v))| {
+                let owners = solid.owners(i);
+                if owners.is_empty() {
+                    return;
+                }
+                if p.pinned[i] {
+                    *v = Vec3::ZERO;
+                    return;
+                }
+                // The gap g − x to the goal and the rigid velocity u, averaged.
+                let (mut gap, mut u) = (Vec3::ZERO, Vec3::ZERO);
+                for &e in owners {
+                    let f = &frames[solid.member_cluster[e as usize] as usize];
+                    let rel = (*x - f.origin) - f.centre;
+                    gap += f.rotation * solid.rest_offset[e as usize] - rel;
+                    u += f.velocity + f.spin.cross(rel);
+                }
+                let inv = 1.0 / owners.len() as f32;
+                let (gap, u) = (gap * inv, u * inv);
+                let m = &params.solids[p.material[i] as usize];
+                let alpha = m.stiffness * scale;
+                let damp = 1.0 - (-m.damping * delta).exp();
+                let a = match v_sph {
+                    Some(vs) => (vs[i] - v0[i]) / dt,
+                    None => params.gravity,
+                };
+                *v += gap * (alpha / delta) + a * delta + (u - *v) * damp;
+                *x += *v * delta;
+            });
+        contact::resolve(
+            p,
+            params,
+            contacts.boundary,
+            solid,
+            contacts.neighbours,
+            &mut s.x,
+            &mut s.v,
+            contacts.scratch,
+        );
+    }
+}
+
+/// Best rigid fit of every cluster to positions `x` and velocities `v`.
+fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame]) {
+    let Solid {
+        clusters,
+        rest_offset,
+        weight,
+        total_weight,
+        rotation,
+        ..
+    } = solid;
+    let (clusters, rest_offset, weight, total_weight) =
+        (&*clusters, &*rest_offset, &*weight, &*total_weight);
+    frames
+        .par_iter_mut()
+        .zip(rotation.par_iter_mut())
+        .enumerate()
+        .with_min_len(64)
+        .for_each(|(c, (frame, q))| {
+            let r = clusters.offsets[c] as usize..clusters.offsets[c + 1] as usize;
+            let members = &clusters.members[r.clone()];
+            let w = &weight[r.clone()];
+            let d0 = &rest_offset[r];
+            // Sums relative to the first member keep f32 round-off small.
+            let origin = x[members[0] as usize];
+            let (mut sx, mut sv) = (Vec3::ZERO, Vec3::ZERO);
+            for (&j, &wj) in members.iter().zip(w) {
+                sx += (x[j as usize] - origin) * wj;
+                sv += v[j as usize] * wj;
+            }
+            let inv_w = 1.0 / total_weight[c];
+            let (centre, velocity) = (sx * inv_w, sv * inv_w);
+            let mut a = Mat3::ZERO;
+            let mut momentum = Vec3::ZERO;
+            let mut inertia = Mat3::ZERO;
+            for ((&j, &wj), d) in members.iter().zip(w).zip(d0) {
+                let rel = x[j as usize] - origin - centre;
+                let wr = rel * wj;
+                a += Mat3::from_cols(wr * d.x, wr * d.y, wr * d.z);
+                momentum += wr.cross(v[j as usize] - velocity);
+                inertia += Mat3::from_diagonal(Vec3::splat(wr.dot(rel)))
+                    - Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
+            }
+            extract_rotation(&a, q, MAX_ROTATION_ITERATIONS);
+            // A cluster on a line has a singular inertia: no spin then.
+            let det = inertia.determinant();
+            let scale = inertia.to_cols_array().iter().map(|e| e.abs()).fold(0.0, f32::max);
+            let spin = if det.abs() > 1e-6 * scale * scale * scale {
+                inertia.inverse() * momentum
+            } else {
+                Vec3::ZERO
+            };
+            *frame = Frame {
+                rotation: DMat3::from_quat(*q).as_mat3(),
+                origin,
+                centre,
+                velocity,
+                spin,
+            };
+        });
+}
 
 /// Refine the rotation `q` towards the rotational part of `a`, in at most
 /// `iterations` steps; returns the steps taken.
-pub fn extract_rotation(a: &Mat3, q: &mut Quat, iterations: u32) -> u32 {
+///
+/// The iteration runs in f64 on `a` scaled to unit size: its fixed point is
+/// where the torque `Σ_k r_k × a_k` vanishes, and an f32 iteration stops
+/// about 10⁻⁶ rad short of it, always behind a rotating cluster. That lag
+/// is a small torque against the spin in every sub-step: a cube spinning
+/// for 2 s lost 1.6% of its angular momentum in f32, under 0.1% in f64.
+pub fn extract_rotation(a: &Mat3, q: &mut DQuat, iterations: u32) -> u32 {
+    let mut a = a.as_dmat3();
+    let size = a.to_cols_array().iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    if size == 0.0 {
+        return 0;
+    }
+    a *= 1.0 / size;
     for k in 0..iterations {
-        let r = Mat3::from_quat(*q);
+        let r = DMat3::from_quat(*q);
         let num = r.x_axis.cross(a.x_axis) + r.y_axis.cross(a.y_axis) + r.z_axis.cross(a.z_axis);
         let den = (r.x_axis.dot(a.x_axis) + r.y_axis.dot(a.y_axis) + r.z_axis.dot(a.z_axis)).abs()
             + 1.0e-9;
         let omega = num / den;
         let w = omega.length();
-        // Below f32 round-off of the rotation: converged.
-        if w < 1.0e-6 {
+        if w < 1.0e-12 {
             return k;
         }
-        *q = (Quat::from_axis_angle(omega / w, w) * *q).normalize();
+        *q = (DQuat::from_axis_angle(omega / w, w) * *q).normalize();
     }
     iterations
 }
@@ -45,6 +266,7 @@ pub fn moment_matrix(x: &[Vec3], x0: &[Vec3], m: &[f32], c: Vec3, c0: Vec3) -> M
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::DVec3;
 
     fn close(a: Mat3, b: Mat3, tol: f32) -> bool {
         (a - b).to_cols_array().iter().all(|v| v.abs() <= tol)
@@ -66,20 +288,20 @@ mod tests {
         let rest = cluster();
         let m = vec![1.0; rest.len()];
         for (axis, angle) in [
-            (Vec3::Z, 0.3),
-            (Vec3::new(1.0, 2.0, -0.5).normalize(), 2.5),
-            (Vec3::X, 3.0),
+            (DVec3::Z, 0.3),
+            (DVec3::new(1.0, 2.0, -0.5).normalize(), 2.5),
+            (DVec3::X, 3.0),
         ] {
-            let r0 = Quat::from_axis_angle(axis, angle);
+            let r0 = DQuat::from_axis_angle(axis, angle);
             let shift = Vec3::new(3.0, -1.0, 0.5);
-            let x: Vec<Vec3> = rest.iter().map(|p| r0 * *p + shift).collect();
+            let x: Vec<Vec3> = rest.iter().map(|p| r0.as_quat() * *p + shift).collect();
             let c0 = rest.iter().sum::<Vec3>() / rest.len() as f32;
             let c = x.iter().sum::<Vec3>() / x.len() as f32;
             let a = moment_matrix(&x, &rest, &m, c, c0);
-            let mut q = Quat::IDENTITY;
+            let mut q = DQuat::IDENTITY;
             extract_rotation(&a, &mut q, 100);
             assert!(
-                close(Mat3::from_quat(q), Mat3::from_quat(r0), 1e-5),
+                close(DMat3::from_quat(q).as_mat3(), DMat3::from_quat(r0).as_mat3(), 1e-5),
                 "angle {angle}"
             );
             // Warm-started from the answer, it stays there at once.
@@ -98,20 +320,20 @@ mod tests {
             })
             .collect();
         let m = vec![1.0; rest.len()];
-        let r0 = Quat::from_axis_angle(Vec3::new(0.3, -1.0, 0.4).normalize(), 1.2);
+        let r0 = DQuat::from_axis_angle(DVec3::new(0.3, -1.0, 0.4).normalize(), 1.2);
         // A symmetric positive-definite stretch, then the rotation.
         let s = Mat3::from_cols(
             Vec3::new(1.5, 0.2, 0.0),
             Vec3::new(0.2, 0.8, 0.1),
             Vec3::new(0.0, 0.1, 1.2),
         );
-        let x: Vec<Vec3> = rest.iter().map(|p| r0 * (s * *p)).collect();
+        let x: Vec<Vec3> = rest.iter().map(|p| r0.as_quat() * (s * *p)).collect();
         let c0 = rest.iter().sum::<Vec3>() / rest.len() as f32;
         let c = x.iter().sum::<Vec3>() / x.len() as f32;
         let a = moment_matrix(&x, &rest, &m, c, c0);
-        let mut q = Quat::IDENTITY;
+        let mut q = DQuat::IDENTITY;
         extract_rotation(&a, &mut q, 200);
-        assert!(close(Mat3::from_quat(q), Mat3::from_quat(r0), 1e-5));
+        assert!(close(DMat3::from_quat(q).as_mat3(), DMat3::from_quat(r0).as_mat3(), 1e-5));
     }
 
     #[test]
@@ -124,9 +346,9 @@ mod tests {
         let c = x.iter().sum::<Vec3>() / x.len() as f32;
         let a = moment_matrix(&x, &rest, &m, c, c0);
         assert!(a.determinant() < 0.0);
-        let mut q = Quat::from_axis_angle(Vec3::Y, 0.1);
+        let mut q = DQuat::from_axis_angle(DVec3::Y, 0.1);
         extract_rotation(&a, &mut q, 100);
-        let r = Mat3::from_quat(q);
+        let r = DMat3::from_quat(q).as_mat3();
         assert!((r.determinant() - 1.0).abs() < 1e-5);
         assert!(close(r.transpose() * r, Mat3::IDENTITY, 1e-5));
     }

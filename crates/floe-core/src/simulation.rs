@@ -5,6 +5,8 @@ use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
+use crate::solid::Solid;
+use crate::tetra::Tet;
 use crate::step::{self, StepReport, Workspace};
 use crate::{density, reduce, timestep};
 use glam::Vec3;
@@ -12,6 +14,8 @@ use glam::Vec3;
 /// A running simulation: particles, static boundaries, parameters, scratch.
 pub struct Simulation {
     pub particles: Particles,
+    /// Tets and clusters of the solid particles (empty without a solid).
+    pub solid: Solid,
     pub boundary: Boundary,
     pub params: Params,
     kernel: CubicSpline,
@@ -35,11 +39,23 @@ pub struct FrameReport {
     pub pressure_iterations: u64,
     pub divergence_iterations: u64,
     pub clamped: u64,
+    /// Solid particle contacts resolved, summed over the steps.
+    pub contacts: u64,
     /// Phase changes (particles that melted / froze).
     pub melted: u64,
     pub frozen: u64,
     pub min_dt: f32,
     pub max_dt: f32,
+}
+
+/// The solid's structure: `tets`, `clusters`, `mean_cluster_size` and
+/// `solid_pieces` (connected components) of the stats.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolidStats {
+    pub tets: usize,
+    pub clusters: usize,
+    pub mean_cluster_size: f64,
+    pub pieces: usize,
 }
 
 /// Measurements of the current state, for stats and tests.
@@ -82,6 +98,7 @@ impl Simulation {
         let bodies = boundary.bodies.len();
         let mut sim = Self {
             particles,
+            solid: Solid::default(),
             boundary,
             params,
             kernel,
@@ -95,6 +112,23 @@ impl Simulation {
         };
         sim.refresh_density();
         sim
+    }
+
+    /// Make the solid of `tets` (four particle indices each, positively
+    /// oriented) and grow its clusters by each material's rules. Solid
+    /// particles in no tet move on their own.
+    pub fn set_tets(&mut self, tets: Vec<Tet>) {
+        self.solid = Solid::new(&self.particles, tets, &self.params.solids);
+    }
+
+    /// Solid structure counts for the stats.
+    pub fn solid_stats(&self) -> SolidStats {
+        SolidStats {
+            tets: self.solid.tets.len(),
+            clusters: self.solid.clusters.len(),
+            mean_cluster_size: self.solid.mean_cluster_size(),
+            pieces: self.solid.pieces(self.particles.len()),
+        }
     }
 
     /// Simulated time (s).
@@ -116,6 +150,7 @@ impl Simulation {
     pub fn step(&mut self, dt: f32) -> StepReport {
         let r = step::step(
             &mut self.particles,
+            &mut self.solid,
             &self.boundary,
             &self.params,
             &self.kernel,
@@ -161,6 +196,7 @@ impl Simulation {
             report.pressure_iterations += r.solver.pressure_iterations as u64;
             report.divergence_iterations += r.solver.divergence_iterations as u64;
             report.clamped += r.clamped as u64;
+            report.contacts += r.contacts as u64;
             report.melted += r.heat.melted as u64;
             report.frozen += r.heat.frozen as u64;
             report.min_dt = report.min_dt.min(dt);
@@ -178,6 +214,7 @@ impl Simulation {
     pub fn refresh_density(&mut self) {
         step::find_neighbors(
             &mut self.particles,
+            &mut self.solid,
             &self.boundary,
             &self.kernel,
             &mut self.ws,

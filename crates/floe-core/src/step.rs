@@ -1,17 +1,15 @@
 //! One time step, every stage a call, in the order of DESIGN.md §2.
-//!
-//! Stages 4 (topology) and 6 (shape matching) arrive with the solid; the
-//! order below leaves their places.
 
 use crate::boundary::Boundary;
 use crate::density::PairCache;
 use crate::heat::{self, HeatKernel, HeatReport, HeatScratch};
 use crate::kernel::CubicSpline;
 use crate::neighbors::{self, Grid, NeighborLists};
-use crate::params::Params;
+use crate::params::{Coupling, Params};
 use crate::particles::{Particles, PermuteScratch};
+use crate::solid::Solid;
 use crate::sph::{self, Pairs, SolverReport};
-use crate::{density, integrate};
+use crate::{contact, density, integrate, shape_matching, topology};
 use glam::Vec3;
 
 /// Scratch memory of the step: everything that is recomputed each step.
@@ -33,6 +31,13 @@ pub struct Workspace {
     pub positions_fixed: bool,
     /// Force (N) of the liquid on each boundary body in the last step.
     pub body_force: Vec<Vec3>,
+    /// Per particle: a moving boundary sample of the pressure solve.
+    pub rigid: Vec<bool>,
+    /// Velocities at the start of the step (shape matching starts there).
+    pub v_start: Vec<Vec3>,
+    /// Shape matching's result, `x_SM` and `v_SM`.
+    pub shape_matching: shape_matching::Scratch,
+    pub contact: contact::Scratch,
     morton_keys: Vec<(u64, u32)>,
     order: Vec<u32>,
     permute: PermuteScratch,
@@ -52,6 +57,10 @@ impl Workspace {
             heat: HeatScratch::default(),
             positions_fixed: false,
             body_force: vec![Vec3::ZERO; bodies],
+            rigid: Vec::new(),
+            v_start: Vec::new(),
+            shape_matching: Default::default(),
+            contact: Default::default(),
             morton_keys: Vec::new(),
             order: Vec::new(),
             permute: PermuteScratch::default(),
@@ -69,6 +78,8 @@ pub struct StepReport {
     pub heat: HeatReport,
     /// Particles the container guard stopped (0 in a healthy run).
     pub clamped: u32,
+    /// Solid particles the contact stage moved.
+    pub contacts: u32,
 }
 
 /// One time step of length `dt` (s). `index` counts steps from the start and
@@ -76,6 +87,7 @@ pub struct StepReport {
 #[allow(clippy::too_many_arguments)]
 pub fn step(
     p: &mut Particles,
+    solid: &mut Solid,
     boundary: &Boundary,
     params: &Params,
     kernel: &CubicSpline,
@@ -88,7 +100,7 @@ pub fn step(
     // nothing moves: what the first step found stays valid.
     if params.motion || !ws.positions_fixed {
         let reorder = params.reorder_interval > 0 && index % params.reorder_interval as u64 == 0;
-        find_neighbors(p, boundary, kernel, ws, reorder && params.motion);
+        find_neighbors(p, solid, boundary, kernel, ws, reorder && params.motion);
         density::compute(
             p,
             &params.materials,
@@ -114,7 +126,11 @@ pub fn step(
         &mut ws.heat,
         &mut ws.sph.partials,
     );
-    // 4. Topology: with the solid.
+    // 4. Topology: each particle's blend weight β.
+    let has_solid = !solid.is_empty();
+    if has_solid {
+        topology::update_blend(p, params, solid);
+    }
     if !params.motion {
         return StepReport {
             dt,
@@ -122,7 +138,18 @@ pub fn step(
             ..Default::default()
         };
     }
-    // 5. SPH: non-pressure forces and the pressure solve give v_SPH.
+    // 5. SPH: non-pressure forces and the pressure solve give v_SPH. In
+    // blend mode, β = 0 solid particles are moving boundary samples.
+    ws.rigid.clear();
+    if has_solid {
+        ws.v_start.clone_from(&p.v);
+        let blend = params.coupling == Coupling::Blend;
+        ws.rigid.extend(
+            (0..p.len()).map(|i| p.pinned[i] || (blend && p.beta[i] == 0.0)),
+        );
+    } else {
+        ws.rigid.resize(p.len(), false);
+    }
     let pairs = Pairs {
         fluid: &ws.fluid,
         fluid_grad: &ws.cache.fluid_grad,
@@ -132,16 +159,49 @@ pub fn step(
         boundary_weight: &ws.cache.boundary_weight,
         boundary_volume: &boundary.volume,
         boundary_body: &boundary.body,
+        rigid: &ws.rigid,
     };
     let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
     sph::boundary_forces(p, params, pairs, &mut ws.body_force);
-    // 7. Integrate positions; guard the container.
-    let clamped = integrate::advance_positions(p, params, dt);
+    // 6. Shape matching from the same start state (blend mode) or from the
+    // SPH result (coupled mode) gives v_SM and x_SM.
+    let sm = &mut ws.shape_matching;
+    if has_solid {
+        let v_sph = (params.coupling == Coupling::Coupled).then_some(&p.v[..]);
+        let contact = shape_matching::Contacts {
+            boundary,
+            neighbours: &ws.fluid,
+            scratch: &mut ws.contact,
+        };
+        shape_matching::solve(p, solid, params, &ws.v_start, v_sph, contact, sm, dt);
+    }
+    // 7. Blend the two motions and integrate, guard the container; then the
+    // solid's contacts.
+    let clamped =
+        integrate::advance_positions(p, params, has_solid.then_some((&sm.x[..], &sm.v[..])), dt);
+    let contacts = if has_solid {
+        let (mut x, mut v) = (std::mem::take(&mut p.x), std::mem::take(&mut p.v));
+        let n = contact::resolve(
+            p,
+            params,
+            boundary,
+            solid,
+            &ws.fluid,
+            &mut x,
+            &mut v,
+            &mut ws.contact,
+        );
+        (p.x, p.v) = (x, v);
+        n
+    } else {
+        0
+    };
     StepReport {
         dt,
         solver,
         heat,
         clamped,
+        contacts,
     }
 }
 
@@ -149,6 +209,7 @@ pub fn step(
 /// particles along the Morton curve when `reorder` is set.
 pub fn find_neighbors(
     p: &mut Particles,
+    solid: &mut Solid,
     boundary: &Boundary,
     kernel: &CubicSpline,
     ws: &mut Workspace,
@@ -157,6 +218,7 @@ pub fn find_neighbors(
     if reorder {
         neighbors::morton_order(&p.x, &ws.grid, &mut ws.morton_keys, &mut ws.order);
         p.permute(&ws.order, &mut ws.permute);
+        solid.remap(&ws.order);
     }
     let h = kernel.support();
     ws.grid.rebuild(&p.x);

@@ -4,11 +4,16 @@
 //!
 //! Every lattice cube whose eight corners are all particles of the same
 //! solid is split into the six tetrahedra of the Kuhn (Freudenthal)
-//! triangulation: each follows one monotone path from the cube's corner
-//! `(0,0,0)` to `(1,1,1)` through the three axes in one of the 3! orders.
-//! Neighbouring cubes then share faces exactly (the split is the same in
-//! every cube), no tetrahedron is degenerate (each has volume d³/6) and the
-//! construction is O(particles). Vertices are given positively oriented.
+//! triangulation: each follows one monotone path from one corner of the
+//! cube to the opposite one through the three axes in one of the 3! orders.
+//! The diagonal a cube is split along is mirrored on every axis where the
+//! cube's lattice coordinate is odd: the same split in every cube would
+//! give every particle's neighbourhood a preferred (1,1,1) direction, and a
+//! cube of ice dropped flat then tipped and slid sideways. Mirroring keeps
+//! the faces matching (two cubes that share a face mirror it alike), so
+//! neighbouring cubes share faces exactly, no tetrahedron is degenerate
+//! (each has volume d³/6) and the construction is O(particles). Vertices
+//! are given positively oriented.
 
 use std::collections::HashMap;
 
@@ -47,6 +52,9 @@ pub fn lattice_tetrahedra(points: &[[i64; 3]]) -> Vec<Tet> {
         if !full {
             continue;
         }
+        // Corner bits to flip: the axes on which this cube is mirrored.
+        let mirror = (0..3).fold(0usize, |m, a| m | ((o[a].rem_euclid(2) as usize) << a));
+        let flipped = mirror.count_ones() % 2 == 1;
         // Paths through the axes in every order; a corner's bit k is axis k.
         for (a, b, even) in [
             (0, 1, true),
@@ -60,9 +68,14 @@ pub fn lattice_tetrahedra(points: &[[i64; 3]]) -> Vec<Tet> {
             let v1 = 1 << a;
             let v2 = v1 | (1 << b);
             debug_assert_eq!(v2 | (1 << third), 7);
-            let t = [c[0], c[v1], c[v2], c[7]];
-            // Even permutations of the axes give positive orientation.
-            tets.push(if even { t } else { [t[0], t[2], t[1], t[3]] });
+            let t = [c[mirror], c[v1 ^ mirror], c[v2 ^ mirror], c[7 ^ mirror]];
+            // Even permutations of the axes give positive orientation, an
+            // odd number of mirrored axes reverses it.
+            tets.push(if even != flipped {
+                t
+            } else {
+                [t[0], t[2], t[1], t[3]]
+            });
         }
     }
     tets

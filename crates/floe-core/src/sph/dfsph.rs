@@ -54,11 +54,20 @@ fn at_free_surface(pairs: &Pairs, i: usize) -> bool {
 pub fn compute_factors(p: &Particles, pairs: Pairs, factor: &mut Vec<f32>) {
     factor.resize(p.len(), 0.0);
     factor.par_iter_mut().enumerate().for_each(|(i, f)| {
+        if pairs.rigid[i] {
+            *f = 0.0;
+            return;
+        }
         let mut g = pairs.boundary_grad_sum[i];
         let mut s = 0.0;
-        for t in &pairs.fluid_grad[pairs.fluid.range(i)] {
+        let r = pairs.fluid.range(i);
+        for (t, &j) in pairs.fluid_grad[r.clone()].iter().zip(&pairs.fluid.index[r]) {
             g += *t;
-            s += t.length_squared();
+            // A rigid neighbour does not move: like a boundary particle it
+            // enters the first sum only.
+            if !pairs.rigid[j as usize] {
+                s += t.length_squared();
+            }
         }
         let den = g.length_squared() + s;
         *f = if den > 1.0e-9 { 1.0 / den } else { 0.0 };
@@ -86,6 +95,9 @@ fn apply_stiffness(p: &mut Particles, pairs: &Pairs, kappa: &[f32], dt: f32) {
         .enumerate()
         .with_min_len(256)
         .for_each(|(i, vi)| {
+            if pairs.rigid[i] {
+                return;
+            }
             let ki = kappa[i];
             let r = pairs.fluid.range(i);
             let mut a = pairs.boundary_grad_sum[i] * ki;
@@ -139,6 +151,14 @@ fn jacobi(
             }
         });
     }
+    // Rigid samples carry no stiffness (their neighbours mirror their own).
+    warm.par_iter_mut().enumerate().for_each(|(i, k)| {
+        if pairs.rigid[i] {
+            *k = 0.0
+        }
+    });
+    // The mean error is over the particles the solve moves.
+    let active = n - pairs.rigid.iter().filter(|&&r| r).count();
     s.adv.resize(n, 0.0);
     s.kappa_step.resize(n, 0.0);
     apply_stiffness(p, &pairs, &warm, dt);
@@ -146,8 +166,8 @@ fn jacobi(
     let mean_error = loop {
         predicted_error(p, &pairs, ratio, dt, solve, &mut s.adv);
         let adv = &s.adv;
-        let mean =
-            (reduce::sum(n, &mut s.partials, |i| adv[i].max(0.0) as f64) / n.max(1) as f64) as f32;
+        let mean = (reduce::sum(n, &mut s.partials, |i| adv[i].max(0.0) as f64)
+            / active.max(1) as f64) as f32;
         if (iterations >= min_iterations && mean <= tolerance) || iterations >= d.max_iterations {
             break mean;
         }
@@ -189,6 +209,10 @@ fn predicted_error(
         .enumerate()
         .with_min_len(256)
         .for_each(|(i, adv)| {
+            if pairs.rigid[i] {
+                *adv = 0.0;
+                return;
+            }
             *adv = match solve {
                 Solve::Divergence => {
                     if at_free_surface(pairs, i) {

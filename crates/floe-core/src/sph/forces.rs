@@ -51,8 +51,9 @@ pub fn apply(
 fn wall_friction(p: &mut Particles, k: f32, pairs: Pairs, dt: f32) {
     p.v.par_iter_mut()
         .zip(pairs.boundary_weight.par_iter())
-        .for_each(|(v, &s)| {
-            if s > 0.0 {
+        .zip(pairs.rigid.par_iter())
+        .for_each(|((v, &s), &rigid)| {
+            if s > 0.0 && !rigid {
                 *v /= 1.0 + dt * k * s;
             }
         });
@@ -68,6 +69,10 @@ fn xsph(p: &mut Particles, eps: f32, kernel: &CubicSpline, pairs: Pairs, delta: 
             .enumerate()
             .with_min_len(256)
             .for_each(|(i, d)| {
+                *d = Vec3::ZERO;
+                if pairs.rigid[i] {
+                    return;
+                }
                 let (xi, vi) = (pr.x[i], pr.v[i]);
                 let mut sum = Vec3::ZERO;
                 for &j in pairs.fluid.of(i) {
@@ -93,7 +98,13 @@ fn viscosity_and_gravity(
     let g = params.gravity;
     let viscous = params.materials.iter().any(|m| m.viscosity > 0.0);
     if !viscous {
-        p.v.par_iter_mut().for_each(|v| *v += g * dt);
+        p.v.par_iter_mut()
+            .zip(pairs.rigid.par_iter())
+            .for_each(|(v, &rigid)| {
+                if !rigid {
+                    *v += g * dt
+                }
+            });
         return;
     }
     let h2 = params.support() * params.support();
@@ -105,6 +116,10 @@ fn viscosity_and_gravity(
             .enumerate()
             .with_min_len(256)
             .for_each(|(i, a)| {
+                if pairs.rigid[i] {
+                    *a = Vec3::ZERO;
+                    return;
+                }
                 let rho0 = rest_density(pr, params, i);
                 let nu = params.materials[pr.material[i] as usize].viscosity / rho0;
                 let (xi, vi) = (pr.x[i], pr.v[i]);

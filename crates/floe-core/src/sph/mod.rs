@@ -33,6 +33,12 @@ pub struct Pairs<'a> {
     pub boundary_volume: &'a [f32],
     /// Body of each boundary particle.
     pub boundary_body: &'a [u16],
+    /// Per particle: true when the solver treats it as a moving boundary
+    /// sample (a β = 0 solid particle in blend mode, or a pinned one): it
+    /// counts in its neighbours' density and pushes them with their own
+    /// pressure mirrored, as a boundary particle does, but its velocity is
+    /// left as it is (DESIGN.md §1.6; ARCHITECTURE.md, "Solid and liquid").
+    pub rigid: &'a [bool],
 }
 
 /// Per-particle scratch of the solvers, reused across steps.

@@ -51,6 +51,10 @@ pub fn apply_pressure(
             .enumerate()
             .with_min_len(256)
             .for_each(|(i, a)| {
+                if pairs.rigid[i] {
+                    *a = Vec3::ZERO;
+                    return;
+                }
                 let pi = pr.pressure[i] / (pr.density[i] * pr.density[i]);
                 let rho0 = rest_density(pr, params, i);
                 // gw = (m_j/ρ₀_i) ∇W_ij; the boundary sum already holds V_b.
@@ -61,7 +65,12 @@ pub fn apply_pressure(
                     .zip(&pairs.fluid.index[r])
                 {
                     let j = j as usize;
-                    let pj = pr.pressure[j] / (pr.density[j] * pr.density[j]);
+                    // A rigid sample mirrors i's pressure, as the boundary does.
+                    let pj = if pairs.rigid[j] {
+                        pi
+                    } else {
+                        pr.pressure[j] / (pr.density[j] * pr.density[j])
+                    };
                     sum += *gw * (rho0 * (pi + pj));
                 }
                 *a = -sum;

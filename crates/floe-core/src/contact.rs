@@ -1,0 +1,183 @@
+//! Stage 7 of the step (DESIGN.md §2), second half: contacts of the solid.
+//!
+//! Shape matching alone does not see the ground: without this stage ice
+//! would fall through the floor in blend mode. Every solid particle (β < 1,
+//! not pinned) is kept
+//! - inside the container, at least one radius `r` from each face (where a
+//!   resting liquid particle's centre sits),
+//! - outside every obstacle box grown by `r`, pushed out across the nearest
+//!   face,
+//! - at least one spacing `d` from every solid particle it shares no tet
+//!   with: another piece, or a part of its own solid it is not joined to.
+//!   Particles of one piece are held at their distance by shape matching;
+//!   a touching but separate piece is a contact.
+//!
+//! Each contact moves the particle onto the allowed side, removes the
+//! approaching normal velocity (inelastic) and takes off tangential
+//! velocity up to `μ` times the normal change (Coulomb friction, `μ` of the
+//! material). Pairs are resolved symmetrically, half each (all at once, from
+//! the positions before the stage: a Jacobi pass), so solid–solid contacts
+//! conserve momentum and the result does not depend on the order.
+//!
+//! Reads: positions, velocities, β, pinned, the solid's tets, the neighbour
+//! lists of the step. Writes: positions and velocities of solid particles.
+
+use crate::boundary::Boundary;
+use crate::neighbors::NeighborLists;
+use crate::params::Params;
+use crate::particles::Particles;
+use crate::solid::Solid;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Scratch of the stage.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    dx: Vec<Vec3>,
+    dv: Vec<Vec3>,
+}
+
+/// True for particles the stage moves.
+#[inline]
+fn is_solid(p: &Particles, i: usize) -> bool {
+    p.beta[i] < 1.0 && !p.pinned[i]
+}
+
+/// Resolve the contacts of every solid particle of `p` at positions `x`
+/// and velocities `v` (the particles' own, or shape matching's sub-step
+/// state); returns how many touched something.
+#[allow(clippy::too_many_arguments)]
+pub fn resolve(
+    p: &Particles,
+    params: &Params,
+    boundary: &Boundary,
+    solid: &Solid,
+    neighbours: &NeighborLists,
+    x: &mut [Vec3],
+    v: &mut [Vec3],
+    s: &mut Scratch,
+) -> u32 {
+    if solid.is_empty() {
+        return 0;
+    }
+    let n = x.len();
+    s.dx.resize(n, Vec3::ZERO);
+    s.dv.resize(n, Vec3::ZERO);
+    let d = params.spacing();
+    let d2 = d * d;
+    {
+        let (pr, px, pv) = (p, &*x, &*v);
+        s.dx.par_iter_mut()
+            .zip(s.dv.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, (dx, dv))| {
+                *dx = Vec3::ZERO;
+                *dv = Vec3::ZERO;
+                if !is_solid(pr, i) || solid.owners(i).is_empty() {
+                    return;
+                }
+                let (xi, vi) = (px[i], pv[i]);
+                for &j in neighbours.of(i) {
+                    let ju = j as usize;
+                    if pr.beta[ju] >= 1.0 || solid.owners(ju).is_empty() {
+                        continue;
+                    }
+                    let xij = xi - px[ju];
+                    let l2 = xij.length_squared();
+                    if l2 >= d2 || l2 < 1e-12 || solid.share_tet(i, j) {
+                        continue;
+                    }
+                    let l = l2.sqrt();
+                    let normal = xij / l;
+                    // A pinned partner does not move: this side takes it all.
+                    let share = if pr.pinned[ju] { 1.0 } else { 0.5 };
+                    *dx += normal * ((d - l) * share);
+                    let vij = vi - pv[ju];
+                    let approach = vij.dot(normal);
+                    if approach < 0.0 {
+                        // Stop the approach; friction on the relative
+                        // tangential velocity, both halves alike.
+                        let mu = params.solids[pr.material[i] as usize].friction;
+                        let vt = vij - normal * approach;
+                        let speed = vt.length();
+                        let slow = if speed > 0.0 {
+                            (mu * -approach / speed).min(1.0)
+                        } else {
+                            0.0
+                        };
+                        *dv -= (normal * approach + vt * slow) * share;
+                    }
+                }
+            });
+    }
+    let lo = params.container_min + Vec3::splat(params.particle_radius);
+    let hi = params.container_max - Vec3::splat(params.particle_radius);
+    let r = params.particle_radius;
+    let (beta, pinned, material) = (&p.beta, &p.pinned, &p.material);
+    x.par_iter_mut()
+        .zip(v.par_iter_mut())
+        .enumerate()
+        .with_min_len(256)
+        .map(|(i, (x, v))| {
+            if beta[i] >= 1.0 || pinned[i] {
+                return 0;
+            }
+            let mu = params.solids[material[i] as usize].friction;
+            let mut touched = s.dx[i] != Vec3::ZERO;
+            *x += s.dx[i];
+            *v += s.dv[i];
+            // Container faces (the lid only when there is one).
+            for a in 0..3 {
+                let mut normal = Vec3::ZERO;
+                if x[a] < lo[a] {
+                    x[a] = lo[a];
+                    normal[a] = 1.0;
+                } else if x[a] > hi[a] && (a != 1 || params.container_lid) {
+                    x[a] = hi[a];
+                    normal[a] = -1.0;
+                }
+                if normal != Vec3::ZERO {
+                    touched = true;
+                    stop(v, normal, mu);
+                }
+            }
+            for &(omin, omax) in &boundary.obstacles {
+                let (blo, bhi) = (omin - Vec3::splat(r), omax + Vec3::splat(r));
+                if !(x.cmpgt(blo).all() && x.cmplt(bhi).all()) {
+                    continue;
+                }
+                // Out across the face of least penetration.
+                let (mut best, mut axis, mut side) = (f32::INFINITY, 0, 1.0);
+                for a in 0..3 {
+                    for (depth, sgn) in [(x[a] - blo[a], -1.0), (bhi[a] - x[a], 1.0)] {
+                        if depth < best {
+                            (best, axis, side) = (depth, a, sgn);
+                        }
+                    }
+                }
+                x[axis] = if side > 0.0 { bhi[axis] } else { blo[axis] };
+                let mut normal = Vec3::ZERO;
+                normal[axis] = side;
+                touched = true;
+                stop(v, normal, mu);
+            }
+            touched as u32
+        })
+        .sum()
+}
+
+/// Remove the velocity into a surface of outward `normal`, with friction.
+#[inline]
+fn stop(v: &mut Vec3, normal: Vec3, mu: f32) {
+    let vn = v.dot(normal);
+    if vn < 0.0 {
+        *v -= normal * vn;
+        // Coulomb friction: up to μ times the normal change off the tangential.
+        let vt = *v - normal * v.dot(normal);
+        let speed = vt.length();
+        if speed > 0.0 {
+            *v -= vt * ((mu * -vn) / speed).min(1.0);
+        }
+    }
+}

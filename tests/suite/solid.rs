@@ -1,0 +1,256 @@
+//! The solid: shape matching over tetrahedra-grown clusters, its contacts,
+//! and its coupling with the liquid (issue 4).
+//!
+//! Scenes are small (≤ 1,500 particles, radius 0.01 m) so that each test
+//! runs in seconds; every assertion is a physical law or a measured
+//! property with its tolerance stated.
+
+use super::{simulation, with_threads};
+use floe_core::{Simulation, Vec3};
+
+/// Σ m v and Σ m x × v of all particles.
+fn momenta(sim: &Simulation) -> (Vec3, Vec3) {
+    let p = &sim.particles;
+    let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
+    for i in 0..p.len() {
+        let (x, v) = (p.x[i].as_dvec3(), p.v[i].as_dvec3());
+        let m = p.mass[i] as f64;
+        lin += v * m;
+        ang += x.cross(v) * m;
+    }
+    (lin.as_vec3(), ang.as_vec3())
+}
+
+/// A cantilever: a 0.3 × 0.06 × 0.06 m beam of ice (15 × 3 × 3 particles)
+/// clamped over its first 0.05 m, cluster depth `n`, minimum cluster size 4
+/// (so that `n`, not the minimum, sets the clusters).
+fn cantilever(n: u32, dt_max: f64) -> String {
+    format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+dt_max = {dt_max}
+gravity = [0.0, 0.0, 0.0]
+[materials.water]
+cluster_depth = {n}
+cluster_min = 4
+cluster_max = 1000
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.6, 0.2]
+[[solid]]
+box = {{ min = [0.0, 0.4, 0.06], max = [0.3, 0.46, 0.12] }}
+pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.05, 0.5, 0.2] }}
+"#
+    )
+}
+
+/// Tip deflection (m) of the cantilever under gravity ramped up over 2 s
+/// (slowly against the beam's own period, so that it bends quasi-statically)
+/// and held for 1 s more, averaged over that last second.
+fn sag(n: u32, dt_max: f64) -> f64 {
+    with_threads(2, || {
+        let mut sim = simulation(&cantilever(n, dt_max));
+        let p = &sim.particles;
+        let x_tip = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
+        let tip: Vec<u32> = (0..p.len())
+            .filter(|&i| p.x[i].x > x_tip - 1e-4)
+            .map(|i| p.id[i])
+            .collect();
+        let height = |sim: &Simulation| {
+            let p = &sim.particles;
+            let ys: Vec<f32> = (0..p.len())
+                .filter(|&i| tip.contains(&p.id[i]))
+                .map(|i| p.x[i].y)
+                .collect();
+            ys.iter().sum::<f32>() as f64 / ys.len() as f64
+        };
+        let start = height(&sim);
+        let steps = 40;
+        for k in 1..=steps {
+            sim.params.gravity = Vec3::new(0.0, -9.81 * k as f32 / steps as f32, 0.0);
+            sim.advance(2.0 / steps as f64);
+        }
+        let mut sum = 0.0;
+        for _ in 0..20 {
+            sim.advance(0.05);
+            sum += start - height(&sim);
+        }
+        sum / 20.0
+    })
+}
+
+#[test]
+fn a_cantilever_sags_less_as_clusters_grow_and_the_same_at_two_time_steps() {
+    // Measured: 7.4, 3.0, 1.9, 1.5 cm for n = 1..4 at dt = 4 ms; 3.04 cm at
+    // both 4 ms and 1 ms for n = 2.
+    let sags: Vec<f64> = (1..=4).map(|n| sag(n, 0.004)).collect();
+    for n in 1..4 {
+        assert!(
+            sags[n] < 0.9 * sags[n - 1],
+            "n = {}: sag {:.4} m not below n = {}: {:.4} m ({sags:?})",
+            n + 1,
+            sags[n],
+            n,
+            sags[n - 1]
+        );
+    }
+    assert!(sags[0] < 0.15 && sags[3] > 0.001, "{sags:?}");
+    // Stiffness does not depend on the time step: 4 ms (two 2 ms
+    // shape-matching sub-steps) and 1 ms (one sub-step at α/4) agree.
+    let fine = sag(2, 0.001);
+    assert!(
+        (fine / sags[1] - 1.0).abs() < 0.03,
+        "n = 2: sag {:.5} m at 4 ms, {:.5} m at 1 ms",
+        sags[1],
+        fine
+    );
+}
+
+/// Largest distance (m) of a particle from the best rigid fit of the
+/// positions `x` to the reference positions `x0` (both by id order).
+fn rigid_fit_error(x0: &[Vec3], x: &[Vec3]) -> f32 {
+    let n = x.len() as f32;
+    let c0 = x0.iter().sum::<Vec3>() / n;
+    let c = x.iter().sum::<Vec3>() / n;
+    let mut a = glam::Mat3::ZERO;
+    for (p, q) in x.iter().zip(x0) {
+        let (d, d0) = (*p - c, *q - c0);
+        a += glam::Mat3::from_cols(d * d0.x, d * d0.y, d * d0.z);
+    }
+    let mut q = glam::DQuat::IDENTITY;
+    floe_core::shape_matching::extract_rotation(&a, &mut q, 200);
+    let r = glam::DMat3::from_quat(q).as_mat3();
+    x.iter()
+        .zip(x0)
+        .map(|(p, q)| (*p - (r * (*q - c0) + c)).length())
+        .fold(0.0, f32::max)
+}
+
+/// Positions ordered by id.
+fn by_id(sim: &Simulation) -> Vec<Vec3> {
+    let p = &sim.particles;
+    let mut x = vec![Vec3::ZERO; p.len()];
+    for i in 0..p.len() {
+        x[p.id[i] as usize] = p.x[i];
+    }
+    x
+}
+
+#[test]
+fn a_dropped_ice_cube_lands_keeps_its_shape_and_comes_to_rest() {
+    // A 0.2 m cube (10³ particles) released 0.2 m above the floor.
+    let sim_text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.6, 0.4]
+[[solid]]
+box = { min = [0.1, 0.2, 0.1], max = [0.3, 0.4, 0.3] }
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(sim_text);
+        let x0 = by_id(&sim);
+        sim.advance(2.5);
+        let x = by_id(&sim);
+        let edge = 0.2;
+        let err = rigid_fit_error(&x0, &x);
+        assert!(err <= 0.05 * edge, "shape error {err} m");
+        let m = sim.measure();
+        assert!(m.max_speed < 0.01, "still moving at {} m/s", m.max_speed);
+        // On the floor: the lowest particle one radius above it, the centre
+        // about half an edge up (within 2% of the edge).
+        let low = x.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+        assert!((low - 0.01).abs() < 1e-3, "lowest particle at {low} m");
+        let centre = x.iter().sum::<Vec3>() / x.len() as f32;
+        assert!((centre.y - 0.1).abs() < 0.02 * edge, "centre at {centre}");
+        // Dropped flat, it stays near where it fell (within 5% of the edge).
+        assert!(
+            (centre.x - 0.2).abs() < 0.05 * edge && (centre.z - 0.2).abs() < 0.05 * edge,
+            "centre at {centre}"
+        );
+        assert_eq!(sim.solid_stats().pieces, 1);
+    });
+}
+
+#[test]
+fn a_free_spinning_cube_keeps_its_angular_momentum() {
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[solid]]
+box = { min = [0.2, 0.2, 0.2], max = [0.4, 0.4, 0.4] }
+angular_velocity = [2.0, 3.0, 1.0]
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(text);
+        let x0 = by_id(&sim);
+        let (p0, l0) = momenta(&sim);
+        sim.advance(2.0);
+        let (p1, l1) = momenta(&sim);
+        // Measured: 0.012% over 2 s (the rotation about 7 rad).
+        assert!(
+            (l1 - l0).length() < 0.01 * l0.length(),
+            "L {l0} → {l1} ({:.3}%)",
+            100.0 * (l1 - l0).length() / l0.length()
+        );
+        // Σ m |v| as the scale of the linear momentum.
+        let speed: f32 = (0..sim.particles.len())
+            .map(|i| sim.particles.mass[i] * sim.particles.v[i].length())
+            .sum();
+        assert!((p1 - p0).length() < 1e-3 * speed, "P {p0} → {p1}");
+        assert!(rigid_fit_error(&x0, &by_id(&sim)) < 0.01 * 0.2);
+    });
+}
+
+#[test]
+fn one_step_of_shape_matching_conserves_linear_and_angular_momentum() {
+    // A cube deformed by a smooth non-affine map and given random
+    // velocities, in zero gravity and far from any wall.
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[solid]]
+box = { min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(text);
+        let mut seed = 12345u32;
+        let mut rand = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        };
+        for i in 0..sim.particles.len() {
+            let x = sim.particles.x[i] - Vec3::splat(0.3);
+            sim.particles.x[i] = Vec3::splat(0.3)
+                + x
+                + Vec3::new(0.3 * x.y * x.y, 0.2 * x.x * x.z, -0.25 * x.x * x.y) * 3.0;
+            sim.particles.v[i] = Vec3::new(rand(), rand(), rand());
+        }
+        let (p0, l0) = momenta(&sim);
+        let v0 = sim.particles.v.clone();
+        sim.step(0.002);
+        let (p1, l1) = momenta(&sim);
+        // The momentum the step moved between particles sets the scale of
+        // f32 round-off: Σ m |Δv| and Σ m |x × Δv|.
+        let p = &sim.particles;
+        let (mut moved, mut turned) = (0.0f32, 0.0f32);
+        for i in 0..p.len() {
+            let dv = p.v[i] - v0[i];
+            moved += p.mass[i] * dv.length();
+            turned += p.mass[i] * p.x[i].cross(dv).length();
+        }
+        assert!(moved > 10.0 * p0.length(), "the step should reshape the cube");
+        assert!((p1 - p0).length() < 1e-5 * moved, "P {p0} → {p1} (moved {moved})");
+        assert!((l1 - l0).length() < 1e-5 * turned, "L {l0} → {l1} (turned {turned})");
+    });
+}
