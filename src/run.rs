@@ -202,6 +202,7 @@ fn frame_loop(
         let wall_ms = last.elapsed().as_secs_f64() * 1e3;
         last = Instant::now();
         let m = sim.measure();
+        let solid = sim.solid_stats();
         let per_step = |n: u64| {
             if report.steps > 0 {
                 n as f64 / report.steps as f64
@@ -233,6 +234,11 @@ fn frame_loop(
             mean_temperature: m.mean_temperature,
             melted: report.melted,
             frozen: report.frozen,
+            tets: solid.tets,
+            clusters: solid.clusters,
+            mean_cluster_size: solid.mean_cluster_size,
+            solid_pieces: solid.pieces,
+            contacts: report.contacts,
         };
         if !m.kinetic_energy.is_finite() {
             return Err(Error(format!(

@@ -3,7 +3,8 @@
 //! Vertex properties: `x y z` (float, m), `velocity_x velocity_y velocity_z`
 //! (float, m/s), `density` (float, kg/m³), `pressure` (float, Pa),
 //! `temperature` (double, °C), `latent_fraction` (double, 0–1), `phase`
-//! (uchar: 0 liquid, 1 solid), `id` (uint).
+//! (uchar: 0 liquid, 1 solid), `id` (uint), `beta` (float: the blend
+//! weight, 0 moves as solid, 1 as liquid).
 //! Blender imports the positions; Houdini keeps every property as an attribute.
 
 use super::write_atomic;
@@ -38,8 +39,9 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
     writeln!(w, "property double latent_fraction")?;
     writeln!(w, "property uchar phase")?;
     writeln!(w, "property uint id")?;
+    writeln!(w, "property float beta")?;
     writeln!(w, "end_header")?;
-    let mut row = Vec::with_capacity(45);
+    let mut row = Vec::with_capacity(49);
     for i in 0..p.len() {
         row.clear();
         for v in p.x[i]
@@ -54,6 +56,7 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
         row.extend_from_slice(&p.latent_fraction[i].to_le_bytes());
         row.push(p.phase[i] as u8);
         row.extend_from_slice(&p.id[i].to_le_bytes());
+        row.extend_from_slice(&p.beta[i].to_le_bytes());
         w.write_all(&row)?;
     }
     Ok(())

@@ -43,6 +43,16 @@ pub struct FrameStats {
     /// Particles that melted / froze since the previous frame.
     pub melted: u64,
     pub frozen: u64,
+    /// The solid's tetrahedra and shape-matching clusters.
+    pub tets: usize,
+    pub clusters: usize,
+    /// Mean particles per cluster (0 without a solid).
+    pub mean_cluster_size: f64,
+    /// Connected pieces of the solid (through tets).
+    pub solid_pieces: usize,
+    /// Solid particles in contact (walls, obstacles, other pieces) at the
+    /// end of each step, summed over the steps since the previous frame.
+    pub contacts: u64,
 }
 
 impl FrameStats {

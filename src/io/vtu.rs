@@ -6,7 +6,8 @@
 //!
 //! Point data: `id` (UInt32), `velocity` (Float32 × 3, m/s), `density`
 //! (kg/m³), `pressure` (Pa), `temperature` (Float64, °C), `latent_fraction`
-//! (Float64, 0–1), `phase` (UInt8: 0 liquid, 1 solid).
+//! (Float64, 0–1), `phase` (UInt8: 0 liquid, 1 solid), `beta` (Float32:
+//! the blend weight, 0 moves as solid, 1 as liquid).
 
 use super::{base64, write_atomic};
 use floe_core::Particles;
@@ -99,6 +100,8 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
         1,
         &bytes_of(p.phase.iter().map(|&ph| ph as u8), u8::to_le_bytes),
     )?;
+    let beta = bytes_of(p.beta.iter().copied(), f32::to_le_bytes);
+    array(w, "Float32", "beta", 1, &beta)?;
     writeln!(w, "      </PointData>")?;
     writeln!(w, "      <Points>")?;
     array(w, "Float32", "Points", 3, &vec3(&p.x))?;

@@ -150,6 +150,11 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
             "mean_temperature",
             "melted",
             "frozen",
+            "tets",
+            "clusters",
+            "mean_cluster_size",
+            "solid_pieces",
+            "contacts",
         ] {
             assert!(l.get(key).is_some(), "frame {k} lacks {key}");
         }

@@ -254,3 +254,148 @@ box = { min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }
         assert!((l1 - l0).length() < 1e-5 * turned, "L {l0} → {l1} (turned {turned})");
     });
 }
+
+#[test]
+fn two_ice_blocks_stack_stay_apart_and_never_share_a_cluster() {
+    // A 0.1 m cube sampled one spacing above a 0.2 m slab: they touch but
+    // are separate solids (tets are built per block).
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.4, 0.3]
+[[solid]]
+box = { min = [0.05, 0.0, 0.05], max = [0.25, 0.1, 0.25] }
+[[solid]]
+box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(text);
+        // The slab's particles come first (ids below this): 9 × 5 × 9.
+        let split = sim.particles.x.iter().filter(|x| x.y < 0.1).count() as u32;
+        assert_eq!(split, 405);
+        let stats = sim.solid_stats();
+        assert_eq!(stats.pieces, 2);
+        assert!(stats.mean_cluster_size > 8.0);
+        {
+            let (s, p) = (&sim.solid, &sim.particles);
+            for k in 0..s.clusters.len() {
+                let m = s.clusters.of(k);
+                let side = p.id[m[0] as usize] < split;
+                assert!(
+                    m.iter().all(|&j| (p.id[j as usize] < split) == side),
+                    "cluster {k} spans both blocks: {:?}",
+                    m.iter().map(|&j| (p.id[j as usize], p.x[j as usize])).collect::<Vec<_>>()
+                );
+            }
+        }
+        sim.advance(1.5);
+        let p = &sim.particles;
+        let d = 0.02f32;
+        // The cube rests on the slab: no particle of one within 0.9 d of
+        // the other, the cube's bottom one spacing above the slab's top.
+        let (mut closest, mut cube_bottom, mut slab_top) = (f32::INFINITY, f32::INFINITY, 0.0f32);
+        for i in 0..p.len() {
+            if p.id[i] >= split {
+                cube_bottom = cube_bottom.min(p.x[i].y);
+                for j in 0..p.len() {
+                    if p.id[j] < split {
+                        closest = closest.min((p.x[i] - p.x[j]).length());
+                    }
+                }
+            } else {
+                slab_top = slab_top.max(p.x[i].y);
+            }
+        }
+        assert!(closest > 0.9 * d, "blocks interpenetrate: {closest} m apart");
+        assert!((cube_bottom - slab_top - d).abs() < 0.1 * d, "gap {}", cube_bottom - slab_top);
+        assert!(sim.measure().max_speed < 0.02);
+    });
+}
+
+#[test]
+fn water_rests_on_ice_in_blend_mode() {
+    // A slab of ice with a 6 cm layer of water poured on top of it.
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.4, 0.2]
+[[solid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.1, 0.2] }
+[[liquid]]
+box = { min = [0.0, 0.1, 0.0], max = [0.2, 0.16, 0.2] }
+temperature = 0.0
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(text);
+        let is_ice = |sim: &Simulation, i: usize| sim.particles.id[i] < 10 * 5 * 10;
+        assert!((0..500).all(|i| sim.particles.phase[i] == floe_core::Phase::Solid));
+        let slab_top = 0.09;
+        sim.advance(1.0);
+        let p = &sim.particles;
+        let lowest_water = (0..p.len())
+            .filter(|&i| !is_ice(&sim, i))
+            .map(|i| p.x[i].y)
+            .fold(f32::INFINITY, f32::min);
+        // The water sits on the ice, dense as water, and the ice has not
+        // moved (blend mode: the liquid does not push the solid). Its lowest
+        // particles settle into the hollows between the ice's top particles
+        // (0.71 d above them where four meet; measured 0.54 d), never
+        // through the top layer.
+        assert!(lowest_water > slab_top + 0.4 * 0.02, "water sank to {lowest_water} m");
+        let ice_top = (0..p.len())
+            .filter(|&i| is_ice(&sim, i))
+            .map(|i| p.x[i].y)
+            .fold(0.0f32, f32::max);
+        assert!((ice_top - slab_top).abs() < 0.002, "ice top at {ice_top}");
+        let m = sim.measure();
+        assert!(m.mean_density_error < 0.01, "density error {}", m.mean_density_error);
+    });
+}
+
+#[test]
+fn a_water_jet_pushes_ice_in_coupled_mode_only() {
+    // Zero gravity: a block of water at 1 m/s hits a cube of ice at rest.
+    let scene = |coupling: &str| {
+        format!(
+            r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+coupling = "{coupling}"
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.3, 0.3]
+[[solid]]
+box = {{ min = [0.3, 0.1, 0.1], max = [0.4, 0.2, 0.2] }}
+[[liquid]]
+box = {{ min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }}
+velocity = [1.0, 0.0, 0.0]
+temperature = 5.0
+"#
+        )
+    };
+    let ice_momentum = |coupling: &str| {
+        with_threads(2, || {
+            let mut sim = simulation(&scene(coupling));
+            let p0 = momenta(&sim).0.x;
+            sim.advance(0.2);
+            let p = &sim.particles;
+            let ice: f32 = (0..p.len())
+                .filter(|&i| p.phase[i] == floe_core::Phase::Solid)
+                .map(|i| p.mass[i] * p.v[i].x)
+                .sum();
+            (ice, p0, momenta(&sim).0.x)
+        })
+    };
+    let (blend, p0, _) = ice_momentum("blend");
+    assert!(blend.abs() < 1e-5 * p0, "blend mode: the liquid does not push the solid ({blend})");
+    let (coupled, p0, p1) = ice_momentum("coupled");
+    // Coupled: the ice takes a good part of the water's momentum, and the
+    // two together keep it (no wall is reached by t = 0.2 s).
+    assert!(coupled > 0.2 * p0, "ice took {coupled} of {p0} N·s");
+    assert!((p1 - p0).abs() < 0.05 * p0, "momentum {p0} → {p1}");
+}
