@@ -221,3 +221,199 @@ pub fn table(rows: &[BenchRow], opts: &BenchOptions) -> String {
     }
     s
 }
+
+/// A cube of about `particles` ice particles resting on the floor, with
+/// clusters of depth `depth`, minimum size 4, of `kind` ("particle" or "tet").
+pub fn ice_cube_scene(particles: usize, depth: u32, kind: &str) -> String {
+    let r = 0.005_f64;
+    let n = (particles as f64).cbrt().round().max(2.0);
+    let a = n * 2.0 * r;
+    format!(
+        r#"[simulation]
+particle_radius = {r}
+frames = 1
+[materials.water]
+cluster_depth = {depth}
+cluster_min = 4
+clusters = "{kind}"
+[container]
+min = [0.0, 0.0, 0.0]
+max = [{c}, {c}, {c}]
+[[solid]]
+box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {a}, {a}] }}
+"#,
+        c = a + 0.05,
+    )
+}
+
+/// One row of the shape-matching table.
+#[derive(Clone, Debug)]
+pub struct SolidRow {
+    pub particles: usize,
+    pub depth: u32,
+    pub kind: &'static str,
+    pub clusters: usize,
+    pub mean_cluster_size: f64,
+    /// Building tets and clusters (ms).
+    pub build_ms: f64,
+    /// One shape-matching stage (contacts included) of a 2 ms step, one
+    /// sub-step (ms, median).
+    pub ms_per_step: f64,
+    /// Tip sag (m) of the cantilever of [`cantilever_scene`] with these clusters.
+    pub cantilever_sag: f64,
+}
+
+/// Shape-matching cost on [`ice_cube_scene`]: the stage alone, timed over
+/// `steps` calls, median of `runs`.
+pub fn solid_cost(
+    particles: usize,
+    depth: u32,
+    kind: &'static str,
+    runs: usize,
+    steps: usize,
+    threads: usize,
+) -> Result<SolidRow, Error> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error(format!("cannot start worker threads: {e}")))?;
+    let src = Source {
+        file: "<bench ice cube>".into(),
+        text: ice_cube_scene(particles, depth, kind),
+    };
+    let resolved = src.resolve(crate::run::available_memory())?;
+    pool.install(|| {
+        let start = Instant::now();
+        let mut sim = scene::build(&resolved, &src)?;
+        let build_ms = start.elapsed().as_secs_f64() * 1e3;
+        let stats = sim.solid_stats();
+        let h = sim.params.support();
+        let (lo, hi) = (sim.params.container_min, sim.params.container_max);
+        let margin = floe_core::Vec3::splat(2.0 * h);
+        let mut grid = floe_core::neighbors::Grid::new(lo - margin, hi + margin, h);
+        grid.rebuild(&sim.particles.x);
+        let mut lists = floe_core::neighbors::NeighborLists::default();
+        lists.build(&sim.particles.x, &grid, &sim.particles.x, h, true);
+        let v0 = sim.particles.v.clone();
+        let mut contact = floe_core::contact::Scratch::default();
+        let mut out = floe_core::shape_matching::Scratch::default();
+        let mut samples = Vec::new();
+        for _ in 0..runs.max(1) {
+            let t = Instant::now();
+            for _ in 0..steps {
+                let contacts = floe_core::shape_matching::Contacts {
+                    boundary: &sim.boundary,
+                    neighbours: &lists,
+                    scratch: &mut contact,
+                };
+                floe_core::shape_matching::solve(
+                    &sim.particles,
+                    &mut sim.solid,
+                    &sim.params,
+                    &v0,
+                    None,
+                    contacts,
+                    &mut out,
+                    sim.params.solid_substep,
+                );
+            }
+            samples.push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
+        }
+        Ok(SolidRow {
+            particles: sim.particles.len(),
+            depth,
+            kind,
+            clusters: stats.clusters,
+            mean_cluster_size: stats.mean_cluster_size,
+            build_ms,
+            ms_per_step: median(samples),
+            cantilever_sag: cantilever_sag(depth, kind, 0.004)?,
+        })
+    })
+}
+
+/// A cantilever: a 0.3 × 0.06 × 0.06 m beam of ice (15 × 3 × 3 particles)
+/// clamped over its first 0.05 m, in zero gravity (the load is applied by
+/// [`cantilever_sag`]), clusters of depth `depth` and minimum size 4 (so
+/// that the depth, not the minimum, sets the clusters), of `kind`.
+pub fn cantilever_scene(depth: u32, kind: &str, dt_max: f64) -> String {
+    format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+dt_max = {dt_max}
+gravity = [0.0, 0.0, 0.0]
+[materials.water]
+cluster_depth = {depth}
+cluster_min = 4
+cluster_max = 1000
+clusters = "{kind}"
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.6, 0.2]
+[[solid]]
+box = {{ min = [0.0, 0.4, 0.06], max = [0.3, 0.46, 0.12] }}
+pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.05, 0.5, 0.2] }}
+"#
+    )
+}
+
+/// Tip deflection (m) of [`cantilever_scene`] under gravity ramped up over
+/// 2 s (slowly against the beam's own period, so that it bends
+/// quasi-statically) and held for 1 s more, averaged over that last second.
+pub fn cantilever_sag(depth: u32, kind: &str, dt_max: f64) -> Result<f64, Error> {
+    let src = Source {
+        file: "<cantilever>".into(),
+        text: cantilever_scene(depth, kind, dt_max),
+    };
+    let mut sim = scene::build(&src.resolve(crate::run::available_memory())?, &src)?;
+    let p = &sim.particles;
+    let x_tip = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
+    let tip: Vec<u32> = (0..p.len())
+        .filter(|&i| p.x[i].x > x_tip - 1e-4)
+        .map(|i| p.id[i])
+        .collect();
+    let height = |sim: &Simulation| {
+        let p = &sim.particles;
+        let ys: Vec<f32> = (0..p.len())
+            .filter(|&i| tip.contains(&p.id[i]))
+            .map(|i| p.x[i].y)
+            .collect();
+        ys.iter().sum::<f32>() as f64 / ys.len() as f64
+    };
+    let start = height(&sim);
+    let ramp = 40;
+    for k in 1..=ramp {
+        sim.params.gravity = floe_core::Vec3::new(0.0, -9.81 * k as f32 / ramp as f32, 0.0);
+        sim.advance(2.0 / ramp as f64);
+    }
+    let mut sum = 0.0;
+    for _ in 0..20 {
+        sim.advance(0.05);
+        sum += start - height(&sim);
+    }
+    Ok(sum / 20.0)
+}
+
+/// The shape-matching rows as a text table.
+pub fn solid_table(rows: &[SolidRow], threads: usize) -> String {
+    let mut s = format!(
+        "shape matching (one 2 ms sub-step, contacts included; ice cube at rest), {threads} threads, median\n"
+    );
+    s.push_str("particles  n      kind  clusters/particle  mean size  build ms  ms/step  ns/particle  cantilever sag m\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{:>9}  {}  {:>8}  {:>17.2}  {:>9.1}  {:>8.0}  {:>7.2}  {:>11.0}  {:>16.4}\n",
+            r.particles,
+            r.depth,
+            r.kind,
+            r.clusters as f64 / r.particles as f64,
+            r.mean_cluster_size,
+            r.build_ms,
+            r.ms_per_step,
+            r.ms_per_step * 1e6 / r.particles as f64,
+            r.cantilever_sag
+        ));
+    }
+    s
+}

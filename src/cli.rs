@@ -152,6 +152,29 @@ pub fn main() -> i32 {
                     };
                     println!("{n:>9}  {threads:>7}  {ns:>20.1}");
                 }
+                println!();
+                let mut rows = Vec::new();
+                for &size in &opts.sizes {
+                    for kind in ["particle", "tet"] {
+                        for depth in 1..=4 {
+                            let steps = (200_000 / size.max(1)).clamp(3, 50);
+                            rows.push(bench::solid_cost(
+                                size,
+                                depth,
+                                kind,
+                                opts.runs,
+                                steps,
+                                opts.threads,
+                            )?);
+                        }
+                    }
+                }
+                let threads = if opts.threads == 0 {
+                    rayon::current_num_threads()
+                } else {
+                    opts.threads
+                };
+                print!("{}", bench::solid_table(&rows, threads));
                 Ok(())
             })()
         }

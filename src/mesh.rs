@@ -27,7 +27,8 @@ pub struct Mesh {
 impl Mesh {
     /// Read an `.obj` or `.ply` file.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let bytes =
+            std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -36,7 +37,9 @@ impl Mesh {
         let mesh = match ext.as_str() {
             "obj" => parse_obj(&String::from_utf8_lossy(&bytes)),
             "ply" => parse_ply(&bytes),
-            _ => Err(format!("unknown mesh format \".{ext}\": use an .obj or .ply file")),
+            _ => Err(format!(
+                "unknown mesh format \".{ext}\": use an .obj or .ply file"
+            )),
         }
         .map_err(|e| format!("{}: {e}", path.display()))?;
         if mesh.triangles.is_empty() {
@@ -156,7 +159,10 @@ fn parse_obj(text: &str) -> Result<Mesh, String> {
         let mut words = line.split_whitespace();
         match words.next() {
             Some("v") => {
-                let c: Vec<f32> = words.take(3).map(|w| w.parse().unwrap_or(f32::NAN)).collect();
+                let c: Vec<f32> = words
+                    .take(3)
+                    .map(|w| w.parse().unwrap_or(f32::NAN))
+                    .collect();
                 if c.len() < 3 || c.iter().any(|v| !v.is_finite()) {
                     return Err(format!("line {}: a vertex needs three numbers", n + 1));
                 }
@@ -204,7 +210,11 @@ fn ply_read(t: &str, b: &[u8], big: bool) -> f64 {
     macro_rules! get {
         ($ty:ty, $n:expr) => {{
             let a: [u8; $n] = b[..$n].try_into().unwrap();
-            (if big { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64
+            (if big {
+                <$ty>::from_be_bytes(a)
+            } else {
+                <$ty>::from_le_bytes(a)
+            }) as f64
         }};
     }
     match t {
@@ -246,14 +256,20 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
         match w.as_slice() {
             ["format", f, ..] => format = f,
             ["element", name, n] => {
-                let n = n.parse().map_err(|_| format!("bad element count \"{n}\""))?;
+                let n = n
+                    .parse()
+                    .map_err(|_| format!("bad element count \"{n}\""))?;
                 elements.push((name.to_string(), n, Vec::new()));
             }
             ["property", "list", c, t, name] => elements
                 .last_mut()
                 .ok_or("a property before any element")?
                 .2
-                .push(Property::List(c.to_string(), t.to_string(), name.to_string())),
+                .push(Property::List(
+                    c.to_string(),
+                    t.to_string(),
+                    name.to_string(),
+                )),
             ["property", t, name] => elements
                 .last_mut()
                 .ok_or("a property before any element")?
@@ -316,7 +332,8 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
                 if xyz.iter().any(|v| !v.is_finite()) {
                     return Err("a vertex lacks x, y or z".into());
                 }
-                m.vertices.push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32));
+                m.vertices
+                    .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32));
             }
         }
     }
@@ -332,7 +349,8 @@ mod tests {
     use super::*;
 
     /// A closed cube `[0, 1]³` as OBJ text.
-    pub(crate) const CUBE_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
+    pub(crate) const CUBE_OBJ: &str =
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
 f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
 
     #[test]
@@ -344,7 +362,9 @@ f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
         let pts = mesh.lattice_points(&lattice);
         // Points at -0.95 + 0.1 k inside [0, 1]: k = 10..=19 → 10 per axis.
         assert_eq!(pts.len(), 1000);
-        assert!(pts.iter().all(|p| p.cmpge(Vec3::ZERO).all() && p.cmple(Vec3::ONE).all()));
+        assert!(pts
+            .iter()
+            .all(|p| p.cmpge(Vec3::ZERO).all() && p.cmple(Vec3::ONE).all()));
         // The same cube written as ASCII PLY reads the same.
         let ply = "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n\
 0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n4 0 3 2 1\n4 4 5 6 7\n4 0 1 5 4\n4 1 2 6 5\n4 2 3 7 6\n4 3 0 4 7\n";

@@ -9,9 +9,9 @@
 //! into a [`floe_core::Simulation`]. The reference of every key, with units,
 //! is in README.md ("Scene files").
 
-use floe_core::sampling::Lattice;
 use crate::mesh::Mesh;
 use floe_core::clusters::ClusterLimits;
+use floe_core::sampling::Lattice;
 use floe_core::{
     Boundary, ClusterKind, ContainerShape, Coupling, DfsphParams, FluidMaterial, HeatMaterial,
     Params, Particles, Phase, PhaseBlend, PressureSolver, Simulation, SolidMaterial,
@@ -980,17 +980,33 @@ pub fn resolve(
         let at = |f| [Element("solid", k), Field(f)];
         let t = *b.temperature.get_or_insert(solidus - 10.0);
         if t < ABSOLUTE_ZERO || !t.is_finite() {
-            return Err(src.error(&at("temperature"), format!("temperature {t} °C is below absolute zero (−273.15 °C)")));
+            return Err(src.error(
+                &at("temperature"),
+                format!("temperature {t} °C is below absolute zero (−273.15 °C)"),
+            ));
         }
         if t > solidus {
             return Err(src.error(&at("temperature"), format!("a solid block starts at or below its material's melting point ({solidus} °C), got {t} °C: lower the temperature, or make it a [[liquid]] block")));
         }
-        if b.velocity.iter().chain(&b.angular_velocity).any(|v| !v.is_finite()) {
-            return Err(src.error(&at("velocity"), "velocity (m/s) and angular_velocity (rad/s) must be three finite numbers each"));
+        if b.velocity
+            .iter()
+            .chain(&b.angular_velocity)
+            .any(|v| !v.is_finite())
+        {
+            return Err(src.error(
+                &at("velocity"),
+                "velocity (m/s) and angular_velocity (rad/s) must be three finite numbers each",
+            ));
         }
         if let Some(p) = &b.pinned_region {
             if !Vec3::from(p.min).cmplt(Vec3::from(p.max)).all() {
-                return Err(src.error(&at("pinned_region"), format!("the pinned region needs min < max on every axis, got min {:?} max {:?}", p.min, p.max)));
+                return Err(src.error(
+                    &at("pinned_region"),
+                    format!(
+                        "the pinned region needs min < max on every axis, got min {:?} max {:?}",
+                        p.min, p.max
+                    ),
+                ));
             }
         }
         let shapes = b.shapes();
@@ -998,30 +1014,45 @@ pub fn resolve(
             let message = if shapes.is_empty() {
                 "the block needs a shape: box = { min, max }, sphere = { center, radius }, cylinder = { center, radius, height, axis } or mesh = { file }".to_string()
             } else {
-                format!("a block has one shape, this one has {}: keep one", shapes.join(" and "))
+                format!(
+                    "a block has one shape, this one has {}: keep one",
+                    shapes.join(" and ")
+                )
             };
             return Err(src.error(&[Element("solid", k)], message));
         }
         let (lo, hi) = solid_bounds(b, src).map_err(|m| src.error(&at(shapes[0]), m))?;
         if !lo.cmplt(hi).all() {
-            return Err(src.error(&at(shapes[0]), "the shape is empty: give it a positive size on every axis"));
+            return Err(src.error(
+                &at(shapes[0]),
+                "the shape is empty: give it a positive size on every axis",
+            ));
         }
         if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
             return Err(src.error(&at(shapes[0]), format!("the block ({lo}..{hi}) extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", c.min, c.max)));
         }
         let bound = lattice.count_bound(lo, hi);
         let cluster_max = scene.materials[&b.material].cluster_max.unwrap_or(64) as u64;
-        let per_particle = if scene.materials[&b.material].clusters.as_deref() == Some("tet") { 6 } else { 1 };
-        solid_bytes = solid_bytes.saturating_add(bound.saturating_mul(200 + per_particle * cluster_max * 40));
+        let per_particle = if scene.materials[&b.material].clusters.as_deref() == Some("tet") {
+            6
+        } else {
+            1
+        };
+        solid_bytes =
+            solid_bytes.saturating_add(bound.saturating_mul(200 + per_particle * cluster_max * 40));
         total = total.saturating_add(bound);
         if bound < 50_000_000 {
-            let points = sample_solid(b, &lattice, src).map_err(|m| src.error(&at(shapes[0]), m))?;
+            let points =
+                sample_solid(b, &lattice, src).map_err(|m| src.error(&at(shapes[0]), m))?;
             if points.is_empty() {
                 return Err(src.error(&[Element("solid", k)], format!("the block gets no particles at particle_radius = {r} m (spacing {spacing} m): make it at least one spacing wide on every axis or decrease particle_radius")));
             }
             if let Some(p) = &b.pinned_region {
                 let (plo, phi) = (Vec3::from(p.min), Vec3::from(p.max));
-                if !points.iter().any(|x| x.cmpge(plo).all() && x.cmple(phi).all()) {
+                if !points
+                    .iter()
+                    .any(|x| x.cmpge(plo).all() && x.cmple(phi).all())
+                {
                     return Err(src.error(&at("pinned_region"), "the pinned region holds none of the block's particles: move it over the part to hold"));
                 }
             }
@@ -1123,10 +1154,15 @@ fn mesh_path(src: &Source, file: &str) -> PathBuf {
 /// A mesh block's mesh, read, checked closed and placed.
 fn load_mesh(m: &MeshShape, src: &Source) -> Result<Mesh, String> {
     if !(m.scale > 0.0 && m.scale.is_finite()) || m.offset.iter().any(|v| !v.is_finite()) {
-        return Err(format!("mesh scale must be positive and offset finite, got scale {} offset {:?}", m.scale, m.offset));
+        return Err(format!(
+            "mesh scale must be positive and offset finite, got scale {} offset {:?}",
+            m.scale, m.offset
+        ));
     }
     let path = mesh_path(src, &m.file);
-    let mut mesh = Mesh::load(&path).map_err(|e| format!("{e} (check mesh.file; a relative path is relative to the scene file)"))?;
+    let mut mesh = Mesh::load(&path).map_err(|e| {
+        format!("{e} (check mesh.file; a relative path is relative to the scene file)")
+    })?;
     let open = mesh.open_edges();
     if open > 0 {
         return Err(format!("{}: the mesh is not closed ({open} edges do not belong to exactly two faces): a solid needs a watertight surface; close its holes in a mesh editor", path.display()));
@@ -1141,15 +1177,18 @@ fn solid_bounds(b: &SolidBlock, src: &Source) -> Result<(Vec3, Vec3), String> {
         return Ok((Vec3::from(bx.min), Vec3::from(bx.max)));
     }
     if let Some(sp) = &b.sphere {
-        if !(sp.radius > 0.0) {
-            return Err(format!("the sphere's radius must be positive (m), got {}", sp.radius));
+        if sp.radius.is_nan() || sp.radius <= 0.0 {
+            return Err(format!(
+                "the sphere's radius must be positive (m), got {}",
+                sp.radius
+            ));
         }
         let c = Vec3::from(sp.center);
         return Ok((c - Vec3::splat(sp.radius), c + Vec3::splat(sp.radius)));
     }
     if let Some(cy) = &b.cylinder {
         let axis = Vec3::from(cy.axis);
-        if !(cy.radius > 0.0 && cy.height > 0.0) || !(axis.length() > 0.0) {
+        if !(cy.radius > 0.0 && cy.height > 0.0 && axis.length() > 0.0) {
             return Err(format!("the cylinder needs a positive radius and height (m) and a non-zero axis, got radius {} height {} axis {:?}", cy.radius, cy.height, cy.axis));
         }
         let a = axis.normalize() * (0.5 * cy.height);
@@ -1266,7 +1305,10 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
     for (key, v) in [("damping", m.damping), ("friction", m.friction)] {
         let v = v.unwrap_or(f64::NAN);
         if !(v >= 0.0 && v.is_finite()) {
-            return Err(src.error(&at(key), format!("{key} of material \"{name}\" must be zero or positive, got {v}")));
+            return Err(src.error(
+                &at(key),
+                format!("{key} of material \"{name}\" must be zero or positive, got {v}"),
+            ));
         }
     }
     let stiffness = m.stiffness.unwrap_or(f64::NAN);
@@ -1461,7 +1503,9 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
         let (v, w) = (Vec3::from(b.velocity), Vec3::from(b.angular_velocity));
         let first = particles.len() as u32;
         let temperature = b.temperature.unwrap_or(-10.0);
-        let region = b.pinned_region.map(|p| (Vec3::from(p.min), Vec3::from(p.max)));
+        let region = b
+            .pinned_region
+            .map(|p| (Vec3::from(p.min), Vec3::from(p.max)));
         for p in kept {
             particles.push(
                 p,
@@ -1473,7 +1517,8 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
                 temperature,
                 Phase::Solid,
             );
-            let held = b.pinned || region.is_some_and(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all());
+            let held =
+                b.pinned || region.is_some_and(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all());
             *particles.pinned.last_mut().unwrap() = held;
         }
         tets.extend(

@@ -9,7 +9,7 @@ for path in (f"{out}/frames/frame_00001.vtu", f"{out}/frames/frame_00001.ply"):
     mesh = meshio.read(path)
     assert mesh.points.shape == (n, 3), (path, mesh.points.shape)
     data = mesh.point_data
-    for key in ("density", "pressure", "temperature", "latent_fraction", "phase", "id"):
+    for key in ("density", "pressure", "temperature", "latent_fraction", "phase", "id", "beta"):
         assert key in data, (path, key, list(data))
     assert sorted(int(i) for i in data["id"].ravel()) == list(range(n)), path
     assert abs(float(data["temperature"].mean()) - 35.0) < 0.01, path  # air cools it a little

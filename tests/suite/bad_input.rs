@@ -146,11 +146,7 @@ fn a_scene_too_large_for_the_memory_is_refused_before_allocating() {
     check(
         &text,
         Some(2),
-        &[
-            "1000000000 particles",
-            "GiB",
-            "increase particle_radius",
-        ],
+        &["1000000000 particles", "GiB", "increase particle_radius"],
     );
 }
 
@@ -184,17 +180,26 @@ fn bad_solid_blocks_say_what_to_fix() {
         &["melting point", "lower the temperature"],
     );
     check(
-        &with_solid(&format!("{cube}\nsphere = {{ center = [0.4, 0.1, 0.1], radius = 0.05 }}"), ""),
+        &with_solid(
+            &format!("{cube}\nsphere = {{ center = [0.4, 0.1, 0.1], radius = 0.05 }}"),
+            "",
+        ),
         Some(15),
         &["one shape", "box and sphere"],
     );
     check(
-        &with_solid("cylinder = { center = [0.4, 0.1, 0.1], radius = 0.0, height = 0.1 }", ""),
+        &with_solid(
+            "cylinder = { center = [0.4, 0.1, 0.1], radius = 0.0, height = 0.1 }",
+            "",
+        ),
         Some(16),
         &["positive radius"],
     );
     check(
-        &with_solid(&format!("{cube}\npinned_region = {{ min = [0.0, 0.5, 0.0], max = [0.1, 0.6, 0.1] }}"), ""),
+        &with_solid(
+            &format!("{cube}\npinned_region = {{ min = [0.0, 0.5, 0.0], max = [0.1, 0.6, 0.1] }}"),
+            "",
+        ),
         Some(17),
         &["pinned region holds none"],
     );
@@ -210,14 +215,16 @@ fn overlapping_solids_are_refused_and_liquid_fills_around_them() {
         text,
     };
     let resolved = src.resolve(16 << 30).unwrap();
-    let err = floe::scene::build(&resolved, &src).err().expect("overlap refused");
-    assert!(err.to_string().contains("overlaps [[solid]] block 1"), "{err}");
+    let err = floe::scene::build(&resolved, &src)
+        .err()
+        .expect("overlap refused");
+    assert!(
+        err.to_string().contains("overlaps [[solid]] block 1"),
+        "{err}"
+    );
     assert_eq!(err.line, Some(18), "{err}");
     // A liquid block over a solid fills around it.
-    let text = with_solid(a, "").replace(
-        "max = [0.2, 0.3, 0.4] }",
-        "max = [0.6, 0.3, 0.4] }",
-    );
+    let text = with_solid(a, "").replace("max = [0.2, 0.3, 0.4] }", "max = [0.6, 0.3, 0.4] }");
     let src = Source {
         file: "ok.toml".into(),
         text,
@@ -231,20 +238,44 @@ fn overlapping_solids_are_refused_and_liquid_fills_around_them() {
 fn bad_mesh_files_name_the_file_and_the_fix() {
     let dir = scratch_dir("bad_meshes");
     let scene = |file: &str| {
-        let text = with_solid(&format!("mesh = {{ file = \"{file}\", scale = 0.2, offset = [0.3, 0.0, 0.0] }}"), "");
+        let text = with_solid(
+            &format!("mesh = {{ file = \"{file}\", scale = 0.2, offset = [0.3, 0.0, 0.0] }}"),
+            "",
+        );
         let path = dir.join("scene.toml");
         std::fs::write(&path, &text).unwrap();
         Source::read(&path).unwrap().resolve(16 << 30)
     };
     let cube = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n";
-    let faces = ["f 1 4 3 2", "f 5 6 7 8", "f 1 2 6 5", "f 2 3 7 6", "f 3 4 8 7", "f 4 1 5 8"];
-    std::fs::write(dir.join("cube.obj"), format!("{cube}{}\n", faces.join("\n"))).unwrap();
+    let faces = [
+        "f 1 4 3 2",
+        "f 5 6 7 8",
+        "f 1 2 6 5",
+        "f 2 3 7 6",
+        "f 3 4 8 7",
+        "f 4 1 5 8",
+    ];
+    std::fs::write(
+        dir.join("cube.obj"),
+        format!("{cube}{}\n", faces.join("\n")),
+    )
+    .unwrap();
     scene("cube.obj").expect("a closed cube mesh is good");
     let err = scene("missing.obj").unwrap_err().to_string();
-    assert!(err.contains("missing.obj") && err.contains("cannot read"), "{err}");
-    std::fs::write(dir.join("open.obj"), format!("{cube}{}\n", faces[..5].join("\n"))).unwrap();
+    assert!(
+        err.contains("missing.obj") && err.contains("cannot read"),
+        "{err}"
+    );
+    std::fs::write(
+        dir.join("open.obj"),
+        format!("{cube}{}\n", faces[..5].join("\n")),
+    )
+    .unwrap();
     let err = scene("open.obj").unwrap_err().to_string();
-    assert!(err.contains("not closed") && err.contains("open.obj"), "{err}");
+    assert!(
+        err.contains("not closed") && err.contains("open.obj"),
+        "{err}"
+    );
     std::fs::write(dir.join("junk.obj"), "v 0 0\nf 1 2 3\n").unwrap();
     let err = scene("junk.obj").unwrap_err().to_string();
     assert!(err.contains("line 1") && err.contains("junk.obj"), "{err}");
@@ -252,7 +283,10 @@ fn bad_mesh_files_name_the_file_and_the_fix() {
     let tiny = format!("{}{}\n", cube.replace(" 1", " 0.01"), faces.join("\n"));
     std::fs::write(dir.join("tiny.obj"), tiny).unwrap();
     let err = scene("tiny.obj").unwrap_err().to_string();
-    assert!(err.contains("no interior") || err.contains("no particles"), "{err}");
+    assert!(
+        err.contains("no interior") || err.contains("no particles"),
+        "{err}"
+    );
 }
 
 fn floe(args: &[&str], dir: &std::path::Path) -> std::process::Output {

@@ -121,7 +121,7 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
     let header_end = ply.windows(10).position(|w| w == b"end_header").unwrap() + 11;
     let header = String::from_utf8_lossy(&ply[..header_end]);
     assert!(header.contains(&format!("element vertex {n}")));
-    assert_eq!(ply.len() - header_end, n * (8 * 4 + 8 + 8 + 1 + 4));
+    assert_eq!(ply.len() - header_end, n * (8 * 4 + 8 + 8 + 1 + 4 + 4));
 
     // stats.jsonl: one object per frame with every documented key.
     let stats = std::fs::read_to_string(out.join("stats.jsonl")).unwrap();

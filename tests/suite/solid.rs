@@ -21,62 +21,9 @@ fn momenta(sim: &Simulation) -> (Vec3, Vec3) {
     (lin.as_vec3(), ang.as_vec3())
 }
 
-/// A cantilever: a 0.3 × 0.06 × 0.06 m beam of ice (15 × 3 × 3 particles)
-/// clamped over its first 0.05 m, cluster depth `n`, minimum cluster size 4
-/// (so that `n`, not the minimum, sets the clusters).
-fn cantilever(n: u32, dt_max: f64) -> String {
-    format!(
-        r#"
-[simulation]
-particle_radius = 0.01
-dt_max = {dt_max}
-gravity = [0.0, 0.0, 0.0]
-[materials.water]
-cluster_depth = {n}
-cluster_min = 4
-cluster_max = 1000
-[container]
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.6, 0.2]
-[[solid]]
-box = {{ min = [0.0, 0.4, 0.06], max = [0.3, 0.46, 0.12] }}
-pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.05, 0.5, 0.2] }}
-"#
-    )
-}
-
-/// Tip deflection (m) of the cantilever under gravity ramped up over 2 s
-/// (slowly against the beam's own period, so that it bends quasi-statically)
-/// and held for 1 s more, averaged over that last second.
 fn sag(n: u32, dt_max: f64) -> f64 {
     with_threads(2, || {
-        let mut sim = simulation(&cantilever(n, dt_max));
-        let p = &sim.particles;
-        let x_tip = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
-        let tip: Vec<u32> = (0..p.len())
-            .filter(|&i| p.x[i].x > x_tip - 1e-4)
-            .map(|i| p.id[i])
-            .collect();
-        let height = |sim: &Simulation| {
-            let p = &sim.particles;
-            let ys: Vec<f32> = (0..p.len())
-                .filter(|&i| tip.contains(&p.id[i]))
-                .map(|i| p.x[i].y)
-                .collect();
-            ys.iter().sum::<f32>() as f64 / ys.len() as f64
-        };
-        let start = height(&sim);
-        let steps = 40;
-        for k in 1..=steps {
-            sim.params.gravity = Vec3::new(0.0, -9.81 * k as f32 / steps as f32, 0.0);
-            sim.advance(2.0 / steps as f64);
-        }
-        let mut sum = 0.0;
-        for _ in 0..20 {
-            sim.advance(0.05);
-            sum += start - height(&sim);
-        }
-        sum / 20.0
+        floe::bench::cantilever_sag(n, "particle", dt_max).unwrap()
     })
 }
 
@@ -244,14 +191,23 @@ box = { min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }
         // f32 round-off: Σ m |Δv| and Σ m |x × Δv|.
         let p = &sim.particles;
         let (mut moved, mut turned) = (0.0f32, 0.0f32);
-        for i in 0..p.len() {
-            let dv = p.v[i] - v0[i];
+        for (i, before) in v0.iter().enumerate() {
+            let dv = p.v[i] - *before;
             moved += p.mass[i] * dv.length();
             turned += p.mass[i] * p.x[i].cross(dv).length();
         }
-        assert!(moved > 10.0 * p0.length(), "the step should reshape the cube");
-        assert!((p1 - p0).length() < 1e-5 * moved, "P {p0} → {p1} (moved {moved})");
-        assert!((l1 - l0).length() < 1e-5 * turned, "L {l0} → {l1} (turned {turned})");
+        assert!(
+            moved > 10.0 * p0.length(),
+            "the step should reshape the cube"
+        );
+        assert!(
+            (p1 - p0).length() < 1e-5 * moved,
+            "P {p0} → {p1} (moved {moved})"
+        );
+        assert!(
+            (l1 - l0).length() < 1e-5 * turned,
+            "L {l0} → {l1} (turned {turned})"
+        );
     });
 }
 
@@ -286,7 +242,9 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
                 assert!(
                     m.iter().all(|&j| (p.id[j as usize] < split) == side),
                     "cluster {k} spans both blocks: {:?}",
-                    m.iter().map(|&j| (p.id[j as usize], p.x[j as usize])).collect::<Vec<_>>()
+                    m.iter()
+                        .map(|&j| (p.id[j as usize], p.x[j as usize]))
+                        .collect::<Vec<_>>()
                 );
             }
         }
@@ -308,8 +266,15 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
                 slab_top = slab_top.max(p.x[i].y);
             }
         }
-        assert!(closest > 0.9 * d, "blocks interpenetrate: {closest} m apart");
-        assert!((cube_bottom - slab_top - d).abs() < 0.1 * d, "gap {}", cube_bottom - slab_top);
+        assert!(
+            closest > 0.9 * d,
+            "blocks interpenetrate: {closest} m apart"
+        );
+        assert!(
+            (cube_bottom - slab_top - d).abs() < 0.1 * d,
+            "gap {}",
+            cube_bottom - slab_top
+        );
         assert!(sim.measure().max_speed < 0.02);
     });
 }
@@ -345,14 +310,21 @@ temperature = 0.0
         // particles settle into the hollows between the ice's top particles
         // (0.71 d above them where four meet; measured 0.54 d), never
         // through the top layer.
-        assert!(lowest_water > slab_top + 0.4 * 0.02, "water sank to {lowest_water} m");
+        assert!(
+            lowest_water > slab_top + 0.4 * 0.02,
+            "water sank to {lowest_water} m"
+        );
         let ice_top = (0..p.len())
             .filter(|&i| is_ice(&sim, i))
             .map(|i| p.x[i].y)
             .fold(0.0f32, f32::max);
         assert!((ice_top - slab_top).abs() < 0.002, "ice top at {ice_top}");
         let m = sim.measure();
-        assert!(m.mean_density_error < 0.01, "density error {}", m.mean_density_error);
+        assert!(
+            m.mean_density_error < 0.01,
+            "density error {}",
+            m.mean_density_error
+        );
     });
 }
 
@@ -392,7 +364,10 @@ temperature = 5.0
         })
     };
     let (blend, p0, _) = ice_momentum("blend");
-    assert!(blend.abs() < 1e-5 * p0, "blend mode: the liquid does not push the solid ({blend})");
+    assert!(
+        blend.abs() < 1e-5 * p0,
+        "blend mode: the liquid does not push the solid ({blend})"
+    );
     let (coupled, p0, p1) = ice_momentum("coupled");
     // Coupled: the ice takes a good part of the water's momentum, and the
     // two together keep it (no wall is reached by t = 0.2 s).

@@ -109,7 +109,11 @@ pub fn grow(
             }
             Seed::Tet(t) => {
                 frontier.push(t);
-                tets[t as usize].iter().map(|&v| rest[v as usize]).sum::<Vec3>() * 0.25
+                tets[t as usize]
+                    .iter()
+                    .map(|&v| rest[v as usize])
+                    .sum::<Vec3>()
+                    * 0.25
             }
         };
         for &t in &frontier {
@@ -289,7 +293,9 @@ mod tests {
             assert!(cut.len() <= 20 && cut.len() >= 4);
             assert_eq!(cut, &full[..cut.len()]);
             if cut.len() < full.len() {
-                let d = |v: u32| (solid.rest[v as usize] - solid.rest[full[0] as usize]).length_squared();
+                let d = |v: u32| {
+                    (solid.rest[v as usize] - solid.rest[full[0] as usize]).length_squared()
+                };
                 let (last, next) = (d(cut[cut.len() - 1]), d(full[cut.len()]));
                 assert!(last != next || cut.len() == 4, "cluster {k} splits a shell");
             }

@@ -91,8 +91,8 @@ pub mod solid;
 pub mod sph;
 pub mod step;
 pub mod tetra;
-pub mod topology;
 pub mod timestep;
+pub mod topology;
 
 pub use boundary::{BodyKind, Boundary, ContainerShape, Side};
 pub use enthalpy::ThermalMaterial;

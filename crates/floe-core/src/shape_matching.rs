@@ -46,8 +46,8 @@ use crate::neighbors::NeighborLists;
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
-use rayon::prelude::*;
 use glam::{DMat3, DQuat, Mat3, Vec3};
+use rayon::prelude::*;
 
 /// Rotation iterations per match at most (warm-started, 1–3 are typical).
 const MAX_ROTATION_ITERATIONS: u32 = 20;
@@ -75,7 +75,6 @@ pub struct Scratch {
     pub v: Vec<Vec3>,
     frames: Vec<Frame>,
 }
-
 
 /// What the contact stage needs, to resolve contacts in every sub-step.
 pub struct Contacts<'a> {
@@ -206,7 +205,11 @@ fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame
             extract_rotation(&a, q, MAX_ROTATION_ITERATIONS);
             // A cluster on a line has a singular inertia: no spin then.
             let det = inertia.determinant();
-            let scale = inertia.to_cols_array().iter().map(|e| e.abs()).fold(0.0, f32::max);
+            let scale = inertia
+                .to_cols_array()
+                .iter()
+                .map(|e| e.abs())
+                .fold(0.0, f32::max);
             let spin = if det.abs() > 1e-6 * scale * scale * scale {
                 inertia.inverse() * momentum
             } else {
@@ -301,7 +304,11 @@ mod tests {
             let mut q = DQuat::IDENTITY;
             extract_rotation(&a, &mut q, 100);
             assert!(
-                close(DMat3::from_quat(q).as_mat3(), DMat3::from_quat(r0).as_mat3(), 1e-5),
+                close(
+                    DMat3::from_quat(q).as_mat3(),
+                    DMat3::from_quat(r0).as_mat3(),
+                    1e-5
+                ),
                 "angle {angle}"
             );
             // Warm-started from the answer, it stays there at once.
@@ -333,7 +340,11 @@ mod tests {
         let a = moment_matrix(&x, &rest, &m, c, c0);
         let mut q = DQuat::IDENTITY;
         extract_rotation(&a, &mut q, 200);
-        assert!(close(DMat3::from_quat(q).as_mat3(), DMat3::from_quat(r0).as_mat3(), 1e-5));
+        assert!(close(
+            DMat3::from_quat(q).as_mat3(),
+            DMat3::from_quat(r0).as_mat3(),
+            1e-5
+        ));
     }
 
     #[test]

@@ -6,8 +6,8 @@ use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
 use crate::solid::Solid;
-use crate::tetra::Tet;
 use crate::step::{self, StepReport, Workspace};
+use crate::tetra::Tet;
 use crate::{density, reduce, timestep};
 use glam::Vec3;
 

@@ -205,7 +205,9 @@ impl Solid {
             }
         }
         (0..particles)
-            .filter(|&i| !self.incidence.of(i).is_empty() && root(&mut parent, i as u32) == i as u32)
+            .filter(|&i| {
+                !self.incidence.of(i).is_empty() && root(&mut parent, i as u32) == i as u32
+            })
             .count()
     }
 }
@@ -253,7 +255,11 @@ mod tests {
         }
         // Weights of each particle sum to its mass over its clusters.
         for i in 0..p.len() {
-            let w: f32 = solid.owners(i).iter().map(|&e| solid.weight[e as usize]).sum();
+            let w: f32 = solid
+                .owners(i)
+                .iter()
+                .map(|&e| solid.weight[e as usize])
+                .sum();
             assert!((w - p.mass[i]).abs() < 1e-5);
         }
         // Reverse the particle order: the same tets and clusters by id.

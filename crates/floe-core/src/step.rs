@@ -144,9 +144,8 @@ pub fn step(
     if has_solid {
         ws.v_start.clone_from(&p.v);
         let blend = params.coupling == Coupling::Blend;
-        ws.rigid.extend(
-            (0..p.len()).map(|i| p.pinned[i] || (blend && p.beta[i] == 0.0)),
-        );
+        ws.rigid
+            .extend((0..p.len()).map(|i| p.pinned[i] || (blend && p.beta[i] == 0.0)));
     } else {
         ws.rigid.resize(p.len(), false);
     }

@@ -61,7 +61,10 @@ pub fn compute_factors(p: &Particles, pairs: Pairs, factor: &mut Vec<f32>) {
         let mut g = pairs.boundary_grad_sum[i];
         let mut s = 0.0;
         let r = pairs.fluid.range(i);
-        for (t, &j) in pairs.fluid_grad[r.clone()].iter().zip(&pairs.fluid.index[r]) {
+        for (t, &j) in pairs.fluid_grad[r.clone()]
+            .iter()
+            .zip(&pairs.fluid.index[r])
+        {
             g += *t;
             // A rigid neighbour does not move: like a boundary particle it
             // enters the first sum only.
