@@ -129,7 +129,7 @@ impl Default for SimulationSection {
             xsph: 0.02,
             wall_friction: WALL_FRICTION,
             max_steps_per_frame: 10_000,
-            coupling: "blend".into(),
+            coupling: "coupled".into(),
             solid_substep: 0.002,
         }
     }

@@ -285,6 +285,7 @@ fn water_rests_on_ice_in_blend_mode() {
     let text = r#"
 [simulation]
 particle_radius = 0.01
+coupling = "blend"
 [container]
 min = [0.0, 0.0, 0.0]
 max = [0.2, 0.4, 0.2]
@@ -373,4 +374,82 @@ temperature = 5.0
     // two together keep it (no wall is reached by t = 0.2 s).
     assert!(coupled > 0.2 * p0, "ice took {coupled} of {p0} N·s");
     assert!((p1 - p0).abs() < 0.05 * p0, "momentum {p0} → {p1}");
+}
+
+/// Median over lattice columns of the highest liquid particle (m).
+fn water_level(sim: &Simulation) -> f32 {
+    let p = &sim.particles;
+    let mut top = std::collections::HashMap::new();
+    for i in 0..p.len() {
+        if p.phase[i] == floe_core::Phase::Liquid {
+            let key = ((p.x[i].x / 0.02) as i32, (p.x[i].z / 0.02) as i32);
+            let e = top.entry(key).or_insert(0.0f32);
+            *e = e.max(p.x[i].y);
+        }
+    }
+    let mut v: Vec<f32> = top.into_values().collect();
+    v.sort_by(f32::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn an_ice_cube_dropped_into_water_sinks_keeps_its_shape_and_displaces_its_volume() {
+    // Coupled mode (the default): a 0.1 m cube (5³ particles) falls 0.1 m
+    // into a 0.1 m deep tank 0.3 × 0.2 m. Ice and water share one rest
+    // density here, so it sinks to the floor; the water then stands higher
+    // than in the same tank without the cube by the cube's volume over the
+    // tank's area (1.67 cm). The tank alone is the control: a free surface
+    // sampled on a lattice settles by a fraction of a spacing.
+    let tank = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.4, 0.2]
+[[liquid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
+"#;
+    let cube = "[[solid]]\nbox = { min = [0.1, 0.2, 0.06], max = [0.2, 0.3, 0.16] }\n";
+    with_threads(2, || {
+        let mut control = simulation(tank);
+        control.advance(2.0);
+        let mut sim = simulation(&format!("{tank}{cube}"));
+        let solid: Vec<bool> = sim
+            .particles
+            .phase
+            .iter()
+            .map(|&p| p == floe_core::Phase::Solid)
+            .collect();
+        let ice0: Vec<Vec3> = (0..solid.len())
+            .filter(|&i| solid[i])
+            .map(|i| sim.particles.x[i])
+            .collect();
+        let mut clamped = 0;
+        for _ in 0..20 {
+            clamped += sim.advance(0.1).clamped;
+            assert!(sim.measure().max_speed.is_finite());
+        }
+        assert_eq!(clamped, 0, "particles pushed against the container guard");
+        let p = &sim.particles;
+        let mut ice: Vec<(u32, Vec3)> = (0..p.len())
+            .filter(|&i| solid[p.id[i] as usize])
+            .map(|i| (p.id[i], p.x[i]))
+            .collect();
+        ice.sort_by_key(|e| e.0);
+        let ice: Vec<Vec3> = ice.into_iter().map(|e| e.1).collect();
+        let err = rigid_fit_error(&ice0, &ice);
+        assert!(err < 0.05 * 0.1, "the cube deformed by {err} m");
+        let low = ice.iter().map(|x| x.y).fold(f32::INFINITY, f32::min);
+        assert!(
+            low < 0.03,
+            "the cube did not sink: lowest particle at {low} m"
+        );
+        let rise = water_level(&sim) - water_level(&control);
+        eprintln!("water level rise over the control: {rise} m; cube shape error {err} m");
+        assert!(
+            (rise - 0.0167).abs() < 0.005,
+            "water stands {rise} m above the control, displaced volume says 0.0167 m"
+        );
+        assert!(sim.measure().mean_density_error < 0.01);
+    });
 }

@@ -5,8 +5,7 @@
 //! velocities are already the end-of-step ones). With a solid, each
 //! particle blends the two results from the same start state by its weight
 //! β (paper eqs. (2)(3)): `v = β v_SPH + (1 − β) v_SM`,
-//! `x = β (x + Δt v_SPH) + (1 − β) x_SM`. In coupled mode the same formula
-//! applies, `x_SM`/`v_SM` having started from the SPH result.
+//! `x = β (x + Δt v_SPH) + (1 − β) x_SM`, in both coupling modes.
 //!
 //! The guard is a safety net, not the boundary model: boundary particles keep
 //! the liquid in. A particle whose centre would pass the container's wall

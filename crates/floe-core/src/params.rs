@@ -87,8 +87,12 @@ pub enum Coupling {
     /// per particle by β. The solid pushes the liquid; the liquid does not
     /// push the solid.
     Blend,
-    /// Every particle goes through SPH as if liquid; shape matching starts
-    /// from that result, so the liquid pushes the solid too.
+    /// The liquid pushes the solid too: the solid is a moving boundary in
+    /// the pressure solve, as in blend mode, and its particles take the
+    /// reaction of the liquid's pressure on them into shape matching
+    /// (two-way coupling in the manner of Akinci et al. 2012). The paper's
+    /// literal coupled mode (solid particles solved as liquid, shape
+    /// matching from that result) blew up when an ice cube fell into water.
     Coupled,
 }
 

@@ -34,8 +34,13 @@
 //! steps). `k_d = 1 − e^{−ζ δ}` turns the material's damping rate `ζ` (1/s)
 //! into the same damping per second at any `δ`.
 //!
-//! `a` is gravity in blend mode; in coupled mode shape matching starts from
-//! the SPH result, `a = (v_SPH − v)/Δt`. Pinned particles stay put.
+//! `a` is gravity, plus in coupled mode the liquid's pressure force
+//! ([`crate::sph::solid_forces`]) taken by each cluster as a rigid body
+//! (force and torque over its weights and inertia) and averaged like the
+//! goals: the force the liquid puts on a few surface particles (large where
+//! water is squeezed under a sinking cube) moves whole clusters instead of
+//! flinging those particles out, and momentum is still exchanged exactly.
+//! Pinned particles stay put.
 //!
 //! Reads: positions, start velocities, masses, materials, the solid.
 //! Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]) and the warm-start rotations.
@@ -64,6 +69,10 @@ struct Frame {
     centre: Vec3,
     velocity: Vec3,
     spin: Vec3,
+    /// Coupled mode: the cluster's rigid response to the liquid's force,
+    /// linear (m/s²) and angular (rad/s²).
+    push: Vec3,
+    twist: Vec3,
 }
 
 /// The stage's result and scratch.
@@ -84,8 +93,8 @@ pub struct Contacts<'a> {
 }
 
 /// Shape matching over a step of length `dt` from positions `p.x` and
-/// velocities `v0`; `v_sph` is the SPH result in coupled mode (None in blend
-/// mode). Contacts are resolved after every sub-step, so a resting solid
+/// velocities `v0`; `liquid` is the acceleration (m/s²) the liquid gives
+/// each particle in coupled mode (None in blend mode). Contacts are resolved after every sub-step, so a resting solid
 /// has a static equilibrium. Leaves `x_SM`, `v_SM` in `s`.
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -93,7 +102,7 @@ pub fn solve(
     solid: &mut Solid,
     params: &Params,
     v0: &[Vec3],
-    v_sph: Option<&[Vec3]>,
+    liquid: Option<&[Vec3]>,
     contacts: Contacts,
     s: &mut Scratch,
     dt: f32,
@@ -111,7 +120,7 @@ pub fn solve(
     let scale = (delta / tau).powi(2);
     s.frames.resize(solid.clusters.len(), Frame::default());
     for _ in 0..k as u32 {
-        match_clusters(solid, &s.x, &s.v, &mut s.frames);
+        match_clusters(solid, &s.x, &s.v, liquid, &mut s.frames);
         let frames = &s.frames;
         let solid = &*solid;
         s.x.par_iter_mut()
@@ -128,22 +137,20 @@ pub fn solve(
                     return;
                 }
                 // The gap g − x to the goal and the rigid velocity u, averaged.
-                let (mut gap, mut u) = (Vec3::ZERO, Vec3::ZERO);
+                let (mut gap, mut u, mut push) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
                 for &e in owners {
                     let f = &frames[solid.member_cluster[e as usize] as usize];
                     let rel = (*x - f.origin) - f.centre;
                     gap += f.rotation * solid.rest_offset[e as usize] - rel;
                     u += f.velocity + f.spin.cross(rel);
+                    push += f.push + f.twist.cross(rel);
                 }
                 let inv = 1.0 / owners.len() as f32;
-                let (gap, u) = (gap * inv, u * inv);
+                let (gap, u, push) = (gap * inv, u * inv, push * inv);
                 let m = &params.solids[p.material[i] as usize];
                 let alpha = m.stiffness * scale;
                 let damp = 1.0 - (-m.damping * delta).exp();
-                let a = match v_sph {
-                    Some(vs) => (vs[i] - v0[i]) / dt,
-                    None => params.gravity,
-                };
+                let a = params.gravity + push;
                 *v += gap * (alpha / delta) + a * delta + (u - *v) * damp;
                 *x += *v * delta;
             });
@@ -161,7 +168,15 @@ pub fn solve(
 }
 
 /// Best rigid fit of every cluster to positions `x` and velocities `v`.
-fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame]) {
+/// With `liquid`, also the cluster's share of the liquid's force: the
+/// linear acceleration `Σ w a / Σ w` and angular acceleration `I⁻¹ Σ w r × a`.
+fn match_clusters(
+    solid: &mut Solid,
+    x: &[Vec3],
+    v: &[Vec3],
+    liquid: Option<&[Vec3]>,
+    frames: &mut [Frame],
+) {
     let Solid {
         clusters,
         rest_offset,
@@ -194,6 +209,7 @@ fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame
             let mut a = Mat3::ZERO;
             let mut momentum = Vec3::ZERO;
             let mut inertia = Mat3::ZERO;
+            let (mut force, mut torque) = (Vec3::ZERO, Vec3::ZERO);
             for ((&j, &wj), d) in members.iter().zip(w).zip(d0) {
                 let rel = x[j as usize] - origin - centre;
                 let wr = rel * wj;
@@ -201,6 +217,10 @@ fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame
                 momentum += wr.cross(v[j as usize] - velocity);
                 inertia += Mat3::from_diagonal(Vec3::splat(wr.dot(rel)))
                     - Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
+                if let Some(l) = liquid {
+                    force += l[j as usize] * wj;
+                    torque += wr.cross(l[j as usize]);
+                }
             }
             extract_rotation(&a, q, MAX_ROTATION_ITERATIONS);
             // A cluster on a line has a singular inertia: no spin then.
@@ -210,10 +230,11 @@ fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame
                 .iter()
                 .map(|e| e.abs())
                 .fold(0.0, f32::max);
-            let spin = if det.abs() > 1e-6 * scale * scale * scale {
-                inertia.inverse() * momentum
+            let (spin, twist) = if det.abs() > 1e-6 * scale * scale * scale {
+                let inv = inertia.inverse();
+                (inv * momentum, inv * torque)
             } else {
-                Vec3::ZERO
+                (Vec3::ZERO, Vec3::ZERO)
             };
             *frame = Frame {
                 rotation: DMat3::from_quat(*q).as_mat3(),
@@ -221,6 +242,8 @@ fn match_clusters(solid: &mut Solid, x: &[Vec3], v: &[Vec3], frames: &mut [Frame
                 centre,
                 velocity,
                 spin,
+                push: force * inv_w,
+                twist,
             };
         });
 }

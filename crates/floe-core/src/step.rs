@@ -35,6 +35,8 @@ pub struct Workspace {
     pub rigid: Vec<bool>,
     /// Velocities at the start of the step (shape matching starts there).
     pub v_start: Vec<Vec3>,
+    /// Coupled mode: the liquid's force per unit mass on each solid particle.
+    pub liquid_force: Vec<Vec3>,
     /// Shape matching's result, `x_SM` and `v_SM`.
     pub shape_matching: shape_matching::Scratch,
     pub contact: contact::Scratch,
@@ -59,6 +61,7 @@ impl Workspace {
             body_force: vec![Vec3::ZERO; bodies],
             rigid: Vec::new(),
             v_start: Vec::new(),
+            liquid_force: Vec::new(),
             shape_matching: Default::default(),
             contact: Default::default(),
             morton_keys: Vec::new(),
@@ -138,14 +141,13 @@ pub fn step(
             ..Default::default()
         };
     }
-    // 5. SPH: non-pressure forces and the pressure solve give v_SPH. In
-    // blend mode, β = 0 solid particles are moving boundary samples.
+    // 5. SPH: non-pressure forces and the pressure solve give v_SPH; β = 0
+    // solid particles are moving boundary samples in it.
     ws.rigid.clear();
     if has_solid {
         ws.v_start.clone_from(&p.v);
-        let blend = params.coupling == Coupling::Blend;
         ws.rigid
-            .extend((0..p.len()).map(|i| p.pinned[i] || (blend && p.beta[i] == 0.0)));
+            .extend((0..p.len()).map(|i| p.pinned[i] || p.beta[i] == 0.0));
     } else {
         ws.rigid.resize(p.len(), false);
     }
@@ -162,17 +164,22 @@ pub fn step(
     };
     let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
     sph::boundary_forces(p, params, pairs, &mut ws.body_force);
-    // 6. Shape matching from the same start state (blend mode) or from the
-    // SPH result (coupled mode) gives v_SM and x_SM.
+    // 6. Shape matching from the same start state gives v_SM and x_SM; in
+    // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
     if has_solid {
-        let v_sph = (params.coupling == Coupling::Coupled).then_some(&p.v[..]);
+        let liquid = if params.coupling == Coupling::Coupled {
+            sph::solid_forces(p, params, pairs, &mut ws.liquid_force);
+            Some(&ws.liquid_force[..])
+        } else {
+            None
+        };
         let contact = shape_matching::Contacts {
             boundary,
             neighbours: &ws.fluid,
             scratch: &mut ws.contact,
         };
-        shape_matching::solve(p, solid, params, &ws.v_start, v_sph, contact, sm, dt);
+        shape_matching::solve(p, solid, params, &ws.v_start, liquid, contact, sm, dt);
     }
     // 7. Blend the two motions and integrate, guard the container; then the
     // solid's contacts.

@@ -105,6 +105,50 @@ pub(crate) fn rest_density(p: &Particles, params: &Params, i: usize) -> f32 {
     params.materials[p.material[i] as usize].density
 }
 
+/// The liquid's pressure force per unit mass (m/s²) on every moving
+/// boundary sample (`Pairs::rigid`, not pinned) in this step: the reaction
+/// of the boundary term in each liquid neighbour's pressure acceleration,
+/// `a_j = −Σ_i k_i (ρ₀_j/ρ₀_i) V_i ∇W_ji` with `k_i` as in
+/// [`boundary_forces`] (so the momentum the liquid loses to a solid is what
+/// the solid gains). Gathered per solid particle over its own neighbour
+/// row, so it is deterministic. Zero for every other particle.
+pub fn solid_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut Vec<Vec3>) {
+    use rayon::prelude::*;
+    out.resize(p.len(), Vec3::ZERO);
+    out.par_iter_mut().enumerate().for_each(|(j, a)| {
+        *a = Vec3::ZERO;
+        if !pairs.rigid[j] || p.pinned[j] {
+            return;
+        }
+        let rho_j = rest_density(p, params, j);
+        let r = pairs.fluid.range(j);
+        for (g, &i) in pairs.fluid_grad[r.clone()]
+            .iter()
+            .zip(&pairs.fluid.index[r])
+        {
+            let i = i as usize;
+            if pairs.rigid[i] {
+                continue;
+            }
+            let k = stiffness(p, params, i);
+            *a -= *g * (k * rho_j / rest_density(p, params, i));
+        }
+    });
+}
+
+/// `k_i` of particle `i`: the factor of its pressure acceleration's
+/// boundary term (`a_i = −k_i Σ_b V_b ∇W_ib`).
+#[inline]
+fn stiffness(p: &Particles, params: &Params, i: usize) -> f32 {
+    match params.solver {
+        PressureSolver::Dfsph(_) => p.kappa_density[i] + p.kappa_divergence[i],
+        PressureSolver::Wcsph(_) => {
+            wcsph::BOUNDARY_MIRROR * rest_density(p, params, i) * p.pressure[i]
+                / (p.density[i] * p.density[i])
+        }
+    }
+}
+
 /// Force (N) the liquid exerted on each boundary body in the last step,
 /// added into `out` (indexed by body): the reaction `m_i k_i V_b ∇W_ib` of
 /// the boundary term of each solver's pressure acceleration, with the
@@ -113,13 +157,7 @@ pub(crate) fn rest_density(p: &Particles, params: &Params, i: usize) -> f32 {
 pub fn boundary_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut [Vec3]) {
     out.fill(Vec3::ZERO);
     for i in 0..p.len() {
-        let k = match params.solver {
-            PressureSolver::Dfsph(_) => p.kappa_density[i] + p.kappa_divergence[i],
-            PressureSolver::Wcsph(_) => {
-                wcsph::BOUNDARY_MIRROR * rest_density(p, params, i) * p.pressure[i]
-                    / (p.density[i] * p.density[i])
-            }
-        };
+        let k = stiffness(p, params, i);
         if k == 0.0 {
             continue;
         }
