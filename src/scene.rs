@@ -244,6 +244,14 @@ pub struct MaterialSection {
     pub damping: Option<f64>,
     /// Coulomb friction coefficient of the solid on walls and other pieces.
     pub friction: Option<f64>,
+    /// 0 = rigid goals … 1 = volume-preserving linear goals.
+    pub linear_deformation: Option<f64>,
+    /// Plasticity: elastic strain at which the rest shape starts to creep.
+    pub plastic_yield: Option<f64>,
+    /// Plasticity: creep rate (1/s); 0 = elastic.
+    pub plastic_creep: Option<f64>,
+    /// Plasticity: largest plastic strain.
+    pub plastic_max: Option<f64>,
 }
 
 impl MaterialSection {
@@ -270,6 +278,10 @@ impl MaterialSection {
                 clusters: Some("particle".into()),
                 damping: Some(400.0),
                 friction: Some(0.5),
+                linear_deformation: Some(0.0),
+                plastic_yield: Some(0.0),
+                plastic_creep: Some(0.0),
+                plastic_max: Some(0.5),
             }),
             // A paraffin-like wax: softens between 48 and 62 °C.
             "wax" => Some(Self {
@@ -292,6 +304,11 @@ impl MaterialSection {
                 clusters: Some("particle".into()),
                 damping: Some(400.0),
                 friction: Some(0.5),
+                linear_deformation: Some(0.0),
+                // Soft wax keeps a dent: it creeps once strained by 5%.
+                plastic_yield: Some(0.05),
+                plastic_creep: Some(0.5),
+                plastic_max: Some(0.5),
             }),
             _ => None,
         }
@@ -320,7 +337,11 @@ impl MaterialSection {
             cluster_max,
             clusters,
             damping,
-            friction
+            friction,
+            linear_deformation,
+            plastic_yield,
+            plastic_creep,
+            plastic_max
         )
     }
 }
@@ -1302,7 +1323,26 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
             format!("clusters is \"particle\" (one per particle, the default) or \"tet\" (one per tetrahedron), got \"{kind}\""),
         ));
     }
-    for (key, v) in [("damping", m.damping), ("friction", m.friction)] {
+    let linear = m.linear_deformation.unwrap_or(f64::NAN);
+    if !(0.0..=1.0).contains(&linear) {
+        return Err(src.error(
+            &at("linear_deformation"),
+            format!("linear_deformation is in [0, 1] (0: rigid goals, 1: linear), got {linear}"),
+        ));
+    }
+    let plastic_max = m.plastic_max.unwrap_or(f64::NAN);
+    if !(plastic_max > 0.0 && plastic_max.is_finite()) {
+        return Err(src.error(
+            &at("plastic_max"),
+            format!("plastic_max is a strain, positive (0.5 is the default), got {plastic_max}"),
+        ));
+    }
+    for (key, v) in [
+        ("damping", m.damping),
+        ("friction", m.friction),
+        ("plastic_yield", m.plastic_yield),
+        ("plastic_creep", m.plastic_creep),
+    ] {
         let v = v.unwrap_or(f64::NAN);
         if !(v >= 0.0 && v.is_finite()) {
             return Err(src.error(
@@ -1431,6 +1471,10 @@ fn solid_material(m: &MaterialSection) -> SolidMaterial {
         },
         damping: m.damping.map_or(d.damping, |v| v as f32),
         friction: m.friction.map_or(d.friction, |v| v as f32),
+        linear: m.linear_deformation.map_or(d.linear, |v| v as f32),
+        plastic_yield: m.plastic_yield.map_or(d.plastic_yield, |v| v as f32),
+        plastic_creep: m.plastic_creep.map_or(d.plastic_creep, |v| v as f32),
+        plastic_max: m.plastic_max.map_or(d.plastic_max, |v| v as f32),
     }
 }
 

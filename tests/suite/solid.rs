@@ -453,3 +453,111 @@ box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
         assert!(sim.measure().mean_density_error < 0.01);
     });
 }
+
+#[test]
+fn linear_goals_follow_a_volume_preserving_stretch_and_rigid_goals_resist_it() {
+    let scene = |linear: f32| {
+        format!(
+            r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+[materials.water]
+linear_deformation = {linear}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[solid]]
+box = {{ min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }}
+"#
+        )
+    };
+    let speed_after_stretch = |linear: f32| {
+        with_threads(2, || {
+            let mut sim = simulation(&scene(linear));
+            // Stretch by 20% along x, squeeze along y: det = 1.
+            let c = Vec3::splat(0.3);
+            for x in &mut sim.particles.x {
+                let d = *x - c;
+                *x = c + Vec3::new(1.2 * d.x, d.y / 1.2, d.z);
+            }
+            sim.step(0.002);
+            sim.measure().max_speed
+        })
+    };
+    let rigid = speed_after_stretch(0.0);
+    let linear = speed_after_stretch(1.0);
+    assert!(
+        rigid > 0.5,
+        "rigid goals pull the stretch back: {rigid} m/s"
+    );
+    assert!(
+        linear < 1e-3 * rigid,
+        "linear goals accept it: {linear} m/s"
+    );
+}
+
+/// A 0.16 m cube sheared by 30% (`x += 0.3 y` about its centre), held so
+/// for 0.5 s (positions reset every 10 ms), then let go in zero gravity for
+/// 1 s, with extra material keys: the largest distance from a rigid copy of
+/// the original cube, while held and at the end.
+fn shear_and_release(material: &str) -> (f32, f32) {
+    let text = format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+[materials.water]
+{material}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[solid]]
+box = {{ min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }}
+"#
+    );
+    with_threads(2, || {
+        let mut sim = simulation(&text);
+        let x0 = by_id(&sim);
+        let c = Vec3::splat(0.3);
+        let held: Vec<Vec3> = sim
+            .particles
+            .x
+            .iter()
+            .map(|x| {
+                let d = *x - c;
+                c + Vec3::new(d.x + 0.3 * d.y, d.y, d.z)
+            })
+            .collect();
+        let ids = sim.particles.id.clone();
+        for _ in 0..50 {
+            // Hold: every particle back to its sheared place, at rest.
+            let p = &mut sim.particles;
+            for i in 0..p.len() {
+                let k = ids.iter().position(|&id| id == p.id[i]).unwrap();
+                p.x[i] = held[k];
+                p.v[i] = Vec3::ZERO;
+            }
+            sim.advance(0.01);
+        }
+        let sheared = rigid_fit_error(&x0, &held);
+        sim.advance(1.0);
+        (sheared, rigid_fit_error(&x0, &by_id(&sim)))
+    })
+}
+
+#[test]
+fn a_plastic_cube_keeps_a_shear_and_an_elastic_one_springs_back() {
+    let (sheared, elastic) = shear_and_release("");
+    let (_, plastic) =
+        shear_and_release("plastic_yield = 0.01\nplastic_creep = 20.0\nplastic_max = 1.0");
+    eprintln!("shear {sheared:.4} m; after 1 s: elastic {elastic:.4} m, plastic {plastic:.4} m");
+    assert!(
+        elastic < 0.1 * sheared,
+        "elastic cube kept {elastic} m of {sheared} m"
+    );
+    assert!(
+        plastic > 0.5 * sheared,
+        "plastic cube kept only {plastic} m of {sheared} m"
+    );
+}

@@ -61,6 +61,24 @@ pub struct SolidMaterial {
     /// Coulomb friction coefficient of solid particles against walls,
     /// obstacles and other solid pieces.
     pub friction: f32,
+    /// Blend β ∈ [0, 1] of the goals between the rotation (0) and the
+    /// volume-preserving linear fit of the cluster (1) [MHTG05 §4.3]: softer,
+    /// shearable solids. Linear goals do not conserve angular momentum.
+    pub linear: f32,
+    /// Plasticity [MHTG05 §4.4]: once a cluster's elastic strain
+    /// `‖Rᵀ A − I‖` exceeds `plastic_yield`, its rest shape creeps towards
+    /// the deformed one at `plastic_creep` (1/s), up to `plastic_max`
+    /// strain. `plastic_creep = 0`: elastic.
+    pub plastic_yield: f32,
+    pub plastic_creep: f32,
+    pub plastic_max: f32,
+}
+
+impl SolidMaterial {
+    /// True when the goals need the cluster's linear fit.
+    pub fn deforms(&self) -> bool {
+        self.linear > 0.0 || self.plastic_creep > 0.0
+    }
 }
 
 impl Default for SolidMaterial {
@@ -76,6 +94,10 @@ impl Default for SolidMaterial {
             blend: PhaseBlend::Binary,
             damping: 400.0,
             friction: 0.5,
+            linear: 0.0,
+            plastic_yield: 0.0,
+            plastic_creep: 0.0,
+            plastic_max: 0.5,
         }
     }
 }

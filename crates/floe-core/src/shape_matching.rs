@@ -60,7 +60,9 @@ const MAX_ROTATION_ITERATIONS: u32 = 20;
 /// One cluster's best rigid fit in the current sub-step.
 #[derive(Clone, Copy, Debug, Default)]
 struct Frame {
-    rotation: Mat3,
+    /// Rest offset → goal offset: the rotation `R`, or with linear goals or
+    /// plasticity `(β A' + (1 − β) R) S_p`.
+    goal: Mat3,
     /// The first member's position, and the centre relative to it: goals
     /// and gaps are formed in these small relative coordinates (absolute
     /// f32 positions round to 3·10⁻⁸ m at 0.3 m, a bias that made a
@@ -120,7 +122,7 @@ pub fn solve(
     let scale = (delta / tau).powi(2);
     s.frames.resize(solid.clusters.len(), Frame::default());
     for _ in 0..k as u32 {
-        match_clusters(solid, &s.x, &s.v, liquid, &mut s.frames);
+        match_clusters(solid, params, &s.x, &s.v, liquid, delta, &mut s.frames);
         let frames = &s.frames;
         let solid = &*solid;
         s.x.par_iter_mut()
@@ -141,7 +143,7 @@ pub fn solve(
                 for &e in owners {
                     let f = &frames[solid.member_cluster[e as usize] as usize];
                     let rel = (*x - f.origin) - f.centre;
-                    gap += f.rotation * solid.rest_offset[e as usize] - rel;
+                    gap += f.goal * solid.rest_offset[e as usize] - rel;
                     u += f.velocity + f.spin.cross(rel);
                     push += f.push + f.twist.cross(rel);
                 }
@@ -170,11 +172,14 @@ pub fn solve(
 /// Best rigid fit of every cluster to positions `x` and velocities `v`.
 /// With `liquid`, also the cluster's share of the liquid's force: the
 /// linear acceleration `Σ w a / Σ w` and angular acceleration `I⁻¹ Σ w r × a`.
+/// `delta` is the sub-step (s), for plastic creep.
 fn match_clusters(
     solid: &mut Solid,
+    params: &Params,
     x: &[Vec3],
     v: &[Vec3],
     liquid: Option<&[Vec3]>,
+    delta: f32,
     frames: &mut [Frame],
 ) {
     let Solid {
@@ -183,6 +188,9 @@ fn match_clusters(
         weight,
         total_weight,
         rotation,
+        plastic,
+        rest_moment_inv,
+        cluster_material,
         ..
     } = solid;
     let (clusters, rest_offset, weight, total_weight) =
@@ -190,9 +198,10 @@ fn match_clusters(
     frames
         .par_iter_mut()
         .zip(rotation.par_iter_mut())
+        .zip(plastic.par_iter_mut())
         .enumerate()
         .with_min_len(64)
-        .for_each(|(c, (frame, q))| {
+        .for_each(|(c, ((frame, q), sp))| {
             let r = clusters.offsets[c] as usize..clusters.offsets[c + 1] as usize;
             let members = &clusters.members[r.clone()];
             let w = &weight[r.clone()];
@@ -222,7 +231,17 @@ fn match_clusters(
                     torque += wr.cross(l[j as usize]);
                 }
             }
-            extract_rotation(&a, q, MAX_ROTATION_ITERATIONS);
+            let m = &params.solids[cluster_material[c] as usize];
+            let deforms = m.deforms();
+            // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
+            let a_plastic = if deforms { a * sp.transpose() } else { a };
+            extract_rotation(&a_plastic, q, MAX_ROTATION_ITERATIONS);
+            let r = DMat3::from_quat(*q).as_mat3();
+            let goal = if deforms {
+                deformed_goal(m, a, rest_moment_inv[c], r, sp, delta)
+            } else {
+                r
+            };
             // A cluster on a line has a singular inertia: no spin then.
             let det = inertia.determinant();
             let scale = inertia
@@ -237,7 +256,7 @@ fn match_clusters(
                 (Vec3::ZERO, Vec3::ZERO)
             };
             *frame = Frame {
-                rotation: DMat3::from_quat(*q).as_mat3(),
+                goal,
                 origin,
                 centre,
                 velocity,
@@ -246,6 +265,56 @@ fn match_clusters(
                 twist,
             };
         });
+}
+
+/// The goal map of a cluster with linear goals and/or plasticity
+/// [MHTG05 §4.3–4.4], updating its plastic state `sp`. `a` is the moment
+/// matrix against the original rest offsets, `aqq_inv` their `A_qq⁻¹`, `r`
+/// the rotation of the plastic shape.
+fn deformed_goal(
+    m: &crate::params::SolidMaterial,
+    a: Mat3,
+    aqq_inv: Mat3,
+    r: Mat3,
+    sp: &mut Mat3,
+    delta: f32,
+) -> Mat3 {
+    // The linear fit against the plastic rest shape: A A_qq⁻¹ S_p⁻¹.
+    let fit = a * aqq_inv * sp.inverse();
+    let det = fit.determinant();
+    let linear = if det > 1e-6 {
+        fit * det.powf(-1.0 / 3.0) // volume preserving
+    } else {
+        r
+    };
+    if m.plastic_creep > 0.0 {
+        let strain = r.transpose() * fit - Mat3::IDENTITY;
+        let size = strain
+            .to_cols_array()
+            .iter()
+            .map(|e| e * e)
+            .sum::<f32>()
+            .sqrt();
+        if size > m.plastic_yield {
+            let creep = (m.plastic_creep * delta).min(1.0);
+            let mut next = (Mat3::IDENTITY + strain * creep) * *sp;
+            let off = next - Mat3::IDENTITY;
+            let norm = off
+                .to_cols_array()
+                .iter()
+                .map(|e| e * e)
+                .sum::<f32>()
+                .sqrt();
+            if norm > m.plastic_max {
+                next = Mat3::IDENTITY + off * (m.plastic_max / norm);
+            }
+            let d = next.determinant();
+            if d > 1e-6 {
+                *sp = next * d.powf(-1.0 / 3.0);
+            }
+        }
+    }
+    (linear * m.linear + r * (1.0 - m.linear)) * *sp
 }
 
 /// Refine the rotation `q` towards the rotational part of `a`, in at most

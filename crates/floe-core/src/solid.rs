@@ -18,7 +18,7 @@ use crate::clusters::{self, Clusters, Seed};
 use crate::params::{ClusterKind, SolidMaterial};
 use crate::particles::Particles;
 use crate::tetra::{Incidence, Tet};
-use glam::{DQuat, Vec3};
+use glam::{DQuat, Mat3, Vec3};
 
 /// Tets, clusters and rest shapes of every solid in the scene.
 #[derive(Clone, Debug, Default)]
@@ -39,6 +39,13 @@ pub struct Solid {
     pub total_weight: Vec<f32>,
     /// Per cluster: the rotation of the last shape match (warm start).
     pub rotation: Vec<DQuat>,
+    /// Per cluster: its material (that of its first member).
+    pub cluster_material: Vec<u16>,
+    /// Per cluster: `A_qq⁻¹ = (Σ w d⁰ d⁰ᵀ)⁻¹` (identity when singular),
+    /// for linear goals and plasticity.
+    pub rest_moment_inv: Vec<Mat3>,
+    /// Per cluster: plastic deformation of the rest shape (identity: none).
+    pub plastic: Vec<Mat3>,
     /// Per particle, compressed rows of the member entries that are it:
     /// `owner_entries[owner_offsets[i]..owner_offsets[i + 1]]`.
     pub owner_offsets: Vec<u32>,
@@ -100,6 +107,11 @@ impl Solid {
         self.member_cluster = vec![0; c.members.len()];
         self.total_weight = vec![0.0; c.len()];
         self.rotation = vec![DQuat::IDENTITY; c.len()];
+        self.plastic = vec![Mat3::IDENTITY; c.len()];
+        self.rest_moment_inv = vec![Mat3::IDENTITY; c.len()];
+        self.cluster_material = (0..c.len())
+            .map(|k| p.material[c.members[c.offsets[k] as usize] as usize])
+            .collect();
         for k in 0..c.len() {
             let r = c.offsets[k] as usize..c.offsets[k + 1] as usize;
             // The rest centre relative to the first member keeps f32 sums small.
@@ -110,9 +122,24 @@ impl Solid {
                 sx += (p.reference[c.members[e] as usize] - origin) * self.weight[e];
             }
             let centre = sx / sw;
+            let mut aqq = Mat3::ZERO;
             for e in r {
-                self.rest_offset[e] = p.reference[c.members[e] as usize] - origin - centre;
+                let d = p.reference[c.members[e] as usize] - origin - centre;
+                self.rest_offset[e] = d;
                 self.member_cluster[e] = k as u32;
+                let wd = d * self.weight[e];
+                aqq += Mat3::from_cols(wd * d.x, wd * d.y, wd * d.z);
+            }
+            if aqq.determinant().abs()
+                > 1e-12
+                    * aqq
+                        .to_cols_array()
+                        .iter()
+                        .map(|v| v.abs())
+                        .fold(0.0, f32::max)
+                        .powi(3)
+            {
+                self.rest_moment_inv[k] = aqq.inverse();
             }
             self.total_weight[k] = sw;
         }
