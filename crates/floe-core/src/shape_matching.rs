@@ -47,7 +47,7 @@
 
 use crate::boundary::Boundary;
 use crate::contact;
-use crate::neighbors::NeighborLists;
+use crate::neighbors::{NeighborLists, SharedSlice};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
@@ -57,26 +57,6 @@ use rayon::prelude::*;
 /// Rotation iterations per match at most (warm-started, 1–3 are typical).
 const MAX_ROTATION_ITERATIONS: u32 = 20;
 
-/// One cluster's best rigid fit in the current sub-step.
-#[derive(Clone, Copy, Debug, Default)]
-struct Frame {
-    /// Rest offset → goal offset: the rotation `R`, or with linear goals or
-    /// plasticity `(β A' + (1 − β) R) S_p`.
-    goal: Mat3,
-    /// The first member's position, and the centre relative to it: goals
-    /// and gaps are formed in these small relative coordinates (absolute
-    /// f32 positions round to 3·10⁻⁸ m at 0.3 m, a bias that made a
-    /// spinning cube drift).
-    origin: Vec3,
-    centre: Vec3,
-    velocity: Vec3,
-    spin: Vec3,
-    /// Coupled mode: the cluster's rigid response to the liquid's force,
-    /// linear (m/s²) and angular (rad/s²).
-    push: Vec3,
-    twist: Vec3,
-}
-
 /// The stage's result and scratch.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
@@ -84,7 +64,13 @@ pub struct Scratch {
     pub x: Vec<Vec3>,
     /// `v_SM` (m/s), the same.
     pub v: Vec<Vec3>,
-    frames: Vec<Frame>,
+    /// Per cluster member, from the last match: the gap `g − x` (m), the
+    /// cluster's rigid velocity there (m/s) and, in coupled mode, its rigid
+    /// response to the liquid's force (m/s²). Member-aligned, so the
+    /// per-particle gather reads 24–36 bytes per cluster it belongs to.
+    gap: Vec<Vec3>,
+    rigid: Vec<Vec3>,
+    push: Vec<Vec3>,
 }
 
 /// What the contact stage needs, to resolve contacts in every sub-step.
@@ -120,10 +106,18 @@ pub fn solve(
     let k = (dt / tau).ceil().max(1.0);
     let delta = dt / k;
     let scale = (delta / tau).powi(2);
-    s.frames.resize(solid.clusters.len(), Frame::default());
+    let members = solid.clusters.members.len();
+    s.gap.resize(members, Vec3::ZERO);
+    s.rigid.resize(members, Vec3::ZERO);
+    s.push.resize(if liquid.is_some() { members } else { 0 }, Vec3::ZERO);
     for _ in 0..k as u32 {
-        match_clusters(solid, params, &s.x, &s.v, liquid, delta, &mut s.frames);
-        let frames = &s.frames;
+        let out = Matched {
+            gap: SharedSlice::new(&mut s.gap),
+            rigid: SharedSlice::new(&mut s.rigid),
+            push: SharedSlice::new(&mut s.push),
+        };
+        match_clusters(solid, params, &s.x, &s.v, liquid, delta, out);
+        let (gaps, rigids, pushes) = (&s.gap, &s.rigid, &s.push);
         let solid = &*solid;
         s.x.par_iter_mut()
             .zip(s.v.par_iter_mut())
@@ -141,11 +135,13 @@ pub fn solve(
                 // The gap g − x to the goal and the rigid velocity u, averaged.
                 let (mut gap, mut u, mut push) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
                 for &e in owners {
-                    let f = &frames[solid.member_cluster[e as usize] as usize];
-                    let rel = (*x - f.origin) - f.centre;
-                    gap += f.goal * solid.rest_offset[e as usize] - rel;
-                    u += f.velocity + f.spin.cross(rel);
-                    push += f.push + f.twist.cross(rel);
+                    gap += gaps[e as usize];
+                    u += rigids[e as usize];
+                }
+                if !pushes.is_empty() {
+                    for &e in owners {
+                        push += pushes[e as usize];
+                    }
                 }
                 let inv = 1.0 / owners.len() as f32;
                 let (gap, u, push) = (gap * inv, u * inv, push * inv);
@@ -170,6 +166,13 @@ pub fn solve(
 }
 
 /// Best rigid fit of every cluster to positions `x` and velocities `v`.
+/// Where [`match_clusters`] writes, per member (each cluster its own range).
+struct Matched {
+    gap: SharedSlice<Vec3>,
+    rigid: SharedSlice<Vec3>,
+    push: SharedSlice<Vec3>,
+}
+
 /// With `liquid`, also the cluster's share of the liquid's force: the
 /// linear acceleration `Σ w a / Σ w` and angular acceleration `I⁻¹ Σ w r × a`.
 /// `delta` is the sub-step (s), for plastic creep.
@@ -180,7 +183,7 @@ fn match_clusters(
     v: &[Vec3],
     liquid: Option<&[Vec3]>,
     delta: f32,
-    frames: &mut [Frame],
+    out: Matched,
 ) {
     let Solid {
         clusters,
@@ -195,17 +198,16 @@ fn match_clusters(
     } = solid;
     let (clusters, rest_offset, weight, total_weight) =
         (&*clusters, &*rest_offset, &*weight, &*total_weight);
-    frames
+    rotation
         .par_iter_mut()
-        .zip(rotation.par_iter_mut())
         .zip(plastic.par_iter_mut())
         .enumerate()
         .with_min_len(64)
-        .for_each(|(c, ((frame, q), sp))| {
+        .for_each(|(c, (q, sp))| {
             let r = clusters.offsets[c] as usize..clusters.offsets[c + 1] as usize;
             let members = &clusters.members[r.clone()];
             let w = &weight[r.clone()];
-            let d0 = &rest_offset[r];
+            let d0 = &rest_offset[r.clone()];
             // Sums relative to the first member keep f32 round-off small.
             let origin = x[members[0] as usize];
             let (mut sx, mut sv) = (Vec3::ZERO, Vec3::ZERO);
@@ -236,11 +238,11 @@ fn match_clusters(
             // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
             let a_plastic = if deforms { a * sp.transpose() } else { a };
             extract_rotation(&a_plastic, q, MAX_ROTATION_ITERATIONS);
-            let r = DMat3::from_quat(*q).as_mat3();
+            let rot = DMat3::from_quat(*q).as_mat3();
             let goal = if deforms {
-                deformed_goal(m, a, rest_moment_inv[c], r, sp, delta)
+                deformed_goal(m, a, rest_moment_inv[c], rot, sp, delta)
             } else {
-                r
+                rot
             };
             // A cluster on a line has a singular inertia: no spin then.
             let det = inertia.determinant();
@@ -255,15 +257,26 @@ fn match_clusters(
             } else {
                 (Vec3::ZERO, Vec3::ZERO)
             };
-            *frame = Frame {
-                goal,
-                origin,
-                centre,
-                velocity,
-                spin,
-                push: force * inv_w,
-                twist,
-            };
+            // Gaps, rigid velocities (and pushes) of the members, in the
+            // small coordinates relative to the first member: absolute f32
+            // positions round to 3·10⁻⁸ m at 0.3 m, a bias that made a
+            // spinning cube drift.
+            // SAFETY: cluster c writes only its own member range.
+            let gaps = unsafe { out.gap.slice_mut(r.clone()) };
+            let rigids = unsafe { out.rigid.slice_mut(r.clone()) };
+            let push = force * inv_w;
+            for (k, (&j, d)) in members.iter().zip(d0).enumerate() {
+                let rel = x[j as usize] - origin - centre;
+                gaps[k] = goal * *d - rel;
+                rigids[k] = velocity + spin.cross(rel);
+            }
+            if liquid.is_some() {
+                let pushes = unsafe { out.push.slice_mut(r.clone()) };
+                for (k, &j) in members.iter().enumerate() {
+                    let rel = x[j as usize] - origin - centre;
+                    pushes[k] = push + twist.cross(rel);
+                }
+            }
         });
 }
 
