@@ -109,7 +109,8 @@ pub fn solve(
     let members = solid.clusters.members.len();
     s.gap.resize(members, Vec3::ZERO);
     s.rigid.resize(members, Vec3::ZERO);
-    s.push.resize(if liquid.is_some() { members } else { 0 }, Vec3::ZERO);
+    s.push
+        .resize(if liquid.is_some() { members } else { 0 }, Vec3::ZERO);
     for _ in 0..k as u32 {
         let out = Matched {
             gap: SharedSlice::new(&mut s.gap),
