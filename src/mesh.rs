@@ -7,6 +7,9 @@
 //! run a small fraction of a spacing off the lattice rows so that they do not
 //! graze the edges and vertices of meshes built on the same grid.
 //!
+//! A point cloud (`[[solid]] points = { file }`) is read the same way; its
+//! vertices become the particles.
+//!
 //! Readers: OBJ (`v` and `f` lines; `f a/b/c …` index forms; negative
 //! indices; polygons fanned into triangles) and PLY (ASCII and binary,
 //! either byte order; a `vertex` element with `x y z` and a `face` element
@@ -25,8 +28,18 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// Read an `.obj` or `.ply` file.
+    /// Read an `.obj` or `.ply` file with at least one face.
     pub fn load(path: &Path) -> Result<Self, String> {
+        let mesh = Self::read(path)?;
+        if mesh.triangles.is_empty() {
+            return Err(format!("{}: the mesh has no faces", path.display()));
+        }
+        Ok(mesh)
+    }
+
+    /// Read the vertices (and faces, if any) of an `.obj` or `.ply` file:
+    /// a point cloud needs no faces.
+    pub fn read(path: &Path) -> Result<Self, String> {
         let bytes =
             std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let ext = path
@@ -42,8 +55,8 @@ impl Mesh {
             )),
         }
         .map_err(|e| format!("{}: {e}", path.display()))?;
-        if mesh.triangles.is_empty() {
-            return Err(format!("{}: the mesh has no faces", path.display()));
+        if mesh.vertices.is_empty() {
+            return Err(format!("{}: the file has no vertices", path.display()));
         }
         Ok(mesh)
     }

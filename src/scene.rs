@@ -425,6 +425,10 @@ pub struct SolidBlock {
     pub cylinder: Option<CylinderShape>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mesh: Option<MeshShape>,
+    /// A point cloud (the vertices of an OBJ or PLY file, scaled then
+    /// offset): one particle per point, joined by Delaunay tetrahedra.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub points: Option<MeshShape>,
     /// °C; default 10 °C below the material's solidus.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub temperature: Option<f64>,
@@ -457,6 +461,9 @@ impl SolidBlock {
         }
         if self.mesh.is_some() {
             v.push("mesh");
+        }
+        if self.points.is_some() {
+            v.push("points");
         }
         v
     }
@@ -1172,6 +1179,54 @@ fn mesh_path(src: &Source, file: &str) -> PathBuf {
     }
 }
 
+/// Delaunay tets of a point cloud join points at most this many particle
+/// spacings apart (lattice neighbours are 1, √2 and √3 apart).
+pub const CLOUD_CONNECTION: f32 = 1.8;
+/// Quality floor (`6√2 V / e_max³`) of a point cloud's tets.
+pub const CLOUD_QUALITY: f32 = 0.1;
+
+/// A point-cloud block's points, read and placed.
+fn load_cloud(m: &MeshShape, src: &Source) -> Result<Mesh, String> {
+    if !(m.scale > 0.0 && m.scale.is_finite()) || m.offset.iter().any(|v| !v.is_finite()) {
+        return Err(format!(
+            "points scale must be positive and offset finite, got scale {} offset {:?}",
+            m.scale, m.offset
+        ));
+    }
+    let path = mesh_path(src, &m.file);
+    let mut cloud = Mesh::read(&path).map_err(|e| {
+        format!("{e} (check points.file; a relative path is relative to the scene file)")
+    })?;
+    cloud.transform(m.scale, Vec3::from(m.offset));
+    Ok(cloud)
+}
+
+/// The median nearest-neighbour distance of a point cloud (m), by a grid.
+fn cloud_spacing(points: &[Vec3], spacing: f32) -> f32 {
+    use floe_core::neighbors::{Grid, NeighborLists};
+    let (mut lo, mut hi) = (points[0], points[0]);
+    for p in points {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let h = 4.0 * spacing;
+    let mut grid = Grid::new(lo - Vec3::splat(h), hi + Vec3::splat(h), h);
+    grid.rebuild(points);
+    let mut lists = NeighborLists::default();
+    lists.build(points, &grid, points, h, true);
+    let mut nearest: Vec<f32> = (0..points.len())
+        .map(|i| {
+            lists
+                .of(i)
+                .iter()
+                .map(|&j| (points[i] - points[j as usize]).length())
+                .fold(f32::INFINITY, f32::min)
+        })
+        .collect();
+    nearest.sort_by(f32::total_cmp);
+    nearest[nearest.len() / 2]
+}
+
 /// A mesh block's mesh, read, checked closed and placed.
 fn load_mesh(m: &MeshShape, src: &Source) -> Result<Mesh, String> {
     if !(m.scale > 0.0 && m.scale.is_finite()) || m.offset.iter().any(|v| !v.is_finite()) {
@@ -1222,6 +1277,11 @@ fn solid_bounds(b: &SolidBlock, src: &Source) -> Result<(Vec3, Vec3), String> {
     if let Some(m) = &b.mesh {
         return Ok(load_mesh(m, src)?.bounds());
     }
+    if let Some(m) = &b.points {
+        let (lo, hi) = load_cloud(m, src)?.bounds();
+        // A cloud is a set of particle centres: its blocks reach r beyond.
+        return Ok((lo - Vec3::splat(1e-6), hi + Vec3::splat(1e-6)));
+    }
     Err("no shape".into())
 }
 
@@ -1246,6 +1306,22 @@ fn sample_solid(b: &SolidBlock, lattice: &Lattice, src: &Source) -> Result<Vec<V
         out = load_mesh(m, src)?.lattice_points(lattice);
         if out.is_empty() {
             return Err(format!("the mesh {} has no interior at this particle_radius (spacing {} m): scale it up or decrease particle_radius", m.file, lattice.spacing));
+        }
+    } else if let Some(m) = &b.points {
+        out = load_cloud(m, src)?.vertices;
+        if out.len() < 4 {
+            return Err(format!(
+                "the point cloud {} has {} points: a solid needs at least 4",
+                m.file,
+                out.len()
+            ));
+        }
+        // Each point is a particle of mass ρ d³: the cloud must be as dense
+        // as the lattice.
+        let d = lattice.spacing;
+        let near = cloud_spacing(&out, d);
+        if !(0.7 * d..=1.4 * d).contains(&near) {
+            return Err(format!("the points of {} are {near:.4} m apart (median nearest neighbour), but particles are {d} m apart: set particle_radius = {:.4} or scale the cloud by {:.3}", m.file, 0.5 * near, d / near));
         }
     }
     Ok(out)
@@ -1533,7 +1609,8 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
                 continue;
             }
             let key = lattice.key(p);
-            if let Some(&other) = taken.get(&key) {
+            // (Points of one cloud may share a nearest lattice point.)
+            if let Some(&other) = taken.get(&key).filter(|&&other| other != k) {
                 return Err(src.error(&at, format!("the block overlaps [[solid]] block {} (both claim the particle at {p}): move one of them; blocks may touch but not overlap", other + 1)));
             }
             taken.insert(key, k);
@@ -1565,11 +1642,17 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
                 b.pinned || region.is_some_and(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all());
             *particles.pinned.last_mut().unwrap() = held;
         }
-        tets.extend(
+        let block_tets = if b.points.is_some() {
+            let points = &particles.x[first as usize..];
+            floe_core::tetra::delaunay_tetrahedra(
+                points,
+                CLOUD_CONNECTION * params.spacing(),
+                CLOUD_QUALITY,
+            )
+        } else {
             floe_core::tetra::lattice_tetrahedra(&keys)
-                .into_iter()
-                .map(|t| t.map(|v| v + first)),
-        );
+        };
+        tets.extend(block_tets.into_iter().map(|t| t.map(|v| v + first)));
     }
     for (k, b) in scene.liquid.iter().enumerate() {
         let mi = names.iter().position(|n| **n == b.material).unwrap_or(0);

@@ -561,3 +561,77 @@ fn a_plastic_cube_keeps_a_shear_and_an_elastic_one_springs_back() {
         "plastic cube kept only {plastic} m of {sheared} m"
     );
 }
+
+#[test]
+fn a_point_cloud_becomes_a_solid_joined_by_delaunay_tets() {
+    // A jittered 6³ cloud at the particle spacing (0.02 m), written as an
+    // ASCII PLY, dropped 5 cm onto the floor.
+    let dir = super::scratch_dir("point_cloud");
+    let mut seed = 99u32;
+    let mut rand = || {
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        ((seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.002
+    };
+    let mut ply = String::from("ply\nformat ascii 1.0\nelement vertex 216\nproperty float x\nproperty float y\nproperty float z\nend_header\n");
+    for k in 0..6 {
+        for j in 0..6 {
+            for i in 0..6 {
+                let p = Vec3::new(i as f32, j as f32, k as f32) * 0.02
+                    + Vec3::new(rand(), rand(), rand());
+                ply.push_str(&format!("{} {} {}\n", p.x, p.y, p.z));
+            }
+        }
+    }
+    std::fs::write(dir.join("cloud.ply"), ply).unwrap();
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.3, 0.3]
+[[solid]]
+points = { file = "cloud.ply", offset = [0.1, 0.06, 0.1] }
+"#;
+    std::fs::write(dir.join("scene.toml"), text).unwrap();
+    let src = floe::scene::Source::read(&dir.join("scene.toml")).unwrap();
+    let scene = src.resolve(16 << 30).unwrap();
+    with_threads(2, || {
+        let mut sim = floe::scene::build(&scene, &src).unwrap();
+        assert_eq!(sim.particles.len(), 216);
+        let stats = sim.solid_stats();
+        assert_eq!(stats.pieces, 1, "the cloud is one connected solid");
+        // 5³ cells of about 5–6 tets each.
+        assert!(
+            stats.tets > 5 * 125 && stats.tets < 7 * 125,
+            "{} tets",
+            stats.tets
+        );
+        let x0 = by_id(&sim);
+        sim.advance(1.5);
+        let err = rigid_fit_error(&x0, &by_id(&sim));
+        assert!(err < 0.05 * 0.1, "shape error {err} m");
+        let low = sim
+            .particles
+            .x
+            .iter()
+            .map(|x| x.y)
+            .fold(f32::INFINITY, f32::min);
+        assert!((low - 0.01).abs() < 0.003, "resting at {low} m");
+        assert!(sim.measure().max_speed < 0.02);
+    });
+    // A cloud twice as sparse as the particles is refused with the fix.
+    let sparse = text.replace(
+        "offset = [0.1, 0.06, 0.1]",
+        "scale = 2.0, offset = [0.05, 0.06, 0.05]",
+    );
+    std::fs::write(dir.join("sparse.toml"), sparse).unwrap();
+    let err = floe::scene::Source::read(&dir.join("sparse.toml"))
+        .unwrap()
+        .resolve(16 << 30)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("apart") && err.contains("particle_radius"),
+        "{err}"
+    );
+}
