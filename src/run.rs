@@ -326,10 +326,21 @@ pub fn check(path: &Path) -> Result<String, Error> {
     let (src, resolved) = resolve_scene(&opts)?;
     let sim = scene::build(&resolved, &src)?;
     let s = &resolved.simulation;
+    let solid = sim
+        .particles
+        .phase
+        .iter()
+        .filter(|&&p| p == floe_core::Phase::Solid)
+        .count();
+    let stats = sim.solid_stats();
     Ok(format!(
-        "{}: ok — {} liquid particles, {} boundary particles, solver {}, {} frames at {} fps ({:.2} s simulated)",
+        "{}: ok — {} liquid and {} solid particles ({} tets, {} clusters of {:.1} on average), {} boundary particles, solver {}, {} frames at {} fps ({:.2} s simulated)",
         src.file,
-        sim.particles.len(),
+        sim.particles.len() - solid,
+        solid,
+        stats.tets,
+        stats.clusters,
+        stats.mean_cluster_size,
         sim.boundary.len(),
         s.solver,
         s.frames,

@@ -362,7 +362,7 @@ fn the_program_exits_non_zero_without_panicking_or_writing_frames() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("350 liquid particles"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("350 liquid and 0 solid particles"));
 }
 
 #[test]
