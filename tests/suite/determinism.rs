@@ -1,8 +1,10 @@
 //! The same scene gives bit-identical frames for any thread count.
 //!
-//! A small dam break (particle radius 0.02 m, 2,000 particles) for 0.5 s —
-//! long enough for several reorders and a wall impact — on local pools of 1
-//! and 2 threads (the global pool can be set only once per process).
+//! A small dam break (particle radius 0.02 m, 2,000 particles) and an ice
+//! cube dropped into water (1,725 particles) for 0.5 s each — long enough
+//! for several reorders, a wall impact and the cube's splash — on local
+//! pools of 1 and 2 threads (the global pool can be set only once per
+//! process).
 
 use super::{simulation, with_threads};
 
@@ -16,9 +18,24 @@ max = [1.2, 0.8, 0.4]
 box = { min = [0.0, 0.0, 0.0], max = [0.4, 0.5, 0.4] }
 "#;
 
-fn run(threads: usize) -> (Vec<u8>, Vec<u8>) {
+/// An ice cube dropped into water (coupled mode), shape matching, contacts
+/// and the liquid's force on the solid all in play.
+const ICE_IN_WATER: &str = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.4, 0.2]
+[[liquid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
+[[solid]]
+box = { min = [0.1, 0.15, 0.06], max = [0.2, 0.25, 0.16] }
+angular_velocity = [1.0, 0.0, 2.0]
+"#;
+
+fn run(scene: &str, threads: usize) -> (Vec<u8>, Vec<u8>) {
     with_threads(threads, || {
-        let mut sim = simulation(SCENE);
+        let mut sim = simulation(scene);
         for _ in 0..15 {
             sim.advance(1.0 / 30.0);
         }
@@ -31,8 +48,10 @@ fn run(threads: usize) -> (Vec<u8>, Vec<u8>) {
 
 #[test]
 fn one_and_two_threads_give_identical_frames() {
-    let one = run(1);
-    let two = run(2);
-    assert!(one.0 == two.0, "VTU frames differ between 1 and 2 threads");
-    assert!(one.1 == two.1, "PLY frames differ between 1 and 2 threads");
+    for scene in [SCENE, ICE_IN_WATER] {
+        let one = run(scene, 1);
+        let two = run(scene, 2);
+        assert!(one.0 == two.0, "VTU frames differ between 1 and 2 threads");
+        assert!(one.1 == two.1, "PLY frames differ between 1 and 2 threads");
+    }
 }
