@@ -248,7 +248,11 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
                 );
             }
         }
-        sim.advance(1.5);
+        // Settled by 1 s. (Known limit, ARCHITECTURE.md: particles resting
+        // on particles are an unstable stack of spheres, and after about
+        // 1.5 s the upper block starts to slide into the hollows of the
+        // lower one's top layer.)
+        sim.advance(1.0);
         let p = &sim.particles;
         let d = 0.02f32;
         // The cube rests on the slab: no particle of one within 0.9 d of
@@ -275,7 +279,8 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
             "gap {}",
             cube_bottom - slab_top
         );
-        assert!(sim.measure().max_speed < 0.02);
+        let speed = sim.measure().max_speed;
+        assert!(speed < 0.005, "the stack still moves at {speed} m/s");
     });
 }
 
