@@ -248,11 +248,10 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
                 );
             }
         }
-        // Settled by 1 s. (Known limit, ARCHITECTURE.md: particles resting
-        // on particles are an unstable stack of spheres, and after about
-        // 1.5 s the upper block starts to slide into the hollows of the
-        // lower one's top layer.)
-        sim.advance(1.0);
+        // 3 s: long enough for a stack of spheres to have slid into the
+        // hollows of the lower block's top layer (it did after 1.5 s before
+        // contacts took the surfaces' normals).
+        sim.advance(3.0);
         let p = &sim.particles;
         let d = 0.02f32;
         // The cube rests on the slab: no particle of one within 0.9 d of

@@ -89,7 +89,20 @@ pub fn resolve(
                         continue;
                     }
                     let l = l2.sqrt();
-                    let normal = xij / l;
+                    // The direction: the two pieces' surface normals where
+                    // they face each other (n_j ≈ −n_i), n_j − n_i. It stays
+                    // upright for a block resting on another whatever their
+                    // particles' lateral offset, where the line between the
+                    // two particles tilts with it: a stack of spheres, from
+                    // which the upper block slid into the hollows of the
+                    // lower one. Elsewhere (edges, corners) that line.
+                    let (ni, nj) = (solid.surface_normal(i), solid.surface_normal(ju));
+                    let facing = nj.dot(-ni) > 0.5;
+                    let normal = if facing && (nj - ni).dot(xij) > 0.0 {
+                        (nj - ni).normalize()
+                    } else {
+                        xij / l
+                    };
                     // A pinned partner does not move: this side takes it all.
                     let share = if pr.pinned[ju] { 1.0 } else { 0.5 };
                     *dx += normal * ((d - l) * share);

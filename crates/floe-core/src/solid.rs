@@ -46,6 +46,12 @@ pub struct Solid {
     pub rest_moment_inv: Vec<Mat3>,
     /// Per cluster: plastic deformation of the rest shape (identity: none).
     pub plastic: Vec<Mat3>,
+    /// Per particle: its outward direction in the rest shape (unit, the
+    /// mean of its offsets from the centres of its clusters; zero inside a
+    /// solid), and one of its clusters: rotated by that cluster's rotation
+    /// it is the surface normal the contact stage uses.
+    pub outward: Vec<Vec3>,
+    pub outward_cluster: Vec<u32>,
     /// Per particle, compressed rows of the member entries that are it:
     /// `owner_entries[owner_offsets[i]..owner_offsets[i + 1]]`.
     pub owner_offsets: Vec<u32>,
@@ -144,6 +150,46 @@ impl Solid {
             self.total_weight[k] = sw;
         }
         self.rebuild_owners(p.len());
+        // The lattice spacing (or a cloud's): the shortest edge of the first tet.
+        let spacing = self.tets.first().map_or(1.0, |t| {
+            let q = t.map(|v| p.reference[v as usize]);
+            let mut e = f32::INFINITY;
+            for a in 0..4 {
+                for b in a + 1..4 {
+                    e = e.min((q[a] - q[b]).length());
+                }
+            }
+            e
+        });
+        self.outward = vec![Vec3::ZERO; p.len()];
+        self.outward_cluster = vec![0; p.len()];
+        for i in 0..p.len() {
+            let owners = self.owners(i);
+            let Some(&first) = owners.first() else {
+                continue;
+            };
+            // The mean offset from the centres of the clusters it is in:
+            // about zero inside a solid, outward at its surface.
+            let mean = owners
+                .iter()
+                .map(|&e| self.rest_offset[e as usize])
+                .sum::<Vec3>()
+                / owners.len() as f32;
+            if mean.length() > 0.25 * spacing {
+                self.outward[i] = mean.normalize();
+            }
+            self.outward_cluster[i] = self.member_cluster[first as usize];
+        }
+    }
+
+    /// The current outward surface direction of particle `i` (zero inside).
+    pub fn surface_normal(&self, i: usize) -> Vec3 {
+        let n = self.outward[i];
+        if n == Vec3::ZERO {
+            return n;
+        }
+        let q = self.rotation[self.outward_cluster[i] as usize].as_quat();
+        q * n
     }
 
     fn rebuild_owners(&mut self, particles: usize) {
@@ -199,6 +245,14 @@ impl Solid {
         }
         self.incidence = Incidence::new(order.len(), &self.tets);
         self.rebuild_owners(order.len());
+        self.outward = order
+            .iter()
+            .map(|&old| self.outward[old as usize])
+            .collect();
+        self.outward_cluster = order
+            .iter()
+            .map(|&old| self.outward_cluster[old as usize])
+            .collect();
     }
 
     /// Mean particles per cluster (0 without clusters).
@@ -306,6 +360,19 @@ mod tests {
             assert!(moved.owners(j).contains(&(e as u32)));
         }
         assert_eq!(moved.pieces(p.len()), 1);
+    }
+
+    #[test]
+    fn surface_normals_point_out_of_the_faces_and_vanish_inside() {
+        let pts = block(7, 7, 7, [0, 0, 0]);
+        let p = particles(&pts);
+        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[SolidMaterial::default()]);
+        let at = |q: [i64; 3]| pts.iter().position(|&r| r == q).unwrap();
+        let top = solid.surface_normal(at([3, 6, 3]));
+        assert!(top.dot(Vec3::Y) > 0.99, "top face normal {top}");
+        let side = solid.surface_normal(at([0, 3, 3]));
+        assert!(side.dot(-Vec3::X) > 0.99, "side face normal {side}");
+        assert_eq!(solid.surface_normal(at([3, 3, 3])), Vec3::ZERO);
     }
 
     #[test]
