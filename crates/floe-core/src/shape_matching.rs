@@ -54,6 +54,12 @@ use crate::solid::Solid;
 use glam::{DMat3, DQuat, Mat3, Vec3};
 use rayon::prelude::*;
 
+/// The rotation iteration stops once it turns by less than this (rad):
+/// a thousand times below what f32 positions resolve. (At 10⁻¹² a resting
+/// cube's clusters, whose A jitters at f32 round-off, iterated a dozen times
+/// per match: a quarter of the stage's time.)
+const CONVERGED: f64 = 1.0e-9;
+
 /// Rotation iterations per match at most (warm-started, 1–3 are typical).
 const MAX_ROTATION_ITERATIONS: u32 = 20;
 
@@ -353,10 +359,17 @@ pub fn extract_rotation(a: &Mat3, q: &mut DQuat, iterations: u32) -> u32 {
             + 1.0e-9;
         let omega = num / den;
         let w = omega.length();
-        if w < 1.0e-12 {
+        if w < CONVERGED {
             return k;
         }
-        *q = (DQuat::from_axis_angle(omega / w, w) * *q).normalize();
+        // Small turns (all but the first of a cold start): the quaternion
+        // (ω/2, 1) normalised is the turn by |ω| to third order.
+        let turn = if w < 1.0e-2 {
+            DQuat::from_xyzw(0.5 * omega.x, 0.5 * omega.y, 0.5 * omega.z, 1.0)
+        } else {
+            DQuat::from_axis_angle(omega / w, w)
+        };
+        *q = (turn * *q).normalize();
     }
     iterations
 }
