@@ -256,15 +256,18 @@ pub struct SolidRow {
     pub mean_cluster_size: f64,
     /// Building tets and clusters (ms).
     pub build_ms: f64,
-    /// One shape-matching stage (contacts included) of a 2 ms step, one
-    /// sub-step (ms, median).
+    /// The shape-matching stage (its sub-steps' contacts included) of one
+    /// step of `dt_max` (ms, median).
     pub ms_per_step: f64,
+    /// The same per sub-step.
+    pub ms_per_substep: f64,
     /// Tip sag (m) of the cantilever of [`cantilever_scene`] with these clusters.
     pub cantilever_sag: f64,
 }
 
-/// Shape-matching cost on [`ice_cube_scene`]: the stage alone, timed over
-/// `steps` calls, median of `runs`.
+/// Shape-matching cost on [`ice_cube_scene`]: the stage's wall time inside
+/// real steps (after 0.1 s of settling), per step and per sub-step, median
+/// of `runs` runs of `steps` steps.
 pub fn solid_cost(
     particles: usize,
     depth: u32,
@@ -287,38 +290,18 @@ pub fn solid_cost(
         let mut sim = scene::build(&resolved, &src)?;
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
         let stats = sim.solid_stats();
-        let h = sim.params.support();
-        let (lo, hi) = (sim.params.container_min, sim.params.container_max);
-        let margin = floe_core::Vec3::splat(2.0 * h);
-        let mut grid = floe_core::neighbors::Grid::new(lo - margin, hi + margin, h);
-        grid.rebuild(&sim.particles.x);
-        let mut lists = floe_core::neighbors::NeighborLists::default();
-        lists.build(&sim.particles.x, &grid, &sim.particles.x, h, true);
-        let v0 = sim.particles.v.clone();
-        let mut contact = floe_core::contact::Scratch::default();
-        let mut out = floe_core::shape_matching::Scratch::default();
+        sim.advance(0.1);
+        let dt = sim.params.dt_max;
+        let substeps = (dt / sim.params.solid_substep).ceil() as f64;
         let mut samples = Vec::new();
         for _ in 0..runs.max(1) {
-            let t = Instant::now();
+            let mut total = 0.0;
             for _ in 0..steps {
-                let contacts = floe_core::shape_matching::Contacts {
-                    boundary: &sim.boundary,
-                    neighbours: &lists,
-                    scratch: &mut contact,
-                };
-                floe_core::shape_matching::solve(
-                    &sim.particles,
-                    &mut sim.solid,
-                    &sim.params,
-                    &v0,
-                    None,
-                    contacts,
-                    &mut out,
-                    sim.params.solid_substep,
-                );
+                total += sim.step(dt).shape_matching_s;
             }
-            samples.push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
+            samples.push(total * 1e3 / steps as f64);
         }
+        let ms_per_step = median(samples);
         Ok(SolidRow {
             particles: sim.particles.len(),
             depth,
@@ -326,7 +309,8 @@ pub fn solid_cost(
             clusters: stats.clusters,
             mean_cluster_size: stats.mean_cluster_size,
             build_ms,
-            ms_per_step: median(samples),
+            ms_per_step,
+            ms_per_substep: ms_per_step / substeps,
             cantilever_sag: cantilever_sag(depth, kind, 0.004)?,
         })
     })
@@ -398,12 +382,12 @@ pub fn cantilever_sag(depth: u32, kind: &str, dt_max: f64) -> Result<f64, Error>
 /// The shape-matching rows as a text table.
 pub fn solid_table(rows: &[SolidRow], threads: usize) -> String {
     let mut s = format!(
-        "shape matching (one 2 ms sub-step, contacts included; ice cube at rest), {threads} threads, median\n"
+        "shape matching in the step (ice cube resting on the floor, 5 ms steps of 3 sub-steps, contacts included), {threads} threads, median\n"
     );
-    s.push_str("particles  n      kind  clusters/particle  mean size  build ms  ms/step  ns/particle  cantilever sag m\n");
+    s.push_str("particles  n      kind  clusters/particle  mean size  build ms  ms/step  ms/sub-step  ns/particle-sub-step  cantilever sag m\n");
     for r in rows {
         s.push_str(&format!(
-            "{:>9}  {}  {:>8}  {:>17.2}  {:>9.1}  {:>8.0}  {:>7.2}  {:>11.0}  {:>16.4}\n",
+            "{:>9}  {}  {:>8}  {:>17.2}  {:>9.1}  {:>8.0}  {:>7.2}  {:>11.2}  {:>20.0}  {:>16.4}\n",
             r.particles,
             r.depth,
             r.kind,
@@ -411,7 +395,8 @@ pub fn solid_table(rows: &[SolidRow], threads: usize) -> String {
             r.mean_cluster_size,
             r.build_ms,
             r.ms_per_step,
-            r.ms_per_step * 1e6 / r.particles as f64,
+            r.ms_per_substep,
+            r.ms_per_substep * 1e6 / r.particles as f64,
             r.cantilever_sag
         ));
     }

@@ -157,7 +157,7 @@ pub fn main() -> i32 {
                 for &size in &opts.sizes {
                     for kind in ["particle", "tet"] {
                         for depth in 1..=4 {
-                            let steps = (200_000 / size.max(1)).clamp(3, 50);
+                            let steps = (200_000 / size.max(1)).clamp(3, 20);
                             rows.push(bench::solid_cost(
                                 size,
                                 depth,

@@ -215,31 +215,44 @@ fn match_clusters(
             let members = &clusters.members[r.clone()];
             let w = &weight[r.clone()];
             let d0 = &rest_offset[r.clone()];
-            // Sums relative to the first member keep f32 round-off small.
+            // One pass of sums relative to the first member (small numbers,
+            // little f32 round-off): A needs no centre (Σ w d⁰ = 0), the
+            // second moment and angular momentum move to the centre by the
+            // parallel-axis rule.
             let origin = x[members[0] as usize];
             let (mut sx, mut sv) = (Vec3::ZERO, Vec3::ZERO);
-            for (&j, &wj) in members.iter().zip(w) {
-                sx += (x[j as usize] - origin) * wj;
-                sv += v[j as usize] * wj;
-            }
-            let inv_w = 1.0 / total_weight[c];
-            let (centre, velocity) = (sx * inv_w, sv * inv_w);
             let mut a = Mat3::ZERO;
-            let mut momentum = Vec3::ZERO;
-            let mut inertia = Mat3::ZERO;
+            let mut second = Mat3::ZERO; // Σ w r rᵀ
+            let mut turning = Vec3::ZERO; // Σ w r × v
             let (mut force, mut torque) = (Vec3::ZERO, Vec3::ZERO);
             for ((&j, &wj), d) in members.iter().zip(w).zip(d0) {
-                let rel = x[j as usize] - origin - centre;
+                let rel = x[j as usize] - origin;
+                let vj = v[j as usize];
                 let wr = rel * wj;
+                sx += wr;
+                sv += vj * wj;
                 a += Mat3::from_cols(wr * d.x, wr * d.y, wr * d.z);
-                momentum += wr.cross(v[j as usize] - velocity);
-                inertia += Mat3::from_diagonal(Vec3::splat(wr.dot(rel)))
-                    - Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
+                second += Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
+                turning += wr.cross(vj);
                 if let Some(l) = liquid {
                     force += l[j as usize] * wj;
                     torque += wr.cross(l[j as usize]);
                 }
             }
+            let total = total_weight[c];
+            let inv_w = 1.0 / total;
+            let (centre, velocity) = (sx * inv_w, sv * inv_w);
+            let second = second
+                - Mat3::from_cols(
+                    centre * (total * centre.x),
+                    centre * (total * centre.y),
+                    centre * (total * centre.z),
+                );
+            let momentum = turning - centre.cross(velocity) * total;
+            let torque = torque - centre.cross(force);
+            let inertia = Mat3::from_diagonal(Vec3::splat(
+                second.x_axis.x + second.y_axis.y + second.z_axis.z,
+            )) - second;
             let m = &params.solids[cluster_material[c] as usize];
             let deforms = m.deforms();
             // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.

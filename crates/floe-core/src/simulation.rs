@@ -41,6 +41,8 @@ pub struct FrameReport {
     pub clamped: u64,
     /// Solid particle contacts resolved, summed over the steps.
     pub contacts: u64,
+    /// Wall time spent in shape matching (s), summed over the steps.
+    pub shape_matching_s: f64,
     /// Phase changes (particles that melted / froze).
     pub melted: u64,
     pub frozen: u64,
@@ -197,6 +199,7 @@ impl Simulation {
             report.divergence_iterations += r.solver.divergence_iterations as u64;
             report.clamped += r.clamped as u64;
             report.contacts += r.contacts as u64;
+            report.shape_matching_s += r.shape_matching_s;
             report.melted += r.heat.melted as u64;
             report.frozen += r.heat.frozen as u64;
             report.min_dt = report.min_dt.min(dt);

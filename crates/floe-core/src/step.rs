@@ -83,6 +83,8 @@ pub struct StepReport {
     pub clamped: u32,
     /// Solid particles the contact stage moved.
     pub contacts: u32,
+    /// Wall time of stage 6, shape matching with its sub-steps' contacts (s).
+    pub shape_matching_s: f64,
 }
 
 /// One time step of length `dt` (s). `index` counts steps from the start and
@@ -167,6 +169,7 @@ pub fn step(
     // 6. Shape matching from the same start state gives v_SM and x_SM; in
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
+    let mut shape_matching_s = 0.0;
     if has_solid {
         let liquid = if params.coupling == Coupling::Coupled {
             sph::solid_forces(p, params, pairs, &mut ws.liquid_force);
@@ -179,7 +182,9 @@ pub fn step(
             neighbours: &ws.fluid,
             scratch: &mut ws.contact,
         };
+        let start = std::time::Instant::now();
         shape_matching::solve(p, solid, params, &ws.v_start, liquid, contact, sm, dt);
+        shape_matching_s = start.elapsed().as_secs_f64();
     }
     // 7. Blend the two motions and integrate, guard the container; then the
     // solid's contacts.
@@ -208,6 +213,7 @@ pub fn step(
         heat,
         clamped,
         contacts,
+        shape_matching_s,
     }
 }
 
