@@ -51,7 +51,7 @@ use crate::neighbors::{NeighborLists, SharedSlice};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
-use glam::{DMat3, DQuat, Mat3, Vec3};
+use glam::{DMat3, DQuat, Mat3, Mat3A, Vec3, Vec3A};
 use rayon::prelude::*;
 
 /// The rotation iteration stops once it turns by less than this (rad):
@@ -219,26 +219,33 @@ fn match_clusters(
             // little f32 round-off): A needs no centre (Σ w d⁰ = 0), the
             // second moment and angular momentum move to the centre by the
             // parallel-axis rule.
+            // (In SIMD lanes: Vec3A and Mat3A.)
             let origin = x[members[0] as usize];
-            let (mut sx, mut sv) = (Vec3::ZERO, Vec3::ZERO);
-            let mut a = Mat3::ZERO;
-            let mut second = Mat3::ZERO; // Σ w r rᵀ
-            let mut turning = Vec3::ZERO; // Σ w r × v
-            let (mut force, mut torque) = (Vec3::ZERO, Vec3::ZERO);
+            let origin_a = Vec3A::from(origin);
+            let (mut sx, mut sv) = (Vec3A::ZERO, Vec3A::ZERO);
+            let mut aa = Mat3A::ZERO;
+            let mut second = Mat3A::ZERO; // Σ w r rᵀ
+            let mut turning = Vec3A::ZERO; // Σ w r × v
+            let (mut force, mut torque) = (Vec3A::ZERO, Vec3A::ZERO);
             for ((&j, &wj), d) in members.iter().zip(w).zip(d0) {
-                let rel = x[j as usize] - origin;
-                let vj = v[j as usize];
+                let rel = Vec3A::from(x[j as usize]) - origin_a;
+                let vj = Vec3A::from(v[j as usize]);
                 let wr = rel * wj;
                 sx += wr;
                 sv += vj * wj;
-                a += Mat3::from_cols(wr * d.x, wr * d.y, wr * d.z);
-                second += Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
+                aa += Mat3A::from_cols(wr * d.x, wr * d.y, wr * d.z);
+                second += Mat3A::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
                 turning += wr.cross(vj);
                 if let Some(l) = liquid {
-                    force += l[j as usize] * wj;
-                    torque += wr.cross(l[j as usize]);
+                    let lj = Vec3A::from(l[j as usize]);
+                    force += lj * wj;
+                    torque += wr.cross(lj);
                 }
             }
+            let (sx, sv, turning) = (Vec3::from(sx), Vec3::from(sv), Vec3::from(turning));
+            let (force, torque) = (Vec3::from(force), Vec3::from(torque));
+            let a = Mat3::from(aa);
+            let second = Mat3::from(second);
             let total = total_weight[c];
             let inv_w = 1.0 / total;
             let (centre, velocity) = (sx * inv_w, sv * inv_w);
@@ -285,10 +292,16 @@ fn match_clusters(
             let gaps = unsafe { out.gap.slice_mut(r.clone()) };
             let rigids = unsafe { out.rigid.slice_mut(r.clone()) };
             let push = force * inv_w;
+            let (goal_a, centre_a, velocity_a, spin_a) = (
+                Mat3A::from(goal),
+                Vec3A::from(centre),
+                Vec3A::from(velocity),
+                Vec3A::from(spin),
+            );
             for (k, (&j, d)) in members.iter().zip(d0).enumerate() {
-                let rel = x[j as usize] - origin - centre;
-                gaps[k] = goal * *d - rel;
-                rigids[k] = velocity + spin.cross(rel);
+                let rel = (Vec3A::from(x[j as usize]) - origin_a) - centre_a;
+                gaps[k] = Vec3::from(goal_a * Vec3A::from(*d) - rel);
+                rigids[k] = Vec3::from(velocity_a + spin_a.cross(rel));
             }
             if liquid.is_some() {
                 let pushes = unsafe { out.push.slice_mut(r.clone()) };
