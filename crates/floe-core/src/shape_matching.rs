@@ -40,10 +40,24 @@
 //! goals: the force the liquid puts on a few surface particles (large where
 //! water is squeezed under a sinking cube) moves whole clusters instead of
 //! flinging those particles out, and momentum is still exchanged exactly.
-//! Pinned particles stay put.
+//! Pinned particles stay put. After every sub-step the solid's contacts are
+//! resolved ([`crate::contact`]), so a resting solid has a static
+//! equilibrium.
 //!
-//! Reads: positions, start velocities, masses, materials, the solid.
-//! Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]) and the warm-start rotations.
+//! Options per material: linear goals (`(β A' + (1 − β) R)`, [MHTG05 §4.3])
+//! and plasticity (a per-cluster plastic shape `S_p`, [MHTG05 §4.4]); see
+//! `deformed_goal`.
+//!
+//! Layout: the cluster pass writes each member's gap and rigid velocity into
+//! member-aligned arrays; the particle pass sums its own entries (24 bytes
+//! each) in a fixed order. Cluster sums are taken relative to the cluster's
+//! first member. (glam's SIMD `Vec3A`/`Mat3A` in the cluster pass made the
+//! 10k ice-cube step slower here, 45 → 60 ms: the conversions cost more
+//! than the lanes save.)
+//!
+//! Reads: positions, start velocities, masses, materials, pins, the solid,
+//! the step's neighbour lists and boundary (contacts). Writes: the stage's
+//! `x_SM`, `v_SM` ([`Scratch`]), the warm-start rotations and plastic states.
 
 use crate::boundary::Boundary;
 use crate::contact;
@@ -51,7 +65,7 @@ use crate::neighbors::{NeighborLists, SharedSlice};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
-use glam::{DMat3, DQuat, Mat3, Mat3A, Vec3, Vec3A};
+use glam::{DMat3, DQuat, Mat3, Vec3};
 use rayon::prelude::*;
 
 /// The rotation iteration stops once it turns by less than this (rad):
@@ -219,33 +233,26 @@ fn match_clusters(
             // little f32 round-off): A needs no centre (Σ w d⁰ = 0), the
             // second moment and angular momentum move to the centre by the
             // parallel-axis rule.
-            // (In SIMD lanes: Vec3A and Mat3A.)
             let origin = x[members[0] as usize];
-            let origin_a = Vec3A::from(origin);
-            let (mut sx, mut sv) = (Vec3A::ZERO, Vec3A::ZERO);
-            let mut aa = Mat3A::ZERO;
-            let mut second = Mat3A::ZERO; // Σ w r rᵀ
-            let mut turning = Vec3A::ZERO; // Σ w r × v
-            let (mut force, mut torque) = (Vec3A::ZERO, Vec3A::ZERO);
+            let (mut sx, mut sv) = (Vec3::ZERO, Vec3::ZERO);
+            let mut a = Mat3::ZERO;
+            let mut second = Mat3::ZERO; // Σ w r rᵀ
+            let mut turning = Vec3::ZERO; // Σ w r × v
+            let (mut force, mut torque) = (Vec3::ZERO, Vec3::ZERO);
             for ((&j, &wj), d) in members.iter().zip(w).zip(d0) {
-                let rel = Vec3A::from(x[j as usize]) - origin_a;
-                let vj = Vec3A::from(v[j as usize]);
+                let rel = x[j as usize] - origin;
+                let vj = v[j as usize];
                 let wr = rel * wj;
                 sx += wr;
                 sv += vj * wj;
-                aa += Mat3A::from_cols(wr * d.x, wr * d.y, wr * d.z);
-                second += Mat3A::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
+                a += Mat3::from_cols(wr * d.x, wr * d.y, wr * d.z);
+                second += Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
                 turning += wr.cross(vj);
                 if let Some(l) = liquid {
-                    let lj = Vec3A::from(l[j as usize]);
-                    force += lj * wj;
-                    torque += wr.cross(lj);
+                    force += l[j as usize] * wj;
+                    torque += wr.cross(l[j as usize]);
                 }
             }
-            let (sx, sv, turning) = (Vec3::from(sx), Vec3::from(sv), Vec3::from(turning));
-            let (force, torque) = (Vec3::from(force), Vec3::from(torque));
-            let a = Mat3::from(aa);
-            let second = Mat3::from(second);
             let total = total_weight[c];
             let inv_w = 1.0 / total;
             let (centre, velocity) = (sx * inv_w, sv * inv_w);
@@ -292,16 +299,10 @@ fn match_clusters(
             let gaps = unsafe { out.gap.slice_mut(r.clone()) };
             let rigids = unsafe { out.rigid.slice_mut(r.clone()) };
             let push = force * inv_w;
-            let (goal_a, centre_a, velocity_a, spin_a) = (
-                Mat3A::from(goal),
-                Vec3A::from(centre),
-                Vec3A::from(velocity),
-                Vec3A::from(spin),
-            );
             for (k, (&j, d)) in members.iter().zip(d0).enumerate() {
-                let rel = (Vec3A::from(x[j as usize]) - origin_a) - centre_a;
-                gaps[k] = Vec3::from(goal_a * Vec3A::from(*d) - rel);
-                rigids[k] = Vec3::from(velocity_a + spin_a.cross(rel));
+                let rel = x[j as usize] - origin - centre;
+                gaps[k] = goal * *d - rel;
+                rigids[k] = velocity + spin.cross(rel);
             }
             if liquid.is_some() {
                 let pushes = unsafe { out.push.slice_mut(r.clone()) };
