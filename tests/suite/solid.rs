@@ -639,3 +639,44 @@ points = { file = "cloud.ply", offset = [0.1, 0.06, 0.1] }
         "{err}"
     );
 }
+
+#[test]
+fn blend_weights_follow_phase_material_and_pins() {
+    // Ice (binary), wax (continuous), a pinned ice corner and water.
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.2]
+[[solid]]
+material = "water"
+box = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }
+pinned_region = { min = [0.0, 0.0, 0.0], max = [0.015, 0.015, 0.015] }
+[[solid]]
+material = "wax"
+box = { min = [0.2, 0.0, 0.0], max = [0.3, 0.1, 0.1] }
+[[liquid]]
+box = { min = [0.0, 0.2, 0.0], max = [0.1, 0.26, 0.1] }
+"#;
+    let mut sim = simulation(text);
+    let wax = (0..sim.particles.len())
+        .find(|&i| sim.particles.x[i].x > 0.2 && sim.particles.x[i].y > 0.04)
+        .unwrap();
+    sim.particles.latent_fraction[wax] = 0.4;
+    floe_core::topology::update_blend(&mut sim.particles, &sim.params, &sim.solid);
+    let p = &sim.particles;
+    for i in 0..p.len() {
+        let expected = if p.pinned[i] {
+            0.0
+        } else if p.phase[i] == floe_core::Phase::Liquid {
+            1.0
+        } else if i == wax {
+            0.4 // wax softens with its latent fraction
+        } else {
+            0.0 // ice and wax below its solidus move as solids
+        };
+        assert_eq!(p.beta[i], expected, "particle {i} at {}", p.x[i]);
+    }
+    assert_eq!(p.pinned.iter().filter(|&&b| b).count(), 1);
+}
