@@ -48,14 +48,37 @@ box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, {a}] }}
     )
 }
 
+/// A generated scene named `name` (for errors), parsed and resolved.
+fn resolved(name: &str, text: String) -> Result<(Source, scene::SceneFile), Error> {
+    let src = Source {
+        file: name.into(),
+        text,
+    };
+    let scene = src.resolve(crate::run::available_memory())?;
+    Ok((src, scene))
+}
+
+/// A pool of `threads` workers (0 = one per core).
+fn pool(threads: usize) -> Result<rayon::ThreadPool, Error> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error(format!("cannot start worker threads: {e}")))
+}
+
+/// The number of workers `threads` (0 = one per core) stands for.
+pub fn thread_count(threads: usize) -> usize {
+    if threads == 0 {
+        rayon::current_num_threads()
+    } else {
+        threads
+    }
+}
+
 /// Build the benchmark simulation.
 pub fn dam_break(particles: usize, solver: &str) -> Result<Simulation, Error> {
-    let src = Source {
-        file: "<bench dam break>".into(),
-        text: dam_break_scene(particles, solver),
-    };
-    let resolved = src.resolve(crate::run::available_memory())?;
-    Ok(scene::build(&resolved, &src)?)
+    let (src, scene) = resolved("<bench dam break>", dam_break_scene(particles, solver))?;
+    Ok(scene::build(&scene, &src)?)
 }
 
 /// One row of the table (medians over runs).
@@ -84,10 +107,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Run the benchmark; prints progress to stderr and returns the rows.
 pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads)
-        .build()
-        .map_err(|e| Error(format!("cannot start worker threads: {e}")))?;
+    let pool = pool(opts.threads)?;
     let threads = pool.current_num_threads();
     let mut rows = Vec::new();
     for &size in &opts.sizes {
@@ -170,15 +190,8 @@ pub fn heat_cost(
     steps: usize,
     threads: usize,
 ) -> Result<(usize, f64), Error> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error(format!("cannot start worker threads: {e}")))?;
-    let src = Source {
-        file: "<bench thermal cube>".into(),
-        text: thermal_cube_scene(particles),
-    };
-    let resolved = src.resolve(crate::run::available_memory())?;
+    let pool = pool(threads)?;
+    let (src, resolved) = resolved("<bench thermal cube>", thermal_cube_scene(particles))?;
     let mut samples = Vec::new();
     let mut n = 0;
     for _ in 0..runs.max(1) {
@@ -276,15 +289,8 @@ pub fn solid_cost(
     steps: usize,
     threads: usize,
 ) -> Result<SolidRow, Error> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error(format!("cannot start worker threads: {e}")))?;
-    let src = Source {
-        file: "<bench ice cube>".into(),
-        text: ice_cube_scene(particles, depth, kind),
-    };
-    let resolved = src.resolve(crate::run::available_memory())?;
+    let pool = pool(threads)?;
+    let (src, resolved) = resolved("<bench ice cube>", ice_cube_scene(particles, depth, kind))?;
     pool.install(|| {
         let start = Instant::now();
         let mut sim = scene::build(&resolved, &src)?;
@@ -346,11 +352,8 @@ pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.05, 0.5, 0.2] }}
 /// 2 s (slowly against the beam's own period, so that it bends
 /// quasi-statically) and held for 1 s more, averaged over that last second.
 pub fn cantilever_sag(depth: u32, kind: &str, dt_max: f64) -> Result<f64, Error> {
-    let src = Source {
-        file: "<cantilever>".into(),
-        text: cantilever_scene(depth, kind, dt_max),
-    };
-    let mut sim = scene::build(&src.resolve(crate::run::available_memory())?, &src)?;
+    let (src, scene) = resolved("<cantilever>", cantilever_scene(depth, kind, dt_max))?;
+    let mut sim = scene::build(&scene, &src)?;
     let p = &sim.particles;
     let x_tip = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
     let tip: Vec<u32> = (0..p.len())

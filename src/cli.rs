@@ -145,11 +145,7 @@ pub fn main() -> i32 {
                 for &size in &opts.sizes {
                     let steps = (2_000_000 / size.max(1)).clamp(5, 200);
                     let (n, ns) = bench::heat_cost(size, opts.runs, steps, opts.threads)?;
-                    let threads = if opts.threads == 0 {
-                        rayon::current_num_threads()
-                    } else {
-                        opts.threads
-                    };
+                    let threads = bench::thread_count(opts.threads);
                     println!("{n:>9}  {threads:>7}  {ns:>20.1}");
                 }
                 println!();
@@ -169,12 +165,10 @@ pub fn main() -> i32 {
                         }
                     }
                 }
-                let threads = if opts.threads == 0 {
-                    rayon::current_num_threads()
-                } else {
-                    opts.threads
-                };
-                print!("{}", bench::solid_table(&rows, threads));
+                print!(
+                    "{}",
+                    bench::solid_table(&rows, bench::thread_count(opts.threads))
+                );
                 Ok(())
             })()
         }

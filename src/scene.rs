@@ -1185,22 +1185,6 @@ pub const CLOUD_CONNECTION: f32 = 1.8;
 /// Quality floor (`6√2 V / e_max³`) of a point cloud's tets.
 pub const CLOUD_QUALITY: f32 = 0.1;
 
-/// A point-cloud block's points, read and placed.
-fn load_cloud(m: &MeshShape, src: &Source) -> Result<Mesh, String> {
-    if !(m.scale > 0.0 && m.scale.is_finite()) || m.offset.iter().any(|v| !v.is_finite()) {
-        return Err(format!(
-            "points scale must be positive and offset finite, got scale {} offset {:?}",
-            m.scale, m.offset
-        ));
-    }
-    let path = mesh_path(src, &m.file);
-    let mut cloud = Mesh::read(&path).map_err(|e| {
-        format!("{e} (check points.file; a relative path is relative to the scene file)")
-    })?;
-    cloud.transform(m.scale, Vec3::from(m.offset));
-    Ok(cloud)
-}
-
 /// The median nearest-neighbour distance of a point cloud (m), by a grid.
 fn cloud_spacing(points: &[Vec3], spacing: f32) -> f32 {
     use floe_core::neighbors::{Grid, NeighborLists};
@@ -1227,22 +1211,30 @@ fn cloud_spacing(points: &[Vec3], spacing: f32) -> f32 {
     nearest[nearest.len() / 2]
 }
 
-/// A mesh block's mesh, read, checked closed and placed.
-fn load_mesh(m: &MeshShape, src: &Source) -> Result<Mesh, String> {
+/// The file of a `mesh` or `points` key (`key` names it in errors), read
+/// and placed: scaled, then offset. A mesh must be closed; a point cloud
+/// needs no faces.
+fn load_placed(m: &MeshShape, src: &Source, key: &str) -> Result<Mesh, String> {
     if !(m.scale > 0.0 && m.scale.is_finite()) || m.offset.iter().any(|v| !v.is_finite()) {
         return Err(format!(
-            "mesh scale must be positive and offset finite, got scale {} offset {:?}",
+            "{key} scale must be positive and offset finite, got scale {} offset {:?}",
             m.scale, m.offset
         ));
     }
     let path = mesh_path(src, &m.file);
-    let mut mesh = Mesh::load(&path).map_err(|e| {
-        format!("{e} (check mesh.file; a relative path is relative to the scene file)")
-    })?;
-    let open = mesh.open_edges();
-    if open > 0 {
-        return Err(format!("{}: the mesh is not closed ({open} edges do not belong to exactly two faces): a solid needs a watertight surface; close its holes in a mesh editor", path.display()));
-    }
+    let hint = |e: String| {
+        format!("{e} (check {key}.file; a relative path is relative to the scene file)")
+    };
+    let mut mesh = if key == "mesh" {
+        let mesh = Mesh::load(&path).map_err(hint)?;
+        let open = mesh.open_edges();
+        if open > 0 {
+            return Err(format!("{}: the mesh is not closed ({open} edges do not belong to exactly two faces): a solid needs a watertight surface; close its holes in a mesh editor", path.display()));
+        }
+        mesh
+    } else {
+        Mesh::read(&path).map_err(hint)?
+    };
     mesh.transform(m.scale, Vec3::from(m.offset));
     Ok(mesh)
 }
@@ -1275,11 +1267,12 @@ fn solid_bounds(b: &SolidBlock, src: &Source) -> Result<(Vec3, Vec3), String> {
         return Ok((c - ext, c + ext));
     }
     if let Some(m) = &b.mesh {
-        return Ok(load_mesh(m, src)?.bounds());
+        return Ok(load_placed(m, src, "mesh")?.bounds());
     }
     if let Some(m) = &b.points {
-        let (lo, hi) = load_cloud(m, src)?.bounds();
-        // A cloud is a set of particle centres: its blocks reach r beyond.
+        // The vertices are the particle centres; a hair of margin keeps a
+        // flat cloud's box from being empty.
+        let (lo, hi) = load_placed(m, src, "points")?.bounds();
         return Ok((lo - Vec3::splat(1e-6), hi + Vec3::splat(1e-6)));
     }
     Err("no shape".into())
@@ -1303,12 +1296,12 @@ fn sample_solid(b: &SolidBlock, lattice: &Lattice, src: &Source) -> Result<Vec<V
         };
         lattice.points_where(lo, hi, inside, |p| out.push(p));
     } else if let Some(m) = &b.mesh {
-        out = load_mesh(m, src)?.lattice_points(lattice);
+        out = load_placed(m, src, "mesh")?.lattice_points(lattice);
         if out.is_empty() {
             return Err(format!("the mesh {} has no interior at this particle_radius (spacing {} m): scale it up or decrease particle_radius", m.file, lattice.spacing));
         }
     } else if let Some(m) = &b.points {
-        out = load_cloud(m, src)?.vertices;
+        out = load_placed(m, src, "points")?.vertices;
         if out.len() < 4 {
             return Err(format!(
                 "the point cloud {} has {} points: a solid needs at least 4",
