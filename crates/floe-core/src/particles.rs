@@ -162,7 +162,8 @@ pub struct PermuteScratch {
     bools: Vec<bool>,
 }
 
-fn permute_into<T: Copy>(data: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
+/// `data[k] ← data[order[k]]`, through `scratch` (no allocation once warm).
+pub(crate) fn permute_into<T: Copy>(data: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
     scratch.clear();
     scratch.extend(order.iter().map(|&i| data[i as usize]));
     std::mem::swap(data, scratch);

@@ -16,8 +16,8 @@
 
 use crate::clusters::{self, Clusters, Seed};
 use crate::params::{ClusterKind, SolidMaterial};
-use crate::particles::Particles;
-use crate::tetra::{Incidence, Tet};
+use crate::particles::{permute_into, Particles};
+use crate::tetra::{group_by_key, Incidence, Tet};
 use glam::{DQuat, Mat3, Vec3};
 
 /// Tets, clusters and rest shapes of every solid in the scene.
@@ -56,6 +56,9 @@ pub struct Solid {
     /// `owner_entries[owner_offsets[i]..owner_offsets[i + 1]]`.
     pub owner_offsets: Vec<u32>,
     pub owner_entries: Vec<u32>,
+    scratch: Vec<u32>,
+    scratch_u32: Vec<u32>,
+    scratch_vec3: Vec<Vec3>,
 }
 
 impl Solid {
@@ -193,22 +196,19 @@ impl Solid {
     }
 
     fn rebuild_owners(&mut self, particles: usize) {
-        let members = &self.clusters.members;
-        let mut offsets = vec![0u32; particles + 1];
-        for &j in members {
-            offsets[j as usize + 1] += 1;
-        }
-        for i in 0..particles {
-            offsets[i + 1] += offsets[i];
-        }
-        let mut cursor = offsets.clone();
-        let mut entries = vec![0u32; members.len()];
-        for (e, &j) in members.iter().enumerate() {
-            entries[cursor[j as usize] as usize] = e as u32;
-            cursor[j as usize] += 1;
-        }
-        self.owner_offsets = offsets;
-        self.owner_entries = entries;
+        let pairs = self
+            .clusters
+            .members
+            .iter()
+            .enumerate()
+            .map(|(e, &j)| (j, e as u32));
+        group_by_key(
+            particles,
+            pairs,
+            &mut self.owner_offsets,
+            &mut self.owner_entries,
+            &mut self.scratch,
+        );
     }
 
     /// The member entries that are particle `i` (empty when it is in no cluster).
@@ -233,7 +233,10 @@ impl Solid {
         if self.is_empty() {
             return;
         }
-        let mut new_slot = vec![0u32; order.len()];
+        // Every buffer is reused: a reorder allocates nothing once warm.
+        let mut new_slot = std::mem::take(&mut self.scratch);
+        new_slot.clear();
+        new_slot.resize(order.len(), 0);
         for (k, &old) in order.iter().enumerate() {
             new_slot[old as usize] = k as u32;
         }
@@ -243,16 +246,12 @@ impl Solid {
         for j in &mut self.clusters.members {
             *j = new_slot[*j as usize];
         }
-        self.incidence = Incidence::new(order.len(), &self.tets);
+        self.scratch = new_slot;
+        self.incidence
+            .rebuild(order.len(), &self.tets, &mut self.scratch);
         self.rebuild_owners(order.len());
-        self.outward = order
-            .iter()
-            .map(|&old| self.outward[old as usize])
-            .collect();
-        self.outward_cluster = order
-            .iter()
-            .map(|&old| self.outward_cluster[old as usize])
-            .collect();
+        permute_into(&mut self.outward, order, &mut self.scratch_vec3);
+        permute_into(&mut self.outward_cluster, order, &mut self.scratch_u32);
     }
 
     /// Mean particles per cluster (0 without clusters).

@@ -331,6 +331,36 @@ impl Mesh3 {
     }
 }
 
+/// Compressed rows of `(key, item)` pairs grouped by key (a counting sort,
+/// items in their given order within a key): `items[offsets[k]..offsets[k
+/// + 1]]` are key `k`'s. Reuses the three buffers; `pairs` is walked twice.
+pub(crate) fn group_by_key<I>(
+    keys: usize,
+    pairs: I,
+    offsets: &mut Vec<u32>,
+    items: &mut Vec<u32>,
+    cursor: &mut Vec<u32>,
+) where
+    I: Iterator<Item = (u32, u32)> + Clone,
+{
+    offsets.clear();
+    offsets.resize(keys + 1, 0);
+    for (k, _) in pairs.clone() {
+        offsets[k as usize + 1] += 1;
+    }
+    for i in 0..keys {
+        offsets[i + 1] += offsets[i];
+    }
+    cursor.clear();
+    cursor.extend_from_slice(&offsets[..keys]);
+    items.clear();
+    items.resize(offsets[keys] as usize, 0);
+    for (k, item) in pairs {
+        items[cursor[k as usize] as usize] = item;
+        cursor[k as usize] += 1;
+    }
+}
+
 /// Compressed rows of the tetrahedra around each particle:
 /// `tets[offsets[i]..offsets[i + 1]]` are the tets that contain particle `i`.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -342,24 +372,18 @@ pub struct Incidence {
 impl Incidence {
     /// The incidence of `tets` over `particles` particles.
     pub fn new(particles: usize, tets: &[Tet]) -> Self {
-        let mut offsets = vec![0u32; particles + 1];
-        for t in tets {
-            for &v in t {
-                offsets[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..particles {
-            offsets[i + 1] += offsets[i];
-        }
-        let mut cursor = offsets.clone();
-        let mut out = vec![0u32; offsets[particles] as usize];
-        for (k, t) in tets.iter().enumerate() {
-            for &v in t {
-                out[cursor[v as usize] as usize] = k as u32;
-                cursor[v as usize] += 1;
-            }
-        }
-        Self { offsets, tets: out }
+        let mut inc = Self::default();
+        inc.rebuild(particles, tets, &mut Vec::new());
+        inc
+    }
+
+    /// The same, reusing this incidence's memory (and `cursor` as scratch).
+    pub fn rebuild(&mut self, particles: usize, tets: &[Tet], cursor: &mut Vec<u32>) {
+        let pairs = tets
+            .iter()
+            .enumerate()
+            .flat_map(|(k, t)| t.iter().map(move |&v| (v, k as u32)));
+        group_by_key(particles, pairs, &mut self.offsets, &mut self.tets, cursor);
     }
 
     /// The tets that contain particle `i`, in increasing order.
