@@ -1292,7 +1292,13 @@ fn sample_solid(b: &SolidBlock, lattice: &Lattice, src: &Source) -> Result<Vec<V
         let inside = |p: Vec3| {
             let along = (p - c).dot(axis);
             let across = (p - c - axis * along).length();
-            along.abs() <= 0.5 * cy.height + slack && across <= cy.radius + slack
+            // Along the axis like a box (the particle's cell inside the
+            // caps), across it like a sphere (the centre inside): a cylinder
+            // gets as many layers as a box spanning the same caps. (With
+            // centres inside the caps, caps on lattice points gave it one
+            // layer more than that box.)
+            along.abs() <= 0.5 * cy.height - 0.5 * lattice.spacing + slack
+                && across <= cy.radius + slack
         };
         lattice.points_where(lo, hi, inside, |p| out.push(p));
     } else if let Some(m) = &b.mesh {

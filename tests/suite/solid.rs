@@ -680,3 +680,111 @@ box = { min = [0.0, 0.2, 0.0], max = [0.1, 0.26, 0.1] }
     }
     assert_eq!(p.pinned.iter().filter(|&&b| b).count(), 1);
 }
+
+#[test]
+fn a_sliding_block_stops_as_coulomb_friction_says() {
+    // A 0.1 m cube on the floor pushed at 1 m/s: deceleration μ g, stopping
+    // distance v²/(2 μ g) (μ = 0.5: 4.905 m/s², 0.102 m; measured 4.93 m/s²
+    // and 0.103 m). Without friction it keeps its speed.
+    let scene = |friction: f32| {
+        format!(
+            r#"
+[simulation]
+particle_radius = 0.01
+[materials.water]
+friction = {friction}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.3, 0.2]
+[[solid]]
+box = {{ min = [0.05, 0.0, 0.05], max = [0.15, 0.1, 0.15] }}
+velocity = [1.0, 0.0, 0.0]
+"#
+        )
+    };
+    let mean_x = |of: &[Vec3]| of.iter().map(|v| v.x).sum::<f32>() / of.len() as f32;
+    with_threads(2, || {
+        let mut sim = simulation(&scene(0.5));
+        let x0 = mean_x(&sim.particles.x);
+        sim.advance(0.1);
+        let v = mean_x(&sim.particles.v);
+        let decel = (1.0 - v) / 0.1;
+        assert!(
+            (decel / 4.905 - 1.0).abs() < 0.03,
+            "deceleration {decel} m/s²"
+        );
+        sim.advance(0.4);
+        let travel = mean_x(&sim.particles.x) - x0;
+        assert!(
+            (travel / 0.1019 - 1.0).abs() < 0.05,
+            "stopped after {travel} m"
+        );
+        assert!(sim.measure().max_speed < 0.01);
+
+        let mut slick = simulation(&scene(0.0));
+        slick.advance(0.1);
+        let v = mean_x(&slick.particles.v);
+        assert!(
+            (v - 1.0).abs() < 0.01,
+            "frictionless block slowed to {v} m/s"
+        );
+    });
+}
+
+#[test]
+fn a_block_dropped_on_an_obstacle_rests_on_top_of_it() {
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.4, 0.3]
+[[obstacle]]
+box = { min = [0.05, 0.0, 0.05], max = [0.25, 0.1, 0.25] }
+[[solid]]
+box = { min = [0.1, 0.2, 0.1], max = [0.2, 0.3, 0.2] }
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(text);
+        sim.advance(1.5);
+        let p = &sim.particles;
+        let low = p.x.iter().map(|x| x.y).fold(f32::INFINITY, f32::min);
+        // One radius above the obstacle's top face (0.1 m).
+        assert!((low - 0.11).abs() < 0.002, "lowest particle at {low} m");
+        assert!(sim.measure().max_speed < 0.01);
+    });
+}
+
+#[test]
+fn spheres_and_cylinders_get_their_volume_in_particles() {
+    // At spacing 0.02 m: a sphere of radius 0.1 (4/3 π r³ / d³ = 524) and a
+    // cylinder along x of radius 0.08 and length 0.2 (π r² h / d³ = 503),
+    // its caps between lattice planes like a box's faces.
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.3, 0.3]
+[[solid]]
+sphere = { center = [0.15, 0.15, 0.15], radius = 0.1 }
+[[solid]]
+cylinder = { center = [0.46, 0.15, 0.15], radius = 0.08, height = 0.2, axis = [1.0, 0.0, 0.0] }
+"#;
+    let sim = simulation(text);
+    let p = &sim.particles;
+    let sphere = p.x.iter().filter(|x| x.x < 0.3).count() as f64;
+    let cylinder = p.x.iter().filter(|x| x.x > 0.3).count() as f64;
+    assert!((sphere / 523.6 - 1.0).abs() < 0.05, "sphere: {sphere}");
+    assert!(
+        (cylinder / 502.7 - 1.0).abs() < 0.05,
+        "cylinder: {cylinder}"
+    );
+    // The cylinder's particles lie within its radius of the axis.
+    assert!(p
+        .x
+        .iter()
+        .filter(|x| x.x > 0.3)
+        .all(|x| ((x.y - 0.15).powi(2) + (x.z - 0.15).powi(2)).sqrt() <= 0.08 + 1e-4));
+    assert_eq!(sim.solid_stats().pieces, 2);
+}
