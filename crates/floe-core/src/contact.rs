@@ -10,7 +10,11 @@
 //! - at least one spacing `d` from every solid particle it shares no tet
 //!   with: another piece, or a part of its own solid it is not joined to.
 //!   Particles of one piece are held at their distance by shape matching;
-//!   a touching but separate piece is a contact.
+//!   a touching but separate piece is a contact. Where the two surfaces face
+//!   each other the push is along their normals ([`Solid::surface_normal`]),
+//!   not the line between the two particles: along that line a block on a
+//!   block is a stack of spheres, and the upper one slid into the hollows of
+//!   the lower one's top layer.
 //!
 //! Each contact moves the particle onto the allowed side, removes the
 //! approaching normal velocity (inelastic) and takes off tangential
@@ -19,8 +23,9 @@
 //! the positions before the stage: a Jacobi pass), so solid–solid contacts
 //! conserve momentum and the result does not depend on the order.
 //!
-//! Reads: positions, velocities, β, pinned, the solid's tets, the neighbour
-//! lists of the step. Writes: positions and velocities of solid particles.
+//! Reads: positions, velocities, β, pinned, the solid's tets and surface
+//! normals, the neighbour lists of the step. Writes: positions and
+//! velocities of solid particles.
 
 use crate::boundary::Boundary;
 use crate::neighbors::NeighborLists;

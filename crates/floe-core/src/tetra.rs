@@ -1,6 +1,7 @@
-//! Tetrahedra over particles that lie on the simulation lattice (the solid's
-//! structure, paper §2.2; DESIGN.md §1.2). Groundwork for the solid: not yet
-//! used by the step.
+//! Tetrahedra over the solid's particles (the solid's structure, paper
+//! §2.2; DESIGN.md §1.2), built when a scene is set up
+//! ([`crate::Simulation::set_tets`]): [`lattice_tetrahedra`] for particles on
+//! the lattice, [`delaunay_tetrahedra`] for any other point set.
 //!
 //! Every lattice cube whose eight corners are all particles of the same
 //! solid is split into the six tetrahedra of the Kuhn (Freudenthal)
