@@ -119,7 +119,7 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                 let mut sim = dam_break(size, &opts.solver)?;
                 particles = sim.particles.len();
                 let start = Instant::now();
-                let r = sim.advance(opts.duration);
+                let r = sim.advance(opts.duration)?;
                 Ok((
                     r.steps as u64,
                     start.elapsed().as_secs_f64(),
@@ -296,7 +296,7 @@ pub fn solid_cost(
         let mut sim = scene::build(&resolved, &src)?;
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
         let stats = sim.solid_stats();
-        sim.advance(0.1);
+        sim.advance(0.1)?;
         let dt = sim.params.dt_max;
         let substeps = (dt / sim.params.solid_substep).ceil() as f64;
         let mut samples = Vec::new();
@@ -372,11 +372,11 @@ pub fn cantilever_sag(depth: u32, kind: &str, dt_max: f64) -> Result<f64, Error>
     let ramp = 40;
     for k in 1..=ramp {
         sim.params.gravity = floe_core::Vec3::new(0.0, -9.81 * k as f32 / ramp as f32, 0.0);
-        sim.advance(2.0 / ramp as f64);
+        sim.advance(2.0 / ramp as f64)?;
     }
     let mut sum = 0.0;
     for _ in 0..20 {
-        sim.advance(0.05);
+        sim.advance(0.05)?;
         sum += start - height(&sim);
     }
     Ok(sum / 20.0)

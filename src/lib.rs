@@ -12,7 +12,7 @@
 //! let src = floe::scene::Source::default_scene();
 //! let resolved = src.resolve(8 << 30).unwrap();
 //! let mut sim = floe::scene::build(&resolved, &src).unwrap();
-//! sim.advance(1.0 / 30.0);
+//! sim.advance(1.0 / 30.0).unwrap();
 //! println!("{} particles at t = {} s", sim.particles.len(), sim.time());
 //! ```
 

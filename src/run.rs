@@ -22,6 +22,12 @@ impl fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
+impl From<floe_core::Unstable> for Error {
+    fn from(e: floe_core::Unstable) -> Self {
+        Error(e.to_string())
+    }
+}
+
 impl From<SceneError> for Error {
     fn from(e: SceneError) -> Self {
         Error(e.to_string())
@@ -197,7 +203,13 @@ fn frame_loop(
     let mut report = floe_core::FrameReport::default();
     for frame in 0..=frames {
         if frame > 0 {
-            report = sim.advance(1.0 / rate);
+            report = sim.advance(1.0 / rate).map_err(|e| {
+                Error(format!(
+                    "{e}; frames up to {} are in {}",
+                    frame - 1,
+                    out.display()
+                ))
+            })?;
         }
         let wall_ms = last.elapsed().as_secs_f64() * 1e3;
         last = Instant::now();

@@ -22,11 +22,13 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// Default wall friction rate (1/s). Calibrated on the Martin & Moyce dam
-/// break at 20 particles per column width (free-slip walls put the surge
-/// front 11–23% ahead of the experiment; 60/s brings it within 9%); see
-/// README.md, "Validation".
-pub const WALL_FRICTION: f32 = 60.0;
+/// Default wall friction rate (1/s): none, free-slip walls. A drag towards
+/// the walls cannot stand in for what made the Martin & Moyce front lag
+/// (the experiment's gate took time to lift): it grows with time, acts on
+/// the front and back walls of thin tanks too and depends on resolution.
+/// With free slip the front follows the experiment shifted by a constant
+/// time (README.md, "Validation"); `wall_friction` stays an option.
+pub const WALL_FRICTION: f32 = 0.0;
 
 /// The embedded default scene (`floe` with no scene file).
 pub const DEFAULT_SCENE: &str = include_str!("../scenes/dam_break.toml");
@@ -564,12 +566,6 @@ pub struct Source {
 }
 
 impl Source {
-    /// Default wall friction rate (1/s). Calibrated on the Martin & Moyce dam
-    /// break at 20 particles per column width (free-slip walls put the surge
-    /// front 11–23% ahead of the experiment; 60/s brings it within 9%); see
-    /// README.md, "Validation".
-    pub const WALL_FRICTION: f32 = 60.0;
-
     /// The embedded default scene.
     pub fn default_scene() -> Self {
         Self {

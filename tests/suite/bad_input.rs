@@ -379,3 +379,38 @@ fn a_heat_conduction_too_fast_for_the_step_cap_is_refused() {
         &["time_scale", "max_steps_per_frame", "per frame"],
     );
 }
+
+#[test]
+fn a_scene_that_cannot_run_stably_stops_with_what_to_change() {
+    // Gravity so strong that the time step would have to fall below dt_min,
+    // and a viscosity whose diffusion limit does: the frame loop stops at a
+    // consistent state and names the bound and the keys to change.
+    let base = r#"
+[simulation]
+particle_radius = 0.01
+GRAVITY
+[materials.water]
+VISCOSITY
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.4, 0.2]
+[[liquid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }
+"#;
+    for (gravity, viscosity, says) in [
+        ("gravity = [0.0, -4.0e9, 0.0]", "", "particle_radius"),
+        ("", "viscosity = 1.0e6", "viscosity"),
+    ] {
+        let text = base
+            .replace("GRAVITY", gravity)
+            .replace("VISCOSITY", viscosity);
+        let mut sim = super::simulation(&text);
+        let err = sim.advance(1.0 / 30.0).expect_err("must refuse to run on");
+        let msg = err.to_string();
+        assert!(msg.contains("dt_min") && msg.contains(says), "{msg}");
+        assert!(
+            sim.particles.x.iter().all(|x| x.is_finite()),
+            "the state must stay finite"
+        );
+    }
+}

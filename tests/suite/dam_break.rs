@@ -5,15 +5,17 @@
 //! surge front Z = z/a, measured from the column's back wall (Z = 1 at the
 //! start), against T = n t √(g/a) = t √(2g/a).
 //!
-//! Walls have the default friction (60/s, `wall_friction`), which was
-//! calibrated on these data at this resolution: with free-slip walls the
-//! front runs 11–23% ahead of the experiment (no bed friction, and the
-//! experiment's gate took time to lift).
+//! Walls are free-slip (the default). The experiment's gate took time to
+//! lift, so its front starts late: ours leads it by a constant time, the
+//! same at every resolution and column size, and the shape of Z(T) matches
+//! once that offset is taken out. Fitted on the runs below (least squares
+//! of the largest deviation): ΔT = 0.28 at 10 and at 20 particles per
+//! column width, for a = 0.1 m and a = 0.05 m alike (0.33 at 40 per width,
+//! a = 0.057 m, in `floe bench`'s range); the test takes ΔT = 0.3.
 //!
-//! Resolution: a = 0.1 m at particle radius 0.0025 m — 20 particles across
-//! the column, 40 high, 4 deep in a quasi-2D tank with free-slip side walls
-//! (3,200 particles): the front is then resolved to 5% of a, and the run to
-//! T = 3.3 takes a few seconds.
+//! Resolution: 10 and 20 particles across the column, 4 deep in a
+//! quasi-2D tank (800 and 3,200 particles); the run to T = 3.3 takes
+//! 0.5–3 s each.
 
 use super::{simulation, with_threads};
 
@@ -36,67 +38,74 @@ const MARTIN_MOYCE_N2_2: [(f64, f64); 15] = [
     (3.33, 4.11),
 ];
 
-const A: f64 = 0.1;
+/// The time (in units of T) by which the released column leads the
+/// experiment, whose gate took time to lift.
+const GATE_OFFSET: f64 = 0.3;
 
-fn scene() -> String {
+fn scene(a: f64, r: f64) -> String {
     format!(
         r#"
 [simulation]
-particle_radius = 0.0025
+particle_radius = {r}
 [container]
 min = [0.0, 0.0, 0.0]
-max = [{x}, {y}, 0.02]
+max = [{x}, {y}, {z}]
 [[liquid]]
-box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, 0.02] }}
+box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, {z}] }}
 "#,
-        x = 6.0 * A,
-        y = 2.5 * A,
-        a = A,
-        h = 2.0 * A
+        x = 6.0 * a,
+        y = 2.5 * a,
+        z = 8.0 * r,
+        h = 2.0 * a
     )
 }
 
-#[test]
-fn surge_front_follows_martin_and_moyce() {
+/// Run the collapse of a column of base `a` (m) at particle radius `r` (m)
+/// to T = 3.35; returns the front (T, Z) every ΔT = 0.05.
+fn surge_front(a: f64, r: f64) -> Vec<(f64, f64)> {
     let g = 9.81;
-    let t_scale = (2.0 * g / A).sqrt(); // T = t √(2g/a)
-    let r = 0.0025;
-    let (front, count_ok, inside) = with_threads(2, || {
-        let mut sim = simulation(&scene());
+    let t_scale = (2.0 * g / a).sqrt(); // T = t √(2g/a)
+    with_threads(2, || {
+        let mut sim = simulation(&scene(a, r));
         let n0 = sim.particles.len();
         let mut front = Vec::new();
-        let (mut count_ok, mut inside) = (true, true);
-        let dt_sample = 0.05 / t_scale; // ΔT = 0.05
+        let dt_sample = 0.05 / t_scale;
+        let (xmax, ymax, zmax) = (6.0 * a as f32, 2.5 * a as f32, 8.0 * r as f32);
+        let r32 = r as f32;
         while sim.time() * t_scale < 3.35 {
-            let report = sim.advance(dt_sample);
+            let report = sim.advance(dt_sample).unwrap();
             let p = &sim.particles;
-            count_ok &= p.len() == n0;
-            inside &= report.clamped == 0;
-            inside &= p.x.iter().all(|x| {
-                x.x >= -r
-                    && x.x <= 6.0 * A as f32 + r
-                    && x.y >= -r
-                    && x.y <= 2.5 * A as f32 + r
-                    && x.z >= -r
-                    && x.z <= 0.02 + r
-            });
+            assert_eq!(p.len(), n0, "the particle count changed");
+            assert_eq!(
+                report.clamped, 0,
+                "the container guard had to stop a particle"
+            );
+            assert!(
+                p.x.iter().all(|x| x.x >= -r32
+                    && x.x <= xmax + r32
+                    && x.y >= -r32
+                    && x.y <= ymax + r32
+                    && x.z >= -r32
+                    && x.z <= zmax + r32),
+                "a particle left the container"
+            );
             // The leading edge on the floor: the farthest particle of the two
             // lowest layers, plus its radius (the surface lies r beyond centres).
             let z =
                 p.x.iter()
-                    .filter(|x| x.y < 4.0 * r)
+                    .filter(|x| x.y < 4.0 * r32)
                     .map(|x| x.x)
                     .fold(0.0f32, f32::max) as f64
-                    + r as f64;
-            front.push((sim.time() * t_scale, z / A));
+                    + r;
+            front.push((sim.time() * t_scale, z / a));
         }
-        (front, count_ok, inside)
-    });
-    assert!(count_ok, "the particle count changed");
-    assert!(
-        inside,
-        "a particle left the container (or the guard had to stop one)"
-    );
+        front
+    })
+}
+
+/// Largest relative deviation from the experiment over T ∈ [1, 3.3] once the
+/// gate's offset is taken out, and a line per point for the record.
+fn compare(front: &[(f64, f64)]) -> (f64, String) {
     let at = |t: f64| {
         let k = front
             .iter()
@@ -110,20 +119,34 @@ fn surge_front_follows_martin_and_moyce() {
     let mut worst: f64 = 0.0;
     for &(t, z) in MARTIN_MOYCE_N2_2
         .iter()
-        .filter(|(t, _)| (1.0..=3.0).contains(t))
+        .filter(|(t, _)| (1.0..=3.33).contains(t))
     {
-        let sim_z = at(t);
+        let sim_z = at(t - GATE_OFFSET);
         let rel = (sim_z - z) / z;
         worst = worst.max(rel.abs());
         report.push_str(&format!(
-            "T {t:.2}: experiment {z:.2}, floe {sim_z:.2} ({:+.1}%)\n",
+            "T {t:.2}: experiment {z:.2}, floe at T − ΔT {sim_z:.2} ({:+.1}%)\n",
             rel * 100.0
         ));
     }
-    eprintln!("{report}");
-    assert!(
-        worst <= 0.10,
-        "surge front off by {:.1}% (> 10%):\n{report}",
-        worst * 100.0
-    );
+    (worst, report)
+}
+
+#[test]
+fn surge_front_follows_martin_and_moyce_at_two_resolutions_and_two_sizes() {
+    // (column base a in m, particle radius in m): 20 and 10 particles per
+    // column width, at two column sizes.
+    for (a, r) in [(0.1, 0.0025), (0.1, 0.005), (0.05, 0.00125), (0.05, 0.0025)] {
+        let (worst, report) = compare(&surge_front(a, r));
+        let per_width = a / (2.0 * r);
+        eprintln!(
+            "a = {a} m, {per_width:.0} particles per width: worst {:+.1}%\n{report}",
+            worst * 100.0
+        );
+        assert!(
+            worst <= 0.05,
+            "a = {a} m at r = {r} m: surge front off by {:.1}% (> 5%) after the gate offset ΔT = {GATE_OFFSET}:\n{report}",
+            worst * 100.0
+        );
+    }
 }

@@ -37,7 +37,7 @@ fn run(scene: &str, threads: usize) -> (Vec<u8>, Vec<u8>) {
     with_threads(threads, || {
         let mut sim = simulation(scene);
         for _ in 0..15 {
-            sim.advance(1.0 / 30.0);
+            sim.advance(1.0 / 30.0).unwrap();
         }
         let (mut vtu, mut ply) = (Vec::new(), Vec::new());
         floe::io::vtu::write_frame_to(&mut vtu, &sim.particles).unwrap();

@@ -49,7 +49,7 @@ fn a_gaussian_spreads_as_the_heat_equation_says() {
             p.enthalpy[i] = m.enthalpy(t, Phase::Liquid);
             p.temperature[i] = m.temperature(p.enthalpy[i]);
         }
-        sim.advance(t_end);
+        sim.advance(t_end).unwrap();
         let s2 = sigma0 * sigma0 + 2.0 * diffusivity() * t_end;
         let a = amp * (sigma0 * sigma0 / s2).powf(1.5);
         let p = &sim.particles;
@@ -205,7 +205,7 @@ fn a_hot_plate_heats_the_water_on_it() {
     );
     let (bottom, top, wall) = with_threads(2, || {
         let mut sim = simulation(&text);
-        sim.advance(2.0);
+        sim.advance(2.0).unwrap();
         let p = &sim.particles;
         let layer = |y: f32| {
             let t: Vec<f64> = (0..p.len())
@@ -233,9 +233,9 @@ fn a_small_cube_cools_as_a_lumped_body() {
     let tau = rho * c * l.powi(3) / (s * h * 6.0 * l * l);
     let (m1, m2) = with_threads(2, || {
         let mut sim = simulation(&text);
-        sim.advance(0.5 * tau);
+        sim.advance(0.5 * tau).unwrap();
         let m1 = sim.measure().mean_temperature;
-        sim.advance(0.5 * tau);
+        sim.advance(0.5 * tau).unwrap();
         (m1, sim.measure().mean_temperature)
     });
     for (t, measured) in [(0.5_f64, m1), (1.0, m2)] {
@@ -328,7 +328,7 @@ temperature = 0.0
         for s_target in [40.0, 45.0, 50.0] {
             let s = s_target * d;
             let t = (s / (2.0 * lambda)).powi(2) / alpha;
-            sim.advance(t - sim.time());
+            sim.advance(t - sim.time()).unwrap();
             // Mean latent fraction of each layer along x; the front is where
             // it crosses 1/2, interpolated between layer centres.
             let p = &sim.particles;

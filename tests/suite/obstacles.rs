@@ -38,7 +38,7 @@ fn liquid_flows_around_an_obstacle_and_pushes_it() {
         let mut push = 0.0f32;
         let mut beyond = false;
         for _ in 0..18 {
-            let report = sim.advance(1.0 / 30.0);
+            let report = sim.advance(1.0 / 30.0).unwrap();
             assert_eq!(report.clamped, 0);
             for x in &sim.particles.x {
                 assert!(
@@ -66,7 +66,7 @@ fn thermal_only_mode_keeps_particles_in_place() {
     );
     let mut sim = simulation(&text);
     let start = sim.particles.x.clone();
-    sim.advance(0.2);
+    sim.advance(0.2).unwrap();
     assert_eq!(sim.particles.len(), start.len());
     let mut moved: Vec<(u32, Vec3)> = sim
         .particles

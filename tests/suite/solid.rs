@@ -99,7 +99,7 @@ box = { min = [0.1, 0.2, 0.1], max = [0.3, 0.4, 0.3] }
     with_threads(2, || {
         let mut sim = simulation(sim_text);
         let x0 = by_id(&sim);
-        sim.advance(2.5);
+        sim.advance(2.5).unwrap();
         let x = by_id(&sim);
         let edge = 0.2;
         let err = rigid_fit_error(&x0, &x);
@@ -138,7 +138,7 @@ angular_velocity = [2.0, 3.0, 1.0]
         let mut sim = simulation(text);
         let x0 = by_id(&sim);
         let (p0, l0) = momenta(&sim);
-        sim.advance(2.0);
+        sim.advance(2.0).unwrap();
         let (p1, l1) = momenta(&sim);
         // Measured: 0.012% over 2 s (the rotation about 7 rad).
         assert!(
@@ -251,7 +251,7 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
         // 3 s: long enough for a stack of spheres to have slid into the
         // hollows of the lower block's top layer (it did after 1.5 s before
         // contacts took the surfaces' normals).
-        sim.advance(3.0);
+        sim.advance(3.0).unwrap();
         let p = &sim.particles;
         let d = 0.02f32;
         // The cube rests on the slab: no particle of one within 0.9 d of
@@ -304,7 +304,7 @@ temperature = 0.0
         let is_ice = |sim: &Simulation, i: usize| sim.particles.id[i] < 10 * 5 * 10;
         assert!((0..500).all(|i| sim.particles.phase[i] == floe_core::Phase::Solid));
         let slab_top = 0.09;
-        sim.advance(1.0);
+        sim.advance(1.0).unwrap();
         let p = &sim.particles;
         let lowest_water = (0..p.len())
             .filter(|&i| !is_ice(&sim, i))
@@ -359,7 +359,7 @@ temperature = 5.0
         with_threads(2, || {
             let mut sim = simulation(&scene(coupling));
             let p0 = momenta(&sim).0.x;
-            sim.advance(0.2);
+            sim.advance(0.2).unwrap();
             let p = &sim.particles;
             let ice: f32 = (0..p.len())
                 .filter(|&i| p.phase[i] == floe_core::Phase::Solid)
@@ -416,7 +416,7 @@ box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
     let cube = "[[solid]]\nbox = { min = [0.1, 0.2, 0.06], max = [0.2, 0.3, 0.16] }\n";
     with_threads(2, || {
         let mut control = simulation(tank);
-        control.advance(2.0);
+        control.advance(2.0).unwrap();
         let mut sim = simulation(&format!("{tank}{cube}"));
         let solid: Vec<bool> = sim
             .particles
@@ -430,7 +430,7 @@ box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
             .collect();
         let mut clamped = 0;
         for _ in 0..20 {
-            clamped += sim.advance(0.1).clamped;
+            clamped += sim.advance(0.1).unwrap().clamped;
             assert!(sim.measure().max_speed.is_finite());
         }
         assert_eq!(clamped, 0, "particles pushed against the container guard");
@@ -542,10 +542,10 @@ box = {{ min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }}
                 p.x[i] = held[k];
                 p.v[i] = Vec3::ZERO;
             }
-            sim.advance(0.01);
+            sim.advance(0.01).unwrap();
         }
         let sheared = rigid_fit_error(&x0, &held);
-        sim.advance(1.0);
+        sim.advance(1.0).unwrap();
         (sheared, rigid_fit_error(&x0, &by_id(&sim)))
     })
 }
@@ -611,7 +611,7 @@ points = { file = "cloud.ply", offset = [0.1, 0.06, 0.1] }
             stats.tets
         );
         let x0 = by_id(&sim);
-        sim.advance(1.5);
+        sim.advance(1.5).unwrap();
         let err = rigid_fit_error(&x0, &by_id(&sim));
         assert!(err < 0.05 * 0.1, "shape error {err} m");
         let low = sim
@@ -706,14 +706,14 @@ velocity = [1.0, 0.0, 0.0]
     with_threads(2, || {
         let mut sim = simulation(&scene(0.5));
         let x0 = mean_x(&sim.particles.x);
-        sim.advance(0.1);
+        sim.advance(0.1).unwrap();
         let v = mean_x(&sim.particles.v);
         let decel = (1.0 - v) / 0.1;
         assert!(
             (decel / 4.905 - 1.0).abs() < 0.03,
             "deceleration {decel} m/s²"
         );
-        sim.advance(0.4);
+        sim.advance(0.4).unwrap();
         let travel = mean_x(&sim.particles.x) - x0;
         assert!(
             (travel / 0.1019 - 1.0).abs() < 0.05,
@@ -722,7 +722,7 @@ velocity = [1.0, 0.0, 0.0]
         assert!(sim.measure().max_speed < 0.01);
 
         let mut slick = simulation(&scene(0.0));
-        slick.advance(0.1);
+        slick.advance(0.1).unwrap();
         let v = mean_x(&slick.particles.v);
         assert!(
             (v - 1.0).abs() < 0.01,
@@ -746,7 +746,7 @@ box = { min = [0.1, 0.2, 0.1], max = [0.2, 0.3, 0.2] }
 "#;
     with_threads(2, || {
         let mut sim = simulation(text);
-        sim.advance(1.5);
+        sim.advance(1.5).unwrap();
         let p = &sim.particles;
         let low = p.x.iter().map(|x| x.y).fold(f32::INFINITY, f32::min);
         // One radius above the obstacle's top face (0.1 m).

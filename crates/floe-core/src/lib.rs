@@ -67,7 +67,7 @@
 //! let margin = Vec3::splat(2.0 * params.support());
 //! let boundary = Boundary::sample(&shape, &[], params.spacing(), &kernel, min - margin, max + margin);
 //! let mut sim = Simulation::new(params, particles, boundary, min - margin, max + margin);
-//! sim.advance(0.1);
+//! sim.advance(0.1).unwrap();
 //! assert_eq!(sim.particles.len(), 4 * 4 * 4);
 //! assert!(sim.particles.v.iter().all(|v| v.y < 0.0)); // falling
 //! ```
@@ -103,4 +103,4 @@ pub use params::{
     PressureSolver, SolidMaterial, WcsphParams,
 };
 pub use particles::{Particles, Phase};
-pub use simulation::{FrameReport, Measures, Simulation, SolidStats};
+pub use simulation::{FrameReport, Measures, Simulation, SolidStats, Unstable, UnstableReason};

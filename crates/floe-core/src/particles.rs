@@ -127,6 +127,28 @@ impl Particles {
         self.pinned.push(false);
     }
 
+    /// Make `self` a copy of `other`, reusing `self`'s buffers (no
+    /// allocation once warm): the frame loop's snapshot of a step it may
+    /// have to take again.
+    pub fn copy_from(&mut self, other: &Particles) {
+        self.id.clone_from(&other.id);
+        self.x.clone_from(&other.x);
+        self.v.clone_from(&other.v);
+        self.mass.clone_from(&other.mass);
+        self.material.clone_from(&other.material);
+        self.enthalpy.clone_from(&other.enthalpy);
+        self.temperature.clone_from(&other.temperature);
+        self.latent_fraction.clone_from(&other.latent_fraction);
+        self.phase.clone_from(&other.phase);
+        self.density.clone_from(&other.density);
+        self.pressure.clone_from(&other.pressure);
+        self.kappa_density.clone_from(&other.kappa_density);
+        self.kappa_divergence.clone_from(&other.kappa_divergence);
+        self.beta.clone_from(&other.beta);
+        self.reference.clone_from(&other.reference);
+        self.pinned.clone_from(&other.pinned);
+    }
+
     /// Move particle `order[k]` to slot `k`, for every array. `scratch` is
     /// reused between calls so that a reorder allocates nothing once warm.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {

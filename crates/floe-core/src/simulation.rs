@@ -3,12 +3,13 @@
 
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
-use crate::params::Params;
+use crate::params::{Params, PressureSolver};
 use crate::particles::{Particles, Phase};
 use crate::solid::Solid;
 use crate::step::{self, StepReport, Workspace};
 use crate::tetra::Tet;
-use crate::{density, reduce, timestep};
+use crate::timestep::{self, Limit};
+use crate::{density, reduce};
 use glam::Vec3;
 
 /// A running simulation: particles, static boundaries, parameters, scratch.
@@ -29,7 +30,72 @@ pub struct Simulation {
     air_energy_j: f64,
     /// Heat gained from held-temperature walls and obstacles since the start (J).
     wall_energy_j: f64,
+    /// Largest liquid acceleration of the last accepted step (m/s²).
+    accel: f32,
+    /// The particles before the step in progress, to take it again.
+    snapshot: Particles,
+    /// Length and start-of-step density error of the last accepted step.
+    last_step: Option<(f32, f32)>,
 }
+
+/// Why a run cannot go on: what [`Simulation::advance`] returns instead of a
+/// frame when the scene cannot be run stably. Its message names what to
+/// change.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unstable {
+    /// Simulated time (s) the simulation stopped at (the state is that of
+    /// this time, consistent, never half-stepped).
+    pub time: f64,
+    pub reason: UnstableReason,
+}
+
+/// The reasons of [`Unstable`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum UnstableReason {
+    /// The time-step bound fell below `dt_min`.
+    TimeStep {
+        needed: f32,
+        dt_min: f32,
+        limit: Limit,
+    },
+    /// The density solve did not reach its tolerance even with steps
+    /// shortened to `dt_min`.
+    DensitySolve {
+        iterations: u32,
+        error: f32,
+        tolerance: f32,
+    },
+    /// Velocities or positions stopped being finite numbers.
+    NonFinite,
+}
+
+impl std::fmt::Display for Unstable {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let t = self.time;
+        match &self.reason {
+            UnstableReason::TimeStep { needed, dt_min, limit } => {
+                let what = match limit {
+                    Limit::Cfl => "the flow is too fast for the particle spacing: lower gravity or the initial velocities, or raise particle_radius",
+                    Limit::SoundSpeed => "WCSPH's speed of sound is too high: lower speed_of_sound or use solver = \"dfsph\"",
+                    Limit::Viscosity => "the viscosity is too high for the particle spacing: lower the materials' viscosity or raise particle_radius",
+                    Limit::Heat => "heat conduction is too fast for the particle spacing: lower [thermal] time_scale or the conductivities",
+                    Limit::Max => "dt_max is below dt_min",
+                };
+                write!(f, "the simulation cannot go on at t = {t:.4} s: it needs time steps of {needed:.2e} s, below dt_min = {dt_min:.1e} s; {what} (or lower dt_min)")
+            }
+            UnstableReason::DensitySolve { iterations, error, tolerance } => write!(
+                f,
+                "the simulation cannot go on at t = {t:.4} s: the density solve stopped at {error:.2e} mean compression after {iterations} iterations (tolerance {tolerance:.1e}) even at dt_min; raise max_iterations or density_tolerance, or lower the speeds in the scene"
+            ),
+            UnstableReason::NonFinite => write!(
+                f,
+                "the simulation became unstable at t = {t:.4} s (non-finite velocities or positions): lower cfl or dt_max, or raise particle_radius"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for Unstable {}
 
 /// What one call of [`Simulation::advance`] did.
 #[derive(Clone, Copy, Debug, Default)]
@@ -48,6 +114,9 @@ pub struct FrameReport {
     pub frozen: u64,
     pub min_dt: f32,
     pub max_dt: f32,
+    /// Steps rejected because their density solve did not converge, and
+    /// taken again shorter.
+    pub retried: u64,
 }
 
 /// The solid's structure: `tets`, `clusters`, `mean_cluster_size` and
@@ -111,6 +180,9 @@ impl Simulation {
             advanced: 0.0,
             air_energy_j: 0.0,
             wall_energy_j: 0.0,
+            accel: 0.0,
+            snapshot: Particles::default(),
+            last_step: None,
         };
         sim.refresh_density();
         sim
@@ -148,8 +220,22 @@ impl Simulation {
         &self.kernel
     }
 
-    /// One step of length `dt` (s).
+    /// One step of length `dt` (s), every `reorder_interval` steps after
+    /// reordering the particles. A step whose density solve does not reach
+    /// its tolerance is undone: the state is as before and the report says
+    /// `rejected` (the frame loop, [`Simulation::advance`], then takes it
+    /// shorter).
     pub fn step(&mut self, dt: f32) -> StepReport {
+        let params = &self.params;
+        let interval = params.reorder_interval as u64;
+        if params.motion && interval > 0 && self.steps % interval == 0 {
+            step::reorder(&mut self.particles, &mut self.solid, &mut self.ws);
+        }
+        // Only a density solve can reject a step; snapshot for it.
+        let can_reject = params.motion && matches!(params.solver, PressureSolver::Dfsph(_));
+        if can_reject {
+            self.snapshot.copy_from(&self.particles);
+        }
         let r = step::step(
             &mut self.particles,
             &mut self.solid,
@@ -157,20 +243,27 @@ impl Simulation {
             &self.params,
             &self.kernel,
             &mut self.ws,
-            self.steps,
             dt,
         );
+        if r.rejected {
+            std::mem::swap(&mut self.particles, &mut self.snapshot);
+            return r;
+        }
         self.steps += 1;
         self.time += dt as f64;
+        self.accel = r.max_accel;
         self.air_energy_j += r.heat.air_energy_j;
         self.wall_energy_j += r.heat.wall_energy_j;
         r
     }
 
     /// Advance by `duration` (s) in equal sub-steps no longer than the stable
-    /// time step, ending exactly `duration` later; then refresh densities so
-    /// that the state is consistent for output.
-    pub fn advance(&mut self, duration: f64) -> FrameReport {
+    /// time step ([`crate::timestep`]), ending exactly `duration` later; then
+    /// refresh densities so that the state is consistent for output. A step
+    /// whose density solve does not converge is taken again at half the
+    /// length (and the steps after it grow back by half each). Fails, at a
+    /// consistent state, when the step would have to fall below `dt_min`.
+    pub fn advance(&mut self, duration: f64) -> Result<FrameReport, Unstable> {
         let end = self.time + duration;
         let mut report = FrameReport {
             min_dt: f32::INFINITY,
@@ -178,16 +271,65 @@ impl Simulation {
         };
         self.impulse.fill(Vec3::ZERO);
         self.advanced = duration;
-        loop {
+        let dt_min = self.params.dt_min;
+        let mut cap = f64::INFINITY;
+        let mut last: Option<(f32, f32)> = self.last_step;
+        let result = loop {
             let remaining = end - self.time;
             if remaining <= 1e-12 * end.abs().max(1.0) {
-                break;
+                break Ok(());
             }
-            let stable =
-                timestep::stable_dt(&self.particles, &self.params, &self.ws.heat_kernel) as f64;
-            let n = (remaining / stable).ceil().max(1.0);
+            let (stable, limit) = timestep::stable_dt(
+                &self.particles,
+                &self.params,
+                &self.ws.heat_kernel,
+                self.accel,
+            );
+            if stable.is_nan() || (stable < dt_min && (stable as f64) < remaining) {
+                let reason = if stable.is_finite() {
+                    UnstableReason::TimeStep {
+                        needed: stable,
+                        dt_min,
+                        limit,
+                    }
+                } else {
+                    UnstableReason::NonFinite
+                };
+                break Err(reason);
+            }
+            // The density solve's own convergence: when the last step left
+            // more than twice the compression the solve stops at (its
+            // prediction is linear in Δt, the error of that grows as Δt²),
+            // shorten the next step to match.
+            let mut stable = stable as f64;
+            if let (PressureSolver::Dfsph(d), Some(last)) = (&self.params.solver, last) {
+                let (dt_last, err): (f32, f32) = last;
+                let allowed = 2.0 * d.density_tolerance;
+                if err > allowed {
+                    let shrink = (allowed / err).sqrt().max(0.25);
+                    stable = stable.min((dt_last * shrink).max(dt_min) as f64);
+                }
+            }
+            let n = (remaining / stable.min(cap)).ceil().max(1.0);
             let dt = (remaining / n) as f32;
             let r = self.step(dt);
+            if r.rejected {
+                report.retried += 1;
+                if dt <= dt_min {
+                    break Err(UnstableReason::DensitySolve {
+                        iterations: r.solver.pressure_iterations,
+                        error: r.solver.predicted_density_error,
+                        tolerance: match &self.params.solver {
+                            PressureSolver::Dfsph(d) => d.density_tolerance,
+                            PressureSolver::Wcsph(_) => 0.0,
+                        },
+                    });
+                }
+                cap = (0.5 * dt as f64).max(dt_min as f64);
+                continue;
+            }
+            cap *= 1.5;
+            last = Some((dt, r.start_density_error));
             for (acc, f) in self.impulse.iter_mut().zip(&self.ws.body_force) {
                 *acc += *f * dt;
             }
@@ -204,25 +346,25 @@ impl Simulation {
             report.frozen += r.heat.frozen as u64;
             report.min_dt = report.min_dt.min(dt);
             report.max_dt = report.max_dt.max(dt);
-        }
+            if !r.max_accel.is_finite() {
+                break Err(UnstableReason::NonFinite);
+            }
+        };
         if report.steps == 0 {
             report.min_dt = 0.0;
         }
+        self.last_step = last;
         self.refresh_density();
-        report
+        result.map(|()| report).map_err(|reason| Unstable {
+            time: self.time,
+            reason,
+        })
     }
 
     /// Recompute neighbours and densities for the current positions (no
     /// reordering), so `particles.density` matches `particles.x`.
     pub fn refresh_density(&mut self) {
-        step::find_neighbors(
-            &mut self.particles,
-            &mut self.solid,
-            &self.boundary,
-            &self.kernel,
-            &mut self.ws,
-            false,
-        );
+        step::find_neighbors(&self.particles, &self.boundary, &self.kernel, &mut self.ws);
         density::compute(
             &mut self.particles,
             &self.params.materials,

@@ -9,7 +9,7 @@ use crate::params::{Coupling, Params};
 use crate::particles::{Particles, PermuteScratch};
 use crate::solid::Solid;
 use crate::sph::{self, Pairs, SolverReport};
-use crate::{contact, density, integrate, shape_matching, topology};
+use crate::{contact, density, integrate, reduce, shape_matching, topology};
 use glam::Vec3;
 
 /// Scratch memory of the step: everything that is recomputed each step.
@@ -85,11 +85,21 @@ pub struct StepReport {
     pub contacts: u32,
     /// Wall time of stage 6, shape matching with its sub-steps' contacts (s).
     pub shape_matching_s: f64,
+    /// Mean compression `max(ρ/ρ₀ − 1, 0)` over the particles the pressure
+    /// solve moves, at the start of the step: what the last step's density
+    /// solve really left (it predicts its own error linearly in Δt).
+    pub start_density_error: f32,
+    /// Largest acceleration of a liquid particle over the step (m/s²),
+    /// `|v_end − v_start| / Δt`: the next step's time-step bound uses it.
+    pub max_accel: f32,
+    /// True when the step stopped after stage 5 because the density solve
+    /// did not reach its tolerance: the state is half-stepped and must be
+    /// restored ([`crate::Simulation::step`] does, and the frame loop takes
+    /// the step again, shorter).
+    pub rejected: bool,
 }
 
-/// One time step of length `dt` (s). `index` counts steps from the start and
-/// decides when particles are reordered. ARCHITECTURE.md, "The step".
-#[allow(clippy::too_many_arguments)]
+/// One time step of length `dt` (s). ARCHITECTURE.md, "The step".
 pub fn step(
     p: &mut Particles,
     solid: &mut Solid,
@@ -97,15 +107,13 @@ pub fn step(
     params: &Params,
     kernel: &CubicSpline,
     ws: &mut Workspace,
-    index: u64,
     dt: f32,
 ) -> StepReport {
-    // 1. Neighbour search (and, periodically, reordering for locality), and
-    // 2. density, boundary contributions included. In thermal-only mode
-    // nothing moves: what the first step found stays valid.
+    // 1. Neighbour search, and 2. density, boundary contributions included.
+    // In thermal-only mode nothing moves: what the first step found stays
+    // valid.
     if params.motion || !ws.positions_fixed {
-        let reorder = params.reorder_interval > 0 && index % params.reorder_interval as u64 == 0;
-        find_neighbors(p, solid, boundary, kernel, ws, reorder && params.motion);
+        find_neighbors(p, boundary, kernel, ws);
         density::compute(
             p,
             &params.materials,
@@ -146,8 +154,8 @@ pub fn step(
     // 5. SPH: non-pressure forces and the pressure solve give v_SPH; β = 0
     // solid particles are moving boundary samples in it.
     ws.rigid.clear();
+    ws.v_start.clone_from(&p.v);
     if has_solid {
-        ws.v_start.clone_from(&p.v);
         ws.rigid
             .extend((0..p.len()).map(|i| p.pinned[i] || p.beta[i] == 0.0));
     } else {
@@ -164,7 +172,27 @@ pub fn step(
         boundary_body: &boundary.body,
         rigid: &ws.rigid,
     };
+    let (ratio, rigid) = (&ws.ratio, &ws.rigid);
+    let active = rigid.iter().filter(|&&r| !r).count().max(1);
+    let compression = reduce::sum(p.len(), &mut ws.sph.partials, |i| {
+        if rigid[i] {
+            0.0
+        } else {
+            (ratio[i] - 1.0).max(0.0) as f64
+        }
+    });
+    let start_density_error = (compression / active as f64) as f32;
     let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
+    if !solver.converged {
+        return StepReport {
+            dt,
+            solver,
+            heat,
+            start_density_error,
+            rejected: true,
+            ..Default::default()
+        };
+    }
     sph::boundary_forces(p, params, pairs, &mut ws.body_force);
     // 6. Shape matching from the same start state gives v_SM and x_SM; in
     // coupled mode under the liquid's pressure force as well.
@@ -207,6 +235,14 @@ pub fn step(
     } else {
         0
     };
+    let (v, v0, rigid) = (&p.v, &ws.v_start, &ws.rigid);
+    let max_accel = reduce::max(p.len(), |i| {
+        if rigid[i] {
+            0.0
+        } else {
+            (v[i] - v0[i]).length() / dt
+        }
+    });
     StepReport {
         dt,
         solver,
@@ -214,24 +250,28 @@ pub fn step(
         clamped,
         contacts,
         shape_matching_s,
+        start_density_error,
+        max_accel,
+        rejected: false,
     }
 }
 
-/// Stage 1: rebuild the grid and both neighbour lists, after reordering the
-/// particles along the Morton curve when `reorder` is set.
+/// Reorder the particles along the Morton curve for cache locality, and
+/// remap the solid to the new slots. Not a stage of the physics: the frame
+/// loop calls it every `reorder_interval` steps, between steps.
+pub fn reorder(p: &mut Particles, solid: &mut Solid, ws: &mut Workspace) {
+    neighbors::morton_order(&p.x, &ws.grid, &mut ws.morton_keys, &mut ws.order);
+    p.permute(&ws.order, &mut ws.permute);
+    solid.remap(&ws.order);
+}
+
+/// Stage 1: rebuild the grid and both neighbour lists.
 pub fn find_neighbors(
-    p: &mut Particles,
-    solid: &mut Solid,
+    p: &Particles,
     boundary: &Boundary,
     kernel: &CubicSpline,
     ws: &mut Workspace,
-    reorder: bool,
 ) {
-    if reorder {
-        neighbors::morton_order(&p.x, &ws.grid, &mut ws.morton_keys, &mut ws.order);
-        p.permute(&ws.order, &mut ws.permute);
-        solid.remap(&ws.order);
-    }
     let h = kernel.support();
     ws.grid.rebuild(&p.x);
     ws.fluid.build(&p.x, &ws.grid, &p.x, h, true);

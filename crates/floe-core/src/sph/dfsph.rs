@@ -17,10 +17,11 @@
 //!
 //! Both solves are relaxed Jacobi iterations (ω = [`RELAXATION`]). The stiffness accumulated over a solve
 //! is projected onto `κ ≥ 0` (liquid pulls nothing: no tensile pressure), is
-//! kept per particle and warm-starts the next step ([BK17] §4.4). The
-//! pressure reported for output is `p_i = κ_i ρ₀ ρ̂_i²` (Pa), which makes the
-//! acceleration above the symmetric SPH pressure force `−Σ m_j (p_i/ρ_i² +
-//! p_j/ρ_j²) ∇W_ij`.
+//! kept per particle and warm-starts the next step ([BK17] §4.4), where the
+//! particle is still compressed (see `jacobi`). The pressure reported for
+//! output is `p_i = (κ_i + κᵛ_i) ρ₀ ρ̂_i²` (Pa), the stiffness of both solves
+//! (`κᵛ` the divergence solve's), which makes their accelerations the
+//! symmetric SPH pressure force `−Σ m_j (p_i/ρ_i² + p_j/ρ_j²) ∇W_ij`.
 //!
 //! Reads: velocities, masses, density ratios, pair gradients.
 //! Writes: velocities, the two stiffness fields, pressure.
@@ -136,9 +137,7 @@ fn jacobi(
         Solve::Divergence => (d.divergence_tolerance, 1),
         Solve::Density => (d.density_tolerance, d.min_iterations),
     };
-    // Warm start with the stiffness the last step converged to. (Zeroing it
-    // where a particle is no longer compressed was tried: it tripled the
-    // iterations and did not calm splashes.)
+    // Warm start with the stiffness the last step converged to.
     let mut warm = std::mem::take(match solve {
         Solve::Divergence => &mut p.kappa_divergence,
         Solve::Density => &mut p.kappa_density,
@@ -164,6 +163,21 @@ fn jacobi(
     let active = n - pairs.rigid.iter().filter(|&&r| r).count();
     s.adv.resize(n, 0.0);
     s.kappa_step.resize(n, 0.0);
+    // Keep the warm start only where a particle is still compressed (density
+    // solve) or still compressing (divergence solve) before it is applied,
+    // as SPlisHSPlasH does. Re-applying last step's whole stiffness to a
+    // particle that is no longer compressed pushes it apart, and since the
+    // stopping test counts compression only, the expansion that causes is
+    // never corrected: a resting column was launched and bounced (rms speed
+    // 0.13–0.16 m/s after 3 s, the floor's force swinging 0.5–1.6 M·g).
+    predicted_error(p, &pairs, ratio, dt, solve, &mut s.adv);
+    warm.par_iter_mut()
+        .zip(s.adv.par_iter())
+        .for_each(|(k, &e)| {
+            if e <= 0.0 {
+                *k = 0.0
+            }
+        });
     apply_stiffness(p, &pairs, &warm, dt);
     let mut iterations = 0;
     let mean_error = loop {
@@ -257,12 +271,16 @@ pub fn correct_density(
     let Particles {
         pressure,
         kappa_density,
+        kappa_divergence,
         material,
         ..
     } = p;
+    // Both solves push with their stiffness in the same form, so the
+    // pressure of the step is that of their sum (and so are the forces on
+    // walls, `super::boundary_forces`).
     pressure.par_iter_mut().enumerate().for_each(|(i, pi)| {
         let rho0 = params.materials[material[i] as usize].density;
-        *pi = kappa_density[i] * rho0 * ratio[i] * ratio[i];
+        *pi = (kappa_density[i] + kappa_divergence[i]) * rho0 * ratio[i] * ratio[i];
     });
     result
 }

@@ -60,6 +60,10 @@ pub struct SolverReport {
     pub divergence_iterations: u32,
     /// Mean predicted compression left after the solve (fraction).
     pub predicted_density_error: f32,
+    /// False when the density solve stopped at its iteration limit above
+    /// twice its tolerance: the step is not to be accepted (the frame loop takes
+    /// it again, shorter).
+    pub converged: bool,
 }
 
 /// Velocity update of one SPH step of length `dt` (s). `ratio` holds `ρ/ρ₀`.
@@ -85,6 +89,12 @@ pub fn advance(
                 pressure_iterations,
                 divergence_iterations,
                 predicted_density_error: err,
+                // A solve that ran out of iterations a little above its
+                // tolerance is slow, not failing (Jacobi moves information
+                // one layer per iteration: a deep column at rest can need
+                // more than `max_iterations`); twice the tolerance is not
+                // taken.
+                converged: err <= 2.0 * d.density_tolerance,
             }
         }
         PressureSolver::Wcsph(w) => {
@@ -94,6 +104,7 @@ pub fn advance(
                 pressure_iterations: 1,
                 divergence_iterations: 0,
                 predicted_density_error: 0.0,
+                converged: true,
             }
         }
     }
