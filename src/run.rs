@@ -251,6 +251,7 @@ fn frame_loop(
             mean_cluster_size: solid.mean_cluster_size,
             solid_pieces: solid.pieces,
             contacts: report.contacts,
+            retried_steps: report.retried,
         };
         if !m.kinetic_energy.is_finite() {
             return Err(Error(format!(

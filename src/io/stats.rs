@@ -53,6 +53,9 @@ pub struct FrameStats {
     /// Solid particles in contact (walls, obstacles, other pieces) at the
     /// end of each step, summed over the steps since the previous frame.
     pub contacts: u64,
+    /// Steps whose density solve did not converge and that were taken again
+    /// shorter, since the previous frame.
+    pub retried_steps: u64,
 }
 
 impl FrameStats {
