@@ -5,21 +5,43 @@
 //! paper's coefficient `c_d` the thermal diffusivity `α = k/(ρ c)`, is used in
 //! the pairwise-symmetric energy form
 //!
-//! `P_ij = s k_ij (m_i/ρ_i)(m_j/ρ_j) (T_j − T_i) ∇²W_v(r_ij) · 2/(c_i + c_j)`  (W),
+//! `P_ij = s k_ij V_i V_j (T_j − T_i) ∇²W_v(r_ij) · ½ (1/c_i + 1/c_j)`  (W),
 //!
-//! the power particle `j` sends to particle `i`: `P_ji = −P_ij` exactly, so
-//! conduction moves energy and never makes or loses any. `W_v` is the
-//! viscosity kernel of Müller et al. 2003, whose Laplacian `45 (h − r)/(π h⁶)`
-//! is positive on the whole support; `k_ij = 2 k_i k_j/(k_i + k_j)` (the
-//! harmonic mean, right for heat crossing an ice/water interface); `s` is
-//! the thermal time scale of the scene. The continuum second moment of
-//! `∇²W_v` gives exactly `∇²T`; on the particle lattice it is 1.2% short, and
-//! [`HeatKernel`] divides that out (computed once for kernel and spacing).
-//! Near a surface a particle lacks neighbours and conducts too little along
-//! it (a slab 4 particles wide conducted 25% too little): `c_i`, the second
-//! moment `(1/6) Σ_j V_j r_ij² ∇²W_v` over the neighbours that conduct
-//! (liquid, solid, held walls), is 1 inside the lattice and renormalises
-//! each pair, symmetrically, so that energy is still conserved exactly.
+//! the power particle `j` sends to particle `i` (`V = m/ρ`): `P_ji = −P_ij`
+//! exactly, so conduction moves energy and never makes or loses any. `W_v`
+//! is the viscosity kernel of Müller et al. 2003, whose Laplacian
+//! `45 (h − r)/(π h⁶)` is positive on the whole support;
+//! `k_ij = 2 k_i k_j/(k_i + k_j)` (the harmonic mean, right for heat crossing
+//! an ice/water interface); `s` is the thermal time scale of the scene. The
+//! continuum second moment of `∇²W_v` gives exactly `∇²T`; on the particle
+//! lattice it is 1.2% short, and [`HeatKernel`] divides that out (computed
+//! once for kernel and spacing).
+//!
+//! **Surfaces.** Near a surface a particle lacks neighbours and conducts too
+//! little along it (a slab 4 particles wide, unnormalised, 25% too little).
+//! For a temperature that varies along a unit direction `e`, particle i's
+//! sum is `e·M_i·e` times the true Laplacian, with the second-moment tensor
+//! `M_i = ½ Σ_j V_j r_ij r_ijᵀ ∇²W_v(r_ij)` over the neighbours that conduct
+//! (liquid, solid, and the boundary particles of held walls): the identity
+//! inside the lattice. `c_i` is its largest eigenvalue
+//! ([`largest_eigenvalue`], closed form), the direction along the surface,
+//! where the missing neighbours cost least: in a flat face
+//! `M = diag(0.746, 0.746, 0.5)`, at an edge 0.553 along it. Conduction along
+//! a surface so comes out right, and across it, where there is nothing to
+//! conduct to, a little low. Each pair takes the mean of its particles'
+//! `1/c` (each side normalised by its own), which is symmetric in i and j,
+//! so `P_ji = −P_ij` bit for bit and energy stays exact; `c_i ≥ 0.25` (a
+//! particle with a few neighbours: a lone lattice chain has 0.23), so no
+//! pair conducts more than 4× its raw rate. Measured along slabs 4 × 4 and
+//! 8 × 8 particles across, from a held wall (the erf solution;
+//! `tests/suite/heat.rs`): effective diffusivity 0.985–0.988 and
+//! 0.994–0.995, Stefan fronts −0.9% and −0.4%. The earlier normalisation by
+//! the mean of the three directions, `tr M/3 = (1/6) Σ_j V_j r_ij² ∇²W_v`,
+//! over-boosted conduction along a surface (0.746/0.664 = 1.12× along a face,
+//! 1.28× along an edge): 1.105 and 1.055 in those slabs, fronts +4.7% and
+//! +2.5%. Stability: the Gershgorin row sums of the normalised pairs stay
+//! ≤ 4.6/d² on lattice blocks from 1 × 1 × 10 to 6³ (3.4/d² inside), below
+//! the 10/d² the time step's bound (below) allows.
 //!
 //! **Air** (§2.4): Newton's law `Q_i = s h (T_air − T_i) A_i` with the
 //! exposed area estimated from the neighbour count, `A_i = a (N_max − N_i)`,
@@ -30,9 +52,15 @@
 //! (true: 2 d² and 3 d²), so a 10³ cube's area comes out 6.5% low.
 //! Boundary particles count in `N_i`: touching a wall is not touching air.
 //! **Walls and obstacles** held at a temperature `T_b` (a hot plate) conduct
-//! like a layer of particles at `T_b`: `P_ib = s k_i (m_i/ρ_i) V_b (T_b − T_i)
-//! ∇²W_v(r_ib)` over the boundary particles of held bodies, with `i`'s own
-//! conductivity; the others are insulated.
+//! like a layer of particles at `T_b`: `P_ib = s k_i V_i V_b (T_b − T_i)
+//! ∇²W_v(r_ib)/c_i` over the boundary particles of held bodies, with `i`'s
+//! own conductivity and normalisation; the others are insulated. (A
+//! container face's layer runs one support past the box's edges, so a
+//! particle at the edge of a held face also conducts with wall particles
+//! beyond the neighbouring, insulated face: 9 wall neighbours where a
+//! particle of the next layer has 6 of its own. Such particles run ahead of
+//! the rest, by 2.4% of the temperature step at `√(α t)` = 4 spacings,
+//! fading as `d/√(α t)`.)
 //!
 //! The heat gained from the air and from held walls is booked
 //! (`HeatReport::air_energy_j`, `wall_energy_j`) so that `E(t) − E(0)` equals
@@ -135,6 +163,34 @@ impl HeatKernel {
     }
 }
 
+/// The smallest normalisation a particle gets (a particle with a few
+/// neighbours: one lattice neighbour on either side gives 0.23), so that no
+/// pair conducts more than 4× its raw rate.
+const MIN_MOMENT: f64 = 0.25;
+
+/// The largest eigenvalue of the symmetric 3 × 3 matrix `[xx, yy, zz, xy,
+/// xz, yz]`, in closed form (the trigonometric solution of its
+/// characteristic cubic, Smith 1961): with `q = tr M / 3` and
+/// `p² = tr((M − qI)²)/6`, the eigenvalues are `q + 2p cos(φ + 2πk/3)`,
+/// `k = 0, 1, 2`, where `cos 3φ = det((M − qI)/p)/2` and `φ ∈ [0, π/3]`; the
+/// largest is `k = 0`.
+#[inline]
+pub fn largest_eigenvalue(m: [f64; 6]) -> f64 {
+    let [xx, yy, zz, xy, xz, yz] = m;
+    let q = (xx + yy + zz) / 3.0;
+    let (a, b, c) = (xx - q, yy - q, zz - q);
+    let off = xy * xy + xz * xz + yz * yz;
+    let p2 = (a * a + b * b + c * c + 2.0 * off) / 6.0;
+    // Isotropic to round-off (a particle inside a resting lattice).
+    if p2 <= 1e-24 * q * q {
+        return q;
+    }
+    let p = p2.sqrt();
+    let det = a * (b * c - yz * yz) - xy * (xy * c - yz * xz) + xz * (xy * yz - b * xz);
+    let r = (det / (2.0 * p2 * p)).clamp(-1.0, 1.0);
+    q + 2.0 * p * (r.acos() / 3.0).cos()
+}
+
 /// Phase changes and energy books of one heat step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct HeatReport {
@@ -155,8 +211,11 @@ pub struct HeatScratch {
     pub air: Vec<f64>,
     /// From held-temperature walls and obstacles.
     pub wall: Vec<f64>,
-    /// The Laplacian's second moment per particle.
-    pub moment: Vec<f64>,
+    /// Per particle volume `m/ρ` (m³).
+    pub volume: Vec<f64>,
+    /// Per particle `1/c_i`, `c_i` the largest eigenvalue of the
+    /// Laplacian's second-moment tensor: the conduction pair's normalisation.
+    pub norm: Vec<f64>,
     /// The phase change of each particle in the last step, if any.
     pub changed: Vec<Option<PhaseChange>>,
     /// The last step's phase changes as (particle index, change), in index
@@ -165,7 +224,9 @@ pub struct HeatScratch {
 }
 
 /// Conduct heat for `dt` (s), exchange it with the air, and apply the
-/// phase changes.
+/// phase changes. `moved`: positions, densities or neighbour lists changed
+/// since the last call (always true with motion); when false, the
+/// volumes and normalisations of the last call are reused.
 #[allow(clippy::too_many_arguments)]
 pub fn conduct(
     p: &mut Particles,
@@ -175,6 +236,7 @@ pub fn conduct(
     fluid: &NeighborLists,
     near_boundary: &NeighborLists,
     neighbour_count: &[u32],
+    moved: bool,
     dt: f32,
     scratch: &mut HeatScratch,
     partials: &mut Vec<f64>,
@@ -183,7 +245,8 @@ pub fn conduct(
         power,
         air,
         wall,
-        moment,
+        volume,
+        norm,
         changed,
         events,
     } = scratch;
@@ -200,37 +263,52 @@ pub fn conduct(
     wall.resize(p.len(), 0.0);
     let air_coefficient = s * params.air_heat_transfer;
     let held = params.body_temperature.iter().any(|t| t.is_some());
-    // Per-particle normalisation: the second moment of the Laplacian over the
-    // neighbours that conduct (1 inside the lattice, less near a surface).
-    moment.resize(p.len(), 0.0);
-    {
-        let pr = &*p;
-        moment
+    // Volumes once per particle, not once per pair, and the per-particle
+    // normalisation: 1 over the largest eigenvalue of the Laplacian's
+    // second-moment tensor over the neighbours that conduct (1 inside the
+    // lattice; near a surface, the direction along it). Both depend on
+    // positions and densities only: a thermal-only scene computes them once.
+    if moved || norm.len() != p.len() {
+        volume.resize(p.len(), 0.0);
+        volume
             .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, v)| *v = p.mass[i] as f64 / p.density[i] as f64);
+        norm.resize(p.len(), 0.0);
+        let volume = &*volume;
+        let pr = &*p;
+        norm.par_iter_mut()
             .enumerate()
             .with_min_len(256)
             .for_each(|(i, c)| {
                 let xi = pr.x[i];
-                let mut sum = 0.0;
+                // Σ V_j r_a r_b ∇²W as xx, yy, zz, xy, xz, yz.
+                let mut m = [0.0; 6];
+                let mut add = |r: glam::Vec3, v: f64| {
+                    let w = v * kernel.laplacian(r.length());
+                    let (x, y, z) = (r.x as f64, r.y as f64, r.z as f64);
+                    let (wx, wy) = (w * x, w * y);
+                    m[0] += wx * x;
+                    m[1] += wy * y;
+                    m[2] += w * z * z;
+                    m[3] += wx * y;
+                    m[4] += wx * z;
+                    m[5] += wy * z;
+                };
                 for &j in fluid.of(i) {
                     let j = j as usize;
-                    let r = (xi - pr.x[j]).length();
-                    sum += pr.mass[j] as f64 / pr.density[j] as f64
-                        * (r as f64).powi(2)
-                        * kernel.laplacian(r);
+                    add(xi - pr.x[j], volume[j]);
                 }
                 if held {
                     for &b in near_boundary.of(i) {
                         let b = b as usize;
                         if params.body_temperature[boundary.body[b] as usize].is_some() {
-                            let r = (xi - boundary.x[b]).length();
-                            sum += boundary.volume[b] as f64
-                                * (r as f64).powi(2)
-                                * kernel.laplacian(r);
+                            add(xi - boundary.x[b], boundary.volume[b] as f64);
                         }
                     }
                 }
-                *c = (sum / 6.0).max(0.25);
+                *c = 1.0 / (0.5 * largest_eigenvalue(m)).max(MIN_MOMENT);
             });
     }
     {
@@ -243,21 +321,24 @@ pub fn conduct(
             .for_each(|(i, (out, (air, wall)))| {
                 let (xi, ti) = (pr.x[i], pr.temperature[i]);
                 let ki = conductivity(i, pr);
-                let vi = pr.mass[i] as f64 / pr.density[i] as f64;
+                let vi = volume[i];
                 let mut sum = 0.0;
                 for &j in fluid.of(i) {
                     let j = j as usize;
                     let kj = conductivity(j, pr);
-                    let kij = if ki + kj > 0.0 {
+                    // (Same material and phase: the mean is k itself.)
+                    let kij = if ki == kj {
+                        ki
+                    } else if ki + kj > 0.0 {
                         2.0 * ki * kj / (ki + kj)
                     } else {
                         0.0
                     };
-                    let vj = pr.mass[j] as f64 / pr.density[j] as f64;
+                    let vj = volume[j];
                     // Written symmetrically in i and j, so that P_ji = −P_ij bit for bit.
-                    let norm = 2.0 / (moment[i] + moment[j]);
+                    let nij = 0.5 * (norm[i] + norm[j]);
                     sum += kij
-                        * norm
+                        * nij
                         * (vi * vj)
                         * (pr.temperature[j] - ti)
                         * kernel.laplacian((xi - pr.x[j]).length());
@@ -274,7 +355,8 @@ pub fn conduct(
                         let b = b as usize;
                         if let Some(tb) = params.body_temperature[boundary.body[b] as usize] {
                             let vb = boundary.volume[b] as f64;
-                            from_walls += ki / moment[i]
+                            from_walls += ki
+                                * norm[i]
                                 * (vi * vb)
                                 * (tb - ti)
                                 * kernel.laplacian((xi - boundary.x[b]).length());
@@ -406,5 +488,79 @@ mod tests {
         assert_eq!(k.full_neighbours, 26);
         assert!((k.exposed_area(26 - 9) / (d as f64 * d as f64) - 1.0).abs() < 1e-9);
         assert_eq!(k.exposed_area(40), 0.0);
+    }
+
+    #[test]
+    fn the_largest_eigenvalue_is_found_in_closed_form() {
+        use glam::{DMat3, DVec3, EulerRot};
+        let rot = DMat3::from_euler(EulerRot::XYZ, 0.3, -1.1, 2.0);
+        for (ev, largest) in [
+            ([1.0, 1.0, 1.0], 1.0),
+            ([3.0, 2.0, 1.0], 3.0),
+            ([0.746, 0.746, 0.5], 0.746),
+            ([0.5, 0.5, 0.746], 0.746),
+            ([2.0, -1.0, 0.5], 2.0),
+            ([1e-3, 0.0, 0.0], 1e-3),
+            ([0.0, 0.0, 0.0], 0.0),
+        ] {
+            for r in [DMat3::IDENTITY, rot] {
+                let m = r * DMat3::from_diagonal(DVec3::from(ev)) * r.transpose();
+                let got = largest_eigenvalue([
+                    m.x_axis.x, m.y_axis.y, m.z_axis.z, m.y_axis.x, m.z_axis.x, m.z_axis.y,
+                ]);
+                // A double largest root costs accuracy (acos near −1): ~2·10⁻⁹.
+                assert!((got - largest).abs() < 1e-8, "{ev:?}: {got}");
+            }
+        }
+    }
+
+    /// The second-moment tensor `½ Σ_j d³ r_a r_b ∇²W` of a lattice particle
+    /// that has only the neighbours `keep` allows.
+    fn lattice_moment(keep: impl Fn(i32, i32, i32) -> bool) -> [f64; 6] {
+        let d = 0.01_f32;
+        let k = HeatKernel::new(2.0 * d, d);
+        let mut m = [0.0; 6];
+        for i in -2i32..=2 {
+            for j in -2i32..=2 {
+                for l in -2i32..=2 {
+                    if !keep(i, j, l) {
+                        continue;
+                    }
+                    let r = d * ((i * i + j * j + l * l) as f32).sqrt();
+                    let w = 0.5 * (d as f64).powi(3) * k.laplacian(r);
+                    let (x, y, z) = (
+                        i as f64 * d as f64,
+                        j as f64 * d as f64,
+                        l as f64 * d as f64,
+                    );
+                    for (c, v) in m.iter_mut().zip([x * x, y * y, z * z, x * y, x * z, y * z]) {
+                        *c += w * v;
+                    }
+                }
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn the_normalisation_is_the_conduction_along_a_surface() {
+        // Inside the lattice M = I; in a flat face (neighbours at z ≤ 0 only)
+        // M = diag(0.746, 0.746, 0.5): along the face the particle conducts
+        // 0.746 of the full rate, and the largest eigenvalue is that, where
+        // the mean of the three (0.664) would boost it 1.12×. At an edge
+        // (y, z ≤ 0) the largest is 0.553, along the edge, the mean 0.433.
+        let inside = lattice_moment(|_, _, _| true);
+        assert!(
+            (largest_eigenvalue(inside) - 1.0).abs() < 1e-6,
+            "{inside:?}"
+        );
+        let face = lattice_moment(|_, _, z| z <= 0);
+        let (along, mean) = (face[0], (face[0] + face[1] + face[2]) / 3.0);
+        assert!((along - 0.746).abs() < 5e-4 && (face[2] - 0.5).abs() < 5e-4);
+        assert!((largest_eigenvalue(face) - along).abs() < 1e-8);
+        assert!((mean - 0.664).abs() < 5e-4, "{mean}");
+        let edge = lattice_moment(|_, y, z| y <= 0 && z <= 0);
+        assert!((largest_eigenvalue(edge) - edge[0]).abs() < 1e-8);
+        assert!((edge[0] - 0.553).abs() < 5e-4, "{}", edge[0]);
     }
 }

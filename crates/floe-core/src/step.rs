@@ -103,7 +103,8 @@ pub fn step(
     // 1. Neighbour search (and, periodically, reordering for locality), and
     // 2. density, boundary contributions included. In thermal-only mode
     // nothing moves: what the first step found stays valid.
-    if params.motion || !ws.positions_fixed {
+    let moved = params.motion || !ws.positions_fixed;
+    if moved {
         let reorder = params.reorder_interval > 0 && index % params.reorder_interval as u64 == 0;
         find_neighbors(p, solid, boundary, kernel, ws, reorder && params.motion);
         density::compute(
@@ -127,6 +128,7 @@ pub fn step(
         &ws.fluid,
         &ws.near_boundary,
         &ws.cache.neighbour_count,
+        moved,
         dt,
         &mut ws.heat,
         &mut ws.sph.partials,
