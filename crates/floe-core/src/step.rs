@@ -112,7 +112,8 @@ pub fn step(
     // 1. Neighbour search, and 2. density, boundary contributions included.
     // In thermal-only mode nothing moves: what the first step found stays
     // valid.
-    if params.motion || !ws.positions_fixed {
+    let moved = params.motion || !ws.positions_fixed;
+    if moved {
         find_neighbors(p, boundary, kernel, ws);
         density::compute(
             p,
@@ -135,6 +136,7 @@ pub fn step(
         &ws.fluid,
         &ws.near_boundary,
         &ws.cache.neighbour_count,
+        moved,
         dt,
         &mut ws.heat,
         &mut ws.sph.partials,
