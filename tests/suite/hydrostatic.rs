@@ -6,10 +6,11 @@
 //! layers deep (2,000 and 4,000 particles) in a closed tank.
 //!
 //! What the column does not do yet (issue 8, `column_comes_to_rest`,
-//! ignored): come to rest within 1 s. Its first layers sink into the
-//! hollows between the wall and floor particles (0.6 d above the floor's
-//! layer instead of d), the column drops by about half a spacing in the
-//! first 0.2 s and then rings down slowly (measured after 2.5–3 s: rms
+//! ignored): come to rest within 1 s. The liquid next to the walls and
+//! the floor sinks towards them (the first layer ends 0.6 d above the
+//! floor's particles instead of d: the mirrored boundary pressure is too
+//! weak, ARCHITECTURE.md "DFSPH solver"), the column drops by about half a
+//! spacing in the first 0.2 s and then rings down slowly (measured after 2.5–3 s: rms
 //! speed 2.5 cm/s at 20 layers, 7 cm/s at 40; the top 1.3 and 2.3 cm low).
 
 use super::{simulation, with_threads};
@@ -152,7 +153,7 @@ fn dfsph_columns_are_incompressible_carry_their_weight_and_have_hydrostatic_pres
 }
 
 #[test]
-#[ignore = "issue 8: the column does not yet come to rest within 1 s (first layers sink into the wall layers' hollows)"]
+#[ignore = "issue 8: the column does not yet come to rest within 1 s (liquid sinks towards the walls)"]
 fn column_comes_to_rest() {
     for layers in [20, 40] {
         let r = settle("dfsph", layers, 1.0, 1.0);

@@ -788,3 +788,55 @@ cylinder = { center = [0.46, 0.15, 0.15], radius = 0.08, height = 0.2, axis = [1
         .all(|x| ((x.y - 0.15).powi(2) + (x.z - 0.15).powi(2)).sqrt() <= 0.08 + 1e-4));
     assert_eq!(sim.solid_stats().pieces, 2);
 }
+
+/// Root-mean-square speed (m/s) of the solid particles.
+fn solid_rms_speed(sim: &Simulation) -> f64 {
+    let p = &sim.particles;
+    let (mut e, mut m) = (0.0f64, 0.0f64);
+    for i in (0..p.len()).filter(|&i| p.phase[i] == floe_core::Phase::Solid) {
+        e += p.mass[i] as f64 * p.v[i].length_squared() as f64;
+        m += p.mass[i] as f64;
+    }
+    (e / m).sqrt()
+}
+
+/// A 0.1 m ice cube standing on the floor of a 0.3 × 0.2 m tank, with
+/// water 0.14 m deep around it or without water.
+fn resting_cube(water: bool) -> String {
+    let liquid = if water {
+        "[[liquid]]\nbox = { min = [0.0, 0.0, 0.0], max = [0.3, 0.14, 0.2] }\n"
+    } else {
+        ""
+    };
+    format!(
+        "[simulation]\nparticle_radius = 0.01\n[container]\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.4, 0.2]\n[[solid]]\nbox = {{ min = [0.1, 0.0, 0.06], max = [0.2, 0.1, 0.16] }}\n{liquid}"
+    )
+}
+
+/// The largest rms speed of the solid over 0.5 s after 1 s of settling.
+fn resting_cube_speed(water: bool) -> f64 {
+    with_threads(2, || {
+        let mut sim = simulation(&resting_cube(water));
+        sim.advance(1.0).unwrap();
+        (0..10)
+            .map(|_| {
+                sim.advance(0.05).unwrap();
+                solid_rms_speed(&sim)
+            })
+            .fold(0.0, f64::max)
+    })
+}
+
+#[test]
+fn an_ice_cube_on_the_floor_comes_to_rest_within_a_second() {
+    // Measured: below 10⁻⁵ m/s from 0.4 s on.
+    let v = resting_cube_speed(false);
+    assert!(v < 0.001, "rms speed of the ice {v} m/s");
+}
+
+#[test]
+#[ignore = "issue 8: an ice cube resting in water jitters with the water (~3 cm/s), which does not rest yet"]
+fn an_ice_cube_in_water_comes_to_rest_within_a_second() {
+    let v = resting_cube_speed(true);
+    assert!(v < 0.001, "rms speed of the ice {v} m/s");
+}
