@@ -30,8 +30,6 @@ pub struct Simulation {
     air_energy_j: f64,
     /// Heat gained from held-temperature walls and obstacles since the start (J).
     wall_energy_j: f64,
-    /// Largest liquid acceleration of the last accepted step (m/s²).
-    accel: f32,
     /// The particles before the step in progress, to take it again.
     snapshot: Particles,
     /// Length and start-of-step density error of the last accepted step.
@@ -180,7 +178,6 @@ impl Simulation {
             advanced: 0.0,
             air_energy_j: 0.0,
             wall_energy_j: 0.0,
-            accel: 0.0,
             snapshot: Particles::default(),
             last_step: None,
         };
@@ -251,7 +248,6 @@ impl Simulation {
         }
         self.steps += 1;
         self.time += dt as f64;
-        self.accel = r.max_accel;
         self.air_energy_j += r.heat.air_energy_j;
         self.wall_energy_j += r.heat.wall_energy_j;
         r
@@ -279,12 +275,8 @@ impl Simulation {
             if remaining <= 1e-12 * end.abs().max(1.0) {
                 break Ok(());
             }
-            let (stable, limit) = timestep::stable_dt(
-                &self.particles,
-                &self.params,
-                &self.ws.heat_kernel,
-                self.accel,
-            );
+            let (stable, limit) =
+                timestep::stable_dt(&self.particles, &self.params, &self.ws.heat_kernel);
             if stable.is_nan() || (stable < dt_min && (stable as f64) < remaining) {
                 let reason = if stable.is_finite() {
                     UnstableReason::TimeStep {
@@ -346,9 +338,6 @@ impl Simulation {
             report.frozen += r.heat.frozen as u64;
             report.min_dt = report.min_dt.min(dt);
             report.max_dt = report.max_dt.max(dt);
-            if !r.max_accel.is_finite() {
-                break Err(UnstableReason::NonFinite);
-            }
         };
         if report.steps == 0 {
             report.min_dt = 0.0;

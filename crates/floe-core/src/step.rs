@@ -89,9 +89,6 @@ pub struct StepReport {
     /// solve moves, at the start of the step: what the last step's density
     /// solve really left (it predicts its own error linearly in Δt).
     pub start_density_error: f32,
-    /// Largest acceleration of a liquid particle over the step (m/s²),
-    /// `|v_end − v_start| / Δt`: the next step's time-step bound uses it.
-    pub max_accel: f32,
     /// True when the step stopped after stage 5 because the density solve
     /// did not reach its tolerance: the state is half-stepped and must be
     /// restored ([`crate::Simulation::step`] does, and the frame loop takes
@@ -156,8 +153,8 @@ pub fn step(
     // 5. SPH: non-pressure forces and the pressure solve give v_SPH; β = 0
     // solid particles are moving boundary samples in it.
     ws.rigid.clear();
-    ws.v_start.clone_from(&p.v);
     if has_solid {
+        ws.v_start.clone_from(&p.v);
         ws.rigid
             .extend((0..p.len()).map(|i| p.pinned[i] || p.beta[i] == 0.0));
     } else {
@@ -237,14 +234,6 @@ pub fn step(
     } else {
         0
     };
-    let (v, v0, rigid) = (&p.v, &ws.v_start, &ws.rigid);
-    let max_accel = reduce::max(p.len(), |i| {
-        if rigid[i] {
-            0.0
-        } else {
-            (v[i] - v0[i]).length() / dt
-        }
-    });
     StepReport {
         dt,
         solver,
@@ -253,7 +242,6 @@ pub fn step(
         contacts,
         shape_matching_s,
         start_density_error,
-        max_accel,
         rejected: false,
     }
 }

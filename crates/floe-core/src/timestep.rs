@@ -3,17 +3,22 @@
 //!
 //! The CFL condition asks that no particle moves more than `cfl · d` (`d` the
 //! particle spacing) in one step. It is applied to the speed at the *end* of
-//! the step, `v_max + a Δt`, with `a` the larger of gravity and the largest
-//! acceleration of a liquid particle in the last step (pressure included):
-//! `Δt (v_max + a Δt) ≤ cfl · d`, whose root is
+//! the step under gravity, `v_max + g Δt` (as SPlisHSPlasH does with the
+//! non-pressure accelerations): `Δt (v_max + g Δt) ≤ cfl · d`, whose root is
 //!
-//! `Δt_cfl = 2 cfl d / (v_max + √(v_max² + 4 a cfl d))`.
+//! `Δt_cfl = 2 cfl d / (v_max + √(v_max² + 4 g cfl d))`.
 //!
-//! Bounded by the speed at the start of the step alone, water at rest got
-//! `dt_max` at any spacing, and a dam break at 0.71 mm radius took 2.7 ms
-//! steps in which the front moved half a spacing, until the density solve
-//! lost hold and the run exploded (t ≈ 15 ms). With `a Δt` in the bound a
-//! liquid at rest gets `√(cfl d / g)` (below 5 ms from a 0.6 mm spacing down).
+//! So a liquid at rest gets `√(cfl d / g)` (below 5 ms from a 0.6 mm
+//! spacing down), not `dt_max` at any spacing. What the pressure will do is
+//! bounded through the density solve's convergence: the frame loop
+//! shortens the next step when the last one left more than twice the
+//! compression the solve stops at, and takes a step again, shorter, when
+//! its solve does not converge ([`crate::Simulation::advance`]). A dam
+//! break at 0.71 mm radius used to take 2.7 ms steps in which the front
+//! moved half a spacing, until the density solve lost hold and the run
+//! exploded (t ≈ 16 ms); it now runs through. Using the largest
+//! acceleration of the last step (pressure included) in the CFL bound as
+//! well cost 15% more steps on the default scene for nothing measurable.
 //!
 //! Then `Δt = min(Δt_cfl, cfl · d / (c + v_max) [WCSPH], 0.1 d²/ν_max,
 //! 0.1 ρ c d²/(s k) [conduction], air, dt_max)`. The frame loop
@@ -41,15 +46,9 @@ pub enum Limit {
 }
 
 /// The largest stable time step (s) for the current velocities, and the
-/// bound that set it. `accel` is the largest liquid acceleration (m/s²) of
-/// the last step (0 before the first). Not clamped to `dt_min`: the caller
-/// decides what a step below it means.
-pub fn stable_dt(
-    p: &Particles,
-    params: &Params,
-    heat: &crate::heat::HeatKernel,
-    accel: f32,
-) -> (f32, Limit) {
+/// bound that set it. Not clamped to `dt_min`: the caller decides what a
+/// step below it means.
+pub fn stable_dt(p: &Particles, params: &Params, heat: &crate::heat::HeatKernel) -> (f32, Limit) {
     let d = params.spacing();
     let v_max = reduce::max(p.len(), |i| p.v[i].length());
     let mut dt = params.dt_max;
@@ -62,7 +61,7 @@ pub fn stable_dt(
     };
     // Thermal-only scenes (`motion = false`) have only the heat bounds.
     if params.motion {
-        let a = params.gravity.length().max(accel);
+        let a = params.gravity.length();
         let reach = params.cfl * d;
         let disc = v_max * v_max + 4.0 * a * reach;
         if v_max > 0.0 || a > 0.0 {
