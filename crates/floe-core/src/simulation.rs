@@ -41,8 +41,10 @@ pub struct Simulation {
 /// change.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Unstable {
-    /// Simulated time (s) the simulation stopped at (the state is that of
-    /// this time, consistent, never half-stepped).
+    /// Simulated time (s) the simulation stopped at. For a time step or a
+    /// density solve the state is that of this time, consistent, never
+    /// half-stepped; non-finite values are found at the start of the step
+    /// after the one that made them.
     pub time: f64,
     pub reason: UnstableReason,
 }
@@ -305,6 +307,10 @@ impl Simulation {
             let n = (remaining / stable.min(cap)).ceil().max(1.0);
             let dt = (remaining / n) as f32;
             let r = self.step(dt);
+            // Non-finite positions show as a non-finite density error.
+            if r.start_density_error.is_nan() {
+                break Err(UnstableReason::NonFinite);
+            }
             if r.rejected {
                 report.retried += 1;
                 if dt <= dt_min {
