@@ -220,8 +220,8 @@ impl Simulation {
     }
 
     /// One step of length `dt` (s), every `reorder_interval` steps after
-    /// reordering the particles. A step whose density solve does not reach
-    /// its tolerance is undone: the state is as before and the report says
+    /// reordering the particles. A step whose density solve runs out of
+    /// iterations above twice its tolerance is undone: the state is as before and the report says
     /// `rejected` (the frame loop, [`Simulation::advance`], then takes it
     /// shorter).
     pub fn step(&mut self, dt: f32) -> StepReport {

@@ -90,7 +90,8 @@ pub struct StepReport {
     /// solve really left (it predicts its own error linearly in Δt).
     pub start_density_error: f32,
     /// True when the step stopped after stage 5 because the density solve
-    /// did not reach its tolerance: the state is half-stepped and must be
+    /// ran out of iterations above twice its tolerance
+    /// ([`SolverReport::converged`]): the state is half-stepped and must be
     /// restored ([`crate::Simulation::step`] does, and the frame loop takes
     /// the step again, shorter).
     pub rejected: bool,
