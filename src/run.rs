@@ -253,13 +253,6 @@ fn frame_loop(
             contacts: report.contacts,
             retried_steps: report.retried,
         };
-        if !m.kinetic_energy.is_finite() {
-            return Err(Error(format!(
-                "the simulation became unstable at t = {time:.3} s (non-finite velocities): decrease cfl or dt_max, or increase particle_radius; frames up to {} are in {}",
-                frame.saturating_sub(1),
-                out.display()
-            )));
-        }
         w.frame(sim, frame, time, stats)?;
         progress.frame(
             frame,

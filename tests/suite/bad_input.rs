@@ -414,3 +414,49 @@ box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }
         );
     }
 }
+
+#[test]
+fn non_finite_values_stop_the_run_instead_of_being_written() {
+    // A particle whose position becomes NaN (as an explosion would leave
+    // it): the frame loop must say so, not hand the frame on.
+    let mut sim = super::simulation(GOOD);
+    sim.particles.v[0] = floe_core::Vec3::splat(f32::NAN);
+    let err = sim.advance(1.0 / 30.0).expect_err("must not go on");
+    assert_eq!(err.reason, floe_core::UnstableReason::NonFinite, "{err}");
+    assert!(err.to_string().contains("non-finite"), "{err}");
+}
+
+#[test]
+fn a_step_whose_density_solve_fails_is_undone_and_taken_again_shorter() {
+    // A block driven into the floor at 2 m/s, with one pressure iteration
+    // per step: under a 5 ms step the solve cannot stop the compression,
+    // the step is rejected and leaves the state as it was; the frame loop
+    // then takes steps short enough for one iteration.
+    let text = r#"
+[simulation]
+particle_radius = 0.02
+min_iterations = 1
+max_iterations = 1
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[liquid]]
+box = { min = [0.2, 0.0, 0.2], max = [0.4, 0.2, 0.4] }
+velocity = [0.0, -2.0, 0.0]
+"#;
+    let mut sim = super::simulation(text);
+    // By stable id: the step may reorder the particles first.
+    let state = |sim: &floe_core::Simulation| {
+        let p = &sim.particles;
+        let mut s: Vec<_> = (0..p.len()).map(|i| (p.id[i], p.x[i], p.v[i])).collect();
+        s.sort_by_key(|e| e.0);
+        s
+    };
+    let (before, t0) = (state(&sim), sim.time());
+    let r = sim.step(0.005);
+    assert!(r.rejected, "{:?}", r.solver);
+    assert!(state(&sim) == before, "a rejected step changed the state");
+    assert_eq!((sim.time(), sim.steps()), (t0, 0));
+    let frame = sim.advance(1.0 / 30.0).expect("shorter steps converge");
+    assert!(frame.retried > 0 && frame.steps > 0, "{frame:?}");
+}

@@ -128,6 +128,14 @@ pub enum PressureSolver {
 }
 
 impl PressureSolver {
+    /// The mean compression the density solve stops at (DFSPH), if any.
+    pub fn density_tolerance(&self) -> Option<f32> {
+        match self {
+            PressureSolver::Dfsph(d) => Some(d.density_tolerance),
+            PressureSolver::Wcsph(_) => None,
+        }
+    }
+
     /// The name used in scene files.
     pub fn name(&self) -> &'static str {
         match self {

@@ -196,7 +196,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn permute_keeps_every_field_with_its_id() {
+    fn permute_and_copy_keep_every_field_with_its_id() {
         let mut p = Particles::default();
         let water = ThermalMaterial {
             specific_heat_solid: 2100.0,
@@ -218,6 +218,20 @@ mod tests {
                 Phase::Liquid,
             );
         }
+        // A copy into used buffers carries every field (Debug prints them all).
+        let mut copy = Particles::default();
+        copy.push(
+            Vec3::ONE,
+            Vec3::ONE,
+            9.0,
+            1.0,
+            7,
+            &water,
+            50.0,
+            Phase::Solid,
+        );
+        copy.copy_from(&p);
+        assert_eq!(format!("{copy:?}"), format!("{p:?}"));
         let mut s = PermuteScratch::default();
         p.permute(&[3, 0, 4, 1, 2], &mut s);
         assert_eq!(p.id, vec![3, 0, 4, 1, 2]);

@@ -3,7 +3,7 @@
 
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
-use crate::params::{Params, PressureSolver};
+use crate::params::Params;
 use crate::particles::{Particles, Phase};
 use crate::solid::Solid;
 use crate::step::{self, StepReport, Workspace};
@@ -43,8 +43,8 @@ pub struct Simulation {
 pub struct Unstable {
     /// Simulated time (s) the simulation stopped at. For a time step or a
     /// density solve the state is that of this time, consistent, never
-    /// half-stepped; non-finite values are found at the start of the step
-    /// after the one that made them.
+    /// half-stepped; non-finite positions are found at the end of the frame
+    /// or at the start of the step after the one that made them.
     pub time: f64,
     pub reason: UnstableReason,
 }
@@ -221,7 +221,8 @@ impl Simulation {
 
     /// One step of length `dt` (s), every `reorder_interval` steps after
     /// reordering the particles. A step whose density solve runs out of
-    /// iterations above twice its tolerance is undone: the state is as before and the report says
+    /// iterations above twice its tolerance (and above the compression it
+    /// started with) is undone: the state is as before and the report says
     /// `rejected` (the frame loop, [`Simulation::advance`], then takes it
     /// shorter).
     pub fn step(&mut self, dt: f32) -> StepReport {
@@ -231,7 +232,7 @@ impl Simulation {
             step::reorder(&mut self.particles, &mut self.solid, &mut self.ws);
         }
         // Only a density solve can reject a step; snapshot for it.
-        let can_reject = params.motion && matches!(params.solver, PressureSolver::Dfsph(_));
+        let can_reject = params.motion && params.solver.density_tolerance().is_some();
         if can_reject {
             self.snapshot.copy_from(&self.particles);
         }
@@ -270,6 +271,7 @@ impl Simulation {
         self.impulse.fill(Vec3::ZERO);
         self.advanced = duration;
         let dt_min = self.params.dt_min;
+        let tolerance = self.params.solver.density_tolerance();
         let mut cap = f64::INFINITY;
         let mut last: Option<(f32, f32)> = self.last_step;
         let result = loop {
@@ -279,26 +281,20 @@ impl Simulation {
             }
             let (stable, limit) =
                 timestep::stable_dt(&self.particles, &self.params, &self.ws.heat_kernel);
-            if stable.is_nan() || (stable < dt_min && (stable as f64) < remaining) {
-                let reason = if stable.is_finite() {
-                    UnstableReason::TimeStep {
-                        needed: stable,
-                        dt_min,
-                        limit,
-                    }
-                } else {
-                    UnstableReason::NonFinite
-                };
-                break Err(reason);
+            if stable < dt_min && (stable as f64) < remaining {
+                break Err(UnstableReason::TimeStep {
+                    needed: stable,
+                    dt_min,
+                    limit,
+                });
             }
             // The density solve's own convergence: when the last step left
             // more than twice the compression the solve stops at (its
             // prediction is linear in Δt, the error of that grows as Δt²),
             // shorten the next step to match.
             let mut stable = stable as f64;
-            if let (PressureSolver::Dfsph(d), Some(last)) = (&self.params.solver, last) {
-                let (dt_last, err): (f32, f32) = last;
-                let allowed = 2.0 * d.density_tolerance;
+            if let (Some(tolerance), Some((dt_last, err))) = (tolerance, last) {
+                let allowed = 2.0 * tolerance;
                 if err > allowed {
                     let shrink = (allowed / err).sqrt().max(0.25);
                     stable = stable.min((dt_last * shrink).max(dt_min) as f64);
@@ -307,8 +303,9 @@ impl Simulation {
             let n = (remaining / stable.min(cap)).ceil().max(1.0);
             let dt = (remaining / n) as f32;
             let r = self.step(dt);
-            // Non-finite positions show as a non-finite density error.
-            if r.start_density_error.is_nan() {
+            // Non-finite positions show as a NaN density error (the last
+            // step's, so the state is not consistent then).
+            if r.solver.start_density_error.is_nan() {
                 break Err(UnstableReason::NonFinite);
             }
             if r.rejected {
@@ -317,17 +314,14 @@ impl Simulation {
                     break Err(UnstableReason::DensitySolve {
                         iterations: r.solver.pressure_iterations,
                         error: r.solver.predicted_density_error,
-                        tolerance: match &self.params.solver {
-                            PressureSolver::Dfsph(d) => d.density_tolerance,
-                            PressureSolver::Wcsph(_) => 0.0,
-                        },
+                        tolerance: tolerance.unwrap_or(0.0),
                     });
                 }
                 cap = (0.5 * dt as f64).max(dt_min as f64);
                 continue;
             }
             cap *= 1.5;
-            last = Some((dt, r.start_density_error));
+            last = Some((dt, r.solver.start_density_error));
             for (acc, f) in self.impulse.iter_mut().zip(&self.ws.body_force) {
                 *acc += *f * dt;
             }
@@ -350,6 +344,20 @@ impl Simulation {
         }
         self.last_step = last;
         self.refresh_density();
+        // A step of this frame made non-finite positions or velocities:
+        // stop before anyone writes them.
+        let result = result.and_then(|()| {
+            let p = &self.particles;
+            let bad = reduce::sum(p.len(), &mut self.ws.sph.partials, |i| {
+                (!(p.x[i].is_finite() && p.v[i].is_finite())) as u32 as f64
+            });
+            let finite = bad == 0.0;
+            if finite {
+                Ok(())
+            } else {
+                Err(UnstableReason::NonFinite)
+            }
+        });
         result.map(|()| report).map_err(|reason| Unstable {
             time: self.time,
             reason,

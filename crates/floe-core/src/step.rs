@@ -9,7 +9,7 @@ use crate::params::{Coupling, Params};
 use crate::particles::{Particles, PermuteScratch};
 use crate::solid::Solid;
 use crate::sph::{self, Pairs, SolverReport};
-use crate::{contact, density, integrate, reduce, shape_matching, topology};
+use crate::{contact, density, integrate, shape_matching, topology};
 use glam::Vec3;
 
 /// Scratch memory of the step: everything that is recomputed each step.
@@ -85,12 +85,9 @@ pub struct StepReport {
     pub contacts: u32,
     /// Wall time of stage 6, shape matching with its sub-steps' contacts (s).
     pub shape_matching_s: f64,
-    /// Mean compression `max(ρ/ρ₀ − 1, 0)` over the particles the pressure
-    /// solve moves, at the start of the step: what the last step's density
-    /// solve really left (it predicts its own error linearly in Δt).
-    pub start_density_error: f32,
     /// True when the step stopped after stage 5 because the density solve
-    /// ran out of iterations above twice its tolerance
+    /// ran out of iterations above twice its tolerance and the starting
+    /// compression
     /// ([`SolverReport::converged`]): the state is half-stepped and must be
     /// restored ([`crate::Simulation::step`] does, and the frame loop takes
     /// the step again, shorter).
@@ -172,23 +169,12 @@ pub fn step(
         boundary_body: &boundary.body,
         rigid: &ws.rigid,
     };
-    let (ratio, rigid) = (&ws.ratio, &ws.rigid);
-    let active = rigid.iter().filter(|&&r| !r).count().max(1);
-    let compression = reduce::sum(p.len(), &mut ws.sph.partials, |i| {
-        if rigid[i] {
-            0.0
-        } else {
-            (ratio[i] - 1.0).max(0.0) as f64
-        }
-    });
-    let start_density_error = (compression / active as f64) as f32;
     let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
     if !solver.converged {
         return StepReport {
             dt,
             solver,
             heat,
-            start_density_error,
             rejected: true,
             ..Default::default()
         };
@@ -242,7 +228,6 @@ pub fn step(
         clamped,
         contacts,
         shape_matching_s,
-        start_density_error,
         rejected: false,
     }
 }

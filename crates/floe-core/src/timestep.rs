@@ -16,7 +16,7 @@
 //! its solve does not converge ([`crate::Simulation::advance`]). A dam
 //! break at 0.71 mm radius used to take 2.7 ms steps in which the front
 //! moved half a spacing, until the density solve lost hold and the run
-//! exploded (t ≈ 16 ms); it now runs through. Using the largest
+//! exploded (t ≈ 19 ms); it now runs through. Using the largest
 //! acceleration of the last step (pressure included) in the CFL bound as
 //! well cost 15% more steps on the default scene for nothing measurable.
 //!

@@ -115,6 +115,25 @@ fn apply_stiffness(p: &mut Particles, pairs: &Pairs, kappa: &[f32], dt: f32) {
         });
 }
 
+/// Particles the solves move (not moving boundary samples), at least 1.
+fn active(pairs: &Pairs) -> usize {
+    pairs.rigid.iter().filter(|&&r| !r).count().max(1)
+}
+
+/// Mean compression `max(ρ̂ − 1, 0)` over the particles the solves move; NaN
+/// as soon as one density is NaN (so that the frame loop notices).
+pub fn mean_compression(pairs: Pairs, ratio: &[f32], partials: &mut Vec<f64>) -> f32 {
+    let sum = reduce::sum(ratio.len(), partials, |i| {
+        let e = ratio[i] - 1.0;
+        if pairs.rigid[i] || e <= 0.0 {
+            0.0
+        } else {
+            e as f64 // NaN passes here
+        }
+    });
+    (sum / active(&pairs) as f64) as f32
+}
+
 /// Which of the two solves a Jacobi loop runs.
 #[derive(Clone, Copy, PartialEq)]
 enum Solve {
@@ -160,7 +179,7 @@ fn jacobi(
         }
     });
     // The mean error is over the particles the solve moves.
-    let active = n - pairs.rigid.iter().filter(|&&r| r).count();
+    let active = active(&pairs);
     s.adv.resize(n, 0.0);
     s.kappa_step.resize(n, 0.0);
     // Keep the warm start only where a particle is still compressed (density
@@ -183,8 +202,8 @@ fn jacobi(
     let mean_error = loop {
         predicted_error(p, &pairs, ratio, dt, solve, &mut s.adv);
         let adv = &s.adv;
-        let mean = (reduce::sum(n, &mut s.partials, |i| adv[i].max(0.0) as f64)
-            / active.max(1) as f64) as f32;
+        let mean =
+            (reduce::sum(n, &mut s.partials, |i| adv[i].max(0.0) as f64) / active as f64) as f32;
         if (iterations >= min_iterations && mean <= tolerance) || iterations >= d.max_iterations {
             break mean;
         }

@@ -60,8 +60,14 @@ pub struct SolverReport {
     pub divergence_iterations: u32,
     /// Mean predicted compression left after the solve (fraction).
     pub predicted_density_error: f32,
+    /// Mean compression `max(ρ/ρ₀ − 1, 0)` at the start of the step over the
+    /// particles the solve moves: what the last step's density solve really
+    /// left (it predicts its own error linearly in Δt). NaN when a density
+    /// is not finite. DFSPH only (0 for WCSPH).
+    pub start_density_error: f32,
     /// False when the density solve stopped at its iteration limit above
-    /// twice its tolerance: the step is not to be accepted (the frame loop takes
+    /// twice its tolerance and above the compression the step started
+    /// with: the step is not to be accepted (the frame loop takes
     /// it again, shorter).
     pub converged: bool,
 }
@@ -83,18 +89,22 @@ pub fn advance(
             dfsph::compute_factors(p, pairs, &mut s.factor);
             let divergence_iterations = dfsph::correct_divergence(p, d, pairs, ratio, s, dt);
             forces::apply(p, params, kernel, pairs, &mut s.accel, dt);
+            let start_density_error = dfsph::mean_compression(pairs, ratio, &mut s.partials);
             let (pressure_iterations, err) =
                 dfsph::correct_density(p, params, d, pairs, ratio, s, dt);
             SolverReport {
                 pressure_iterations,
                 divergence_iterations,
                 predicted_density_error: err,
+                start_density_error,
                 // A solve that ran out of iterations a little above its
                 // tolerance is slow, not failing (Jacobi moves information
                 // one layer per iteration: a deep column at rest can need
                 // more than `max_iterations`); twice the tolerance is not
-                // taken.
-                converged: err <= 2.0 * d.density_tolerance,
+                // taken, unless the state had that much compression before
+                // the step: a shorter step cannot take that away, and the
+                // next steps' solves will.
+                converged: err <= 2.0 * d.density_tolerance || err <= start_density_error,
             }
         }
         PressureSolver::Wcsph(w) => {
@@ -104,6 +114,7 @@ pub fn advance(
                 pressure_iterations: 1,
                 divergence_iterations: 0,
                 predicted_density_error: 0.0,
+                start_density_error: 0.0,
                 converged: true,
             }
         }
