@@ -14,8 +14,8 @@
 //! a = 0.057 m, in `floe bench`'s range); the test takes ΔT = 0.3.
 //!
 //! Resolution: 10 and 20 particles across the column, 4 deep in a
-//! quasi-2D tank (800 and 3,200 particles); the run to T = 3.3 takes
-//! 0.5–3 s each.
+//! quasi-2D tank (800 and 3,200 particles), 0.5–3 s each to T = 3.3; and
+//! the experiment's own column at 40 across (12,800 particles, ~12 s).
 
 use super::{simulation, with_threads};
 
@@ -137,16 +137,32 @@ fn surge_front_follows_martin_and_moyce_at_two_resolutions_and_two_sizes() {
     // (column base a in m, particle radius in m): 20 and 10 particles per
     // column width, at two column sizes.
     for (a, r) in [(0.1, 0.0025), (0.1, 0.005), (0.05, 0.00125), (0.05, 0.0025)] {
-        let (worst, report) = compare(&surge_front(a, r));
-        let per_width = a / (2.0 * r);
-        eprintln!(
-            "a = {a} m, {per_width:.0} particles per width: worst {:+.1}%\n{report}",
-            worst * 100.0
-        );
-        assert!(
-            worst <= 0.05,
-            "a = {a} m at r = {r} m: surge front off by {:.1}% (> 5%) after the gate offset ΔT = {GATE_OFFSET}:\n{report}",
-            worst * 100.0
-        );
+        check_front(a, r);
     }
+}
+
+/// The experiment's own column (a = 2.25 in) at particle radius 0.71 mm, 40
+/// particles per width (12,800 particles): where 2.7 ms steps once blew the
+/// run up at t ≈ 19 ms, and, with the step bounded by the speed alone,
+/// threw particles out ahead of the front (45–55% ahead). Measured: within
+/// 4.1% (best offset 0.26). About 12 s on 2 threads.
+#[test]
+fn the_experiments_column_at_forty_particles_per_width_follows_it_too() {
+    check_front(0.057, 0.00071);
+}
+
+/// The front of the column of base `a` at radius `r` within 5% of the
+/// experiment over T ∈ [1, 3.3], after the gate offset.
+fn check_front(a: f64, r: f64) {
+    let (worst, report) = compare(&surge_front(a, r));
+    let per_width = a / (2.0 * r);
+    eprintln!(
+        "a = {a} m, {per_width:.0} particles per width: worst {:+.1}%\n{report}",
+        worst * 100.0
+    );
+    assert!(
+        worst <= 0.05,
+        "a = {a} m at r = {r} m: surge front off by {:.1}% (> 5%) after the gate offset ΔT = {GATE_OFFSET}:\n{report}",
+        worst * 100.0
+    );
 }

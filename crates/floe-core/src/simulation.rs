@@ -75,7 +75,7 @@ impl std::fmt::Display for Unstable {
         match &self.reason {
             UnstableReason::TimeStep { needed, dt_min, limit } => {
                 let what = match limit {
-                    Limit::Cfl => "the flow is too fast for the particle spacing: lower gravity or the initial velocities, or raise particle_radius",
+                    Limit::Cfl | Limit::Gravity => "the flow is too fast for the particle spacing: lower gravity or the initial velocities, or raise particle_radius",
                     Limit::SoundSpeed => "WCSPH's speed of sound is too high: lower speed_of_sound or use solver = \"dfsph\"",
                     Limit::Viscosity => "the viscosity is too high for the particle spacing: lower the materials' viscosity or raise particle_radius",
                     Limit::Heat => "heat conduction is too fast for the particle spacing: lower [thermal] time_scale or the conductivities",
