@@ -11,7 +11,7 @@
 //! So a liquid at rest gets `√(cfl d / g)`, not `dt_max` at any spacing,
 //! and gravity alone may move a particle by at most [`GRAVITY_REACH`] of a
 //! spacing in one step: `Δt ≤ √(0.01 d / g)` (5 ms down to a 2.5 cm
-//! spacing, 2.1 ms at 1.4 mm). What the pressure will do is bounded through
+//! spacing, 1.2 ms at 1.4 mm). What the pressure will do is bounded through
 //! the density solve's convergence: the frame loop shortens the next step
 //! when the last one left more than twice the compression the solve stops
 //! at, and takes a step again, shorter, when its solve does not converge
@@ -37,7 +37,7 @@ use crate::params::{Params, PressureSolver};
 /// compression grows as `g Δt²/d`. At 0.71 mm radius 2.7 ms steps (0.05 d)
 /// at the start of a dam break threw particles out along the floor at
 /// 1.9 m/s, whose front then ran 45–55% ahead of the experiment; with
-/// 0.01 d (2.1 ms there) the front matches it within 4.2%, and steps at
+/// 0.01 d (1.2 ms there) the front matches it within 4.2%, and steps at
 /// centimetre spacings are not touched (4.5 ms at 1 cm radius).
 pub const GRAVITY_REACH: f32 = 0.01;
 use crate::particles::Particles;
