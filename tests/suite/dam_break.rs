@@ -145,7 +145,7 @@ fn surge_front_follows_martin_and_moyce_at_two_resolutions_and_two_sizes() {
 /// particles per width (12,800 particles): where 2.7 ms steps once blew the
 /// run up at t ≈ 19 ms, and, with the step bounded by the speed alone,
 /// threw particles out ahead of the front (45–55% ahead). Measured: within
-/// 4.1% (best offset 0.26). About 12 s on 2 threads.
+/// 3.9% (4.1% with the walls' layer at one spacing). About 12 s on 2 threads.
 #[test]
 fn the_experiments_column_at_forty_particles_per_width_follows_it_too() {
     check_front(0.057, 0.00071);

@@ -5,13 +5,19 @@
 //! Resolution: particle radius 0.01 m, a 0.2 m square column 20 and 40
 //! layers deep (2,000 and 4,000 particles) in a closed tank.
 //!
+//! The column keeps its shape: the first layer stays at its lattice
+//! distance from the floor and the walls (the container's boundary layer,
+//! `boundary::WALL_OFFSET`), the top within half a spacing (measured
+//! 4.2 and 5.7 mm low; the free surface's top layer settles 0.2 d into the
+//! layer below). It rings down and the ringing decays (rms speed 3.4 cm/s
+//! at 1 s, 1.5 cm/s at 2 s, 2.3 mm/s at 4 s at 20 layers; `sph::dfsph`'s
+//! warm start).
+//!
 //! What the column does not do yet (issue 8, `column_comes_to_rest`,
-//! ignored): come to rest within 1 s. The liquid next to the walls and
-//! the floor sinks towards them (the first layer ends 0.6 d above the
-//! floor's particles instead of d: the mirrored boundary pressure is too
-//! weak, ARCHITECTURE.md "DFSPH solver"), the column drops by about half a
-//! spacing in the first 0.2 s and then rings down slowly (measured after 2.5–3 s: rms
-//! speed 2.5 cm/s at 20 layers, 7 cm/s at 40; the top 1.3 and 2.3 cm low).
+//! ignored): come to rest within 1 s. Its motion comes from the first
+//! 0.3 s, when the top layer settles and the column compresses to the
+//! solve's tolerance (0.05% of 0.4 m releases about as much energy as the
+//! column then carries).
 
 use super::{simulation, with_threads};
 use floe_core::{BodyKind, Vec3};
@@ -48,6 +54,10 @@ struct Rest {
     pressure: f64,
     /// Mean height of the top layer minus its initial height (m).
     height_change: f64,
+    /// Mean distance of the first layer from the floor and from the x = 0
+    /// wall (m; r on the lattice, where liquid starts).
+    floor_gap: f64,
+    wall_gap: f64,
 }
 
 /// Settle for `settle` s, then average over `window` s.
@@ -74,6 +84,12 @@ fn settle(solver: &str, layers: usize, settle: f64, window: f64) -> Rest {
         let (mut force, mut err, mut speed, mut max_speed) = (0.0, 0.0, 0.0, 0.0f64);
         let (mut measured, mut expected) = (0.0f64, 0.0f64);
         let mut height = 0.0;
+        let (mut floor_gap, mut wall_gap) = (0.0, 0.0);
+        // The lowest 100 particles (one layer), and one x layer.
+        let lowest = |v: &mut Vec<f32>, k: usize| {
+            v.sort_by(|a, b| a.total_cmp(b));
+            v[..k].iter().map(|&y| y as f64).sum::<f64>() / k as f64
+        };
         for _ in 0..frames {
             sim.advance(window / frames as f64).unwrap();
             let f: Vec3 = sim.mean_body_forces()[floor];
@@ -88,6 +104,10 @@ fn settle(solver: &str, layers: usize, settle: f64, window: f64) -> Rest {
             // the walls.
             let top = top_layer(&sim);
             height += top - top0;
+            let mut y: Vec<f32> = sim.particles.x.iter().map(|x| x.y).collect();
+            floor_gap += lowest(&mut y, 100);
+            let mut x: Vec<f32> = sim.particles.x.iter().map(|x| x.x).collect();
+            wall_gap += lowest(&mut x, 10 * layers);
             let surface = top + R as f64;
             let p = &sim.particles;
             for i in 0..p.len() {
@@ -107,6 +127,8 @@ fn settle(solver: &str, layers: usize, settle: f64, window: f64) -> Rest {
             max_rms_speed: max_speed,
             pressure: measured / expected,
             height_change: height / n,
+            floor_gap: floor_gap / n,
+            wall_gap: wall_gap / n,
         }
     })
 }
@@ -116,13 +138,15 @@ fn dfsph_columns_are_incompressible_carry_their_weight_and_have_hydrostatic_pres
     for layers in [20, 40] {
         let r = settle("dfsph", layers, 2.5, 0.5);
         eprintln!(
-            "DFSPH {layers} layers: density error {:.4}%, floor {:.4} M·g, pressure {:.3} ρ g d, rms speed {:.4} m/s (max {:.4}), height {:+.4} m",
+            "DFSPH {layers} layers: density error {:.4}%, floor {:.4} M·g, pressure {:.3} ρ g d, rms speed {:.4} m/s (max {:.4}), height {:+.4} m, first layer {:.4}/{:.4} m from floor/wall",
             r.density_error * 100.0,
             r.floor,
             r.pressure,
             r.rms_speed,
             r.max_rms_speed,
-            r.height_change
+            r.height_change,
+            r.floor_gap,
+            r.wall_gap
         );
         // The solve stops at a mean predicted compression of 0.05%; what
         // the step really leaves is within 0.1%.
@@ -136,24 +160,35 @@ fn dfsph_columns_are_incompressible_carry_their_weight_and_have_hydrostatic_pres
             "{layers} layers: floor force = {:.4} M·g",
             r.floor
         );
-        // (At 40 layers the column still moves at 7 cm/s and its pressure
-        // is 1.07 ρ g d: checked in `column_comes_to_rest`.)
         assert!(
-            layers > 20 || (r.pressure - 1.0).abs() <= 0.05,
+            (r.pressure - 1.0).abs() <= 0.05,
             "{layers} layers: interior pressure = {:.3} ρ g depth",
             r.pressure
         );
-        // Nothing bounces: no launch of the column off the floor.
+        // The column rings down and keeps its shape: the first layer stays
+        // at its lattice distance from the floor and the walls (within 5%),
+        // and the top within half a spacing of where it started.
         assert!(
-            r.max_rms_speed < 0.1,
+            r.max_rms_speed < 0.02,
             "{layers} layers: rms speed up to {} m/s",
             r.max_rms_speed
+        );
+        for (what, gap) in [("floor", r.floor_gap), ("wall", r.wall_gap)] {
+            assert!(
+                (gap / R as f64 - 1.0).abs() <= 0.05,
+                "{layers} layers: first layer {gap} m from the {what}"
+            );
+        }
+        assert!(
+            r.height_change.abs() <= R as f64,
+            "{layers} layers: height changed by {} m",
+            r.height_change
         );
     }
 }
 
 #[test]
-#[ignore = "issue 8: the column does not yet come to rest within 1 s (liquid sinks towards the walls)"]
+#[ignore = "issue 8: rms speed 3.4 cm/s at 1 s (20 layers), 7 cm/s (40): the settling of the first 0.3 s decays with a time constant of about 1 s"]
 fn column_comes_to_rest() {
     for layers in [20, 40] {
         let r = settle("dfsph", layers, 1.0, 1.0);
@@ -178,14 +213,23 @@ fn column_comes_to_rest() {
 #[test]
 fn wcsph_column_rests_within_its_compressibility() {
     // WCSPH is compressible by design: with c = 10 √(2 g H) the density
-    // error at rest is about 1%; the floor must still carry M·g.
-    // Its acoustic noise is larger than DFSPH's: at rest means an rms speed
-    // below 2.5% of the free-fall speed over the column (2.8 m/s; measured
-    // 2.1%). (Its interior Tait pressure, about 0.86 ρ g depth, is not
+    // error at rest is a fraction of a percent (measured 0.18%); the floor
+    // must still carry M·g and the first layer keep its distance from the
+    // walls. Its acoustic noise is larger than DFSPH's: at rest means an rms
+    // speed below 1% of the free-fall speed over the column (2.8 m/s;
+    // measured 0.45%, 1.3 cm/s). (Its interior Tait pressure is not
     // checked; the DFSPH test checks the pressure profile.)
     let r = settle("wcsph", 20, 1.5, 0.5);
+    eprintln!(
+        "WCSPH 20 layers: density error {:.3}%, floor {:.4} M·g, rms speed {:.4} m/s, first layer {:.4}/{:.4} m from floor/wall",
+        r.density_error * 100.0,
+        r.floor,
+        r.rms_speed,
+        r.floor_gap,
+        r.wall_gap
+    );
     assert!(
-        r.density_error <= 0.02,
+        r.density_error <= 0.01,
         "mean density error {:.3}%",
         r.density_error * 100.0
     );
@@ -195,8 +239,14 @@ fn wcsph_column_rests_within_its_compressibility() {
         r.floor
     );
     assert!(
-        r.rms_speed < 0.07,
+        r.rms_speed < 0.028,
         "column not at rest: rms speed {} m/s",
         r.rms_speed
     );
+    for (what, gap) in [("floor", r.floor_gap), ("wall", r.wall_gap)] {
+        assert!(
+            (gap / R as f64 - 1.0).abs() <= 0.05,
+            "first layer {gap} m from the {what}"
+        );
+    }
 }

@@ -1,20 +1,24 @@
 //! Static boundaries as boundary particles (Akinci et al. 2012, [AIAT12]).
 //!
-//! One layer of boundary particles, at the liquid's spacing, sits one
-//! particle radius *outside* the surface the liquid may reach: a lattice of
-//! liquid resting on it sees the layer where its next layer would be, so the
-//! liquid starts at rest density and the container's `[min, max]` is the
-//! region liquid particles occupy. A boundary particle `b` adds `ρ₀ V_b W` to
-//! a liquid particle's density ([AIAT12] eq. (6)).
+//! One layer of boundary particles, at the liquid's spacing, stands for each
+//! surface one particle radius *outside* the region the liquid may reach
+//! (`Boundary::x`): a lattice of liquid resting on it sees the layer where
+//! its next layer would be, so the container's `[min, max]` is the region
+//! liquid particles occupy. A boundary particle `b` adds `ρ₀ V_b W` to a
+//! liquid particle's density ([AIAT12] eq. (6)).
 //!
 //! - **Container.** Each face is a whole plane, extended one kernel support
-//!   past the box's edges, with the exact flat-layer volume `V_b = d · A_b`
+//!   past the box's edges, with the flat-layer volume `V_b = d · A_b`
 //!   (`A_b` the area of its lattice cell, `d` the liquid spacing). Seen from
 //!   the liquid every wall is then complete up to the corner; a face cut at
 //!   the edge pushes liquid in the corner towards the missing part (measured:
 //!   the side walls of a 10 × 10 column pulled 19% of its weight onto the
 //!   floor). Akinci volumes would be wrong here: the extension behind one
 //!   face would shrink the volumes of the other face's particles next to it.
+//!   In the density and pressure sums a face's particles act from
+//!   [`WALL_OFFSET`] spacings behind the first liquid layer
+//!   (`Boundary::pressure_x`), their volume scaled to keep the lattice at
+//!   rest density: see there for why.
 //! - **Obstacles.** A box surface (shrunk by `r`) with Akinci volumes
 //!   `V_b = γ / Σ_k W_bk` ([AIAT12] eq. (4)), which adapt to edges and
 //!   corners. `γ` is our calibration: the plain Akinci volume of a flat
@@ -65,9 +69,19 @@ pub const CONTAINER_BODIES: [BodyKind; 6] = [
 /// All boundary particles, static for the whole run.
 #[derive(Clone, Debug)]
 pub struct Boundary {
+    /// Where each particle stands for the wall's surface: one particle
+    /// radius outside it (m). The neighbour grid, heat exchange and the
+    /// exposure count use these.
     pub x: Vec<Vec3>,
-    /// Akinci volume (m³).
+    /// Where each particle acts on the liquid's density and pressure (m):
+    /// container faces sit [`WALL_OFFSET`] spacings from the liquid's first
+    /// layer, obstacles at `x`. Never closer to the liquid than `x`.
+    pub pressure_x: Vec<Vec3>,
+    /// Volume in the density and pressure sums (m³).
     pub volume: Vec<f32>,
+    /// Volume in the heat exchange with held walls (m³): that of a layer
+    /// of the liquid's lattice at `x`.
+    pub thermal_volume: Vec<f32>,
     /// Index into `bodies`.
     pub body: Vec<u16>,
     pub bodies: Vec<BodyKind>,
@@ -76,6 +90,28 @@ pub struct Boundary {
     /// The grid of boundary particles, built once.
     pub grid: Grid,
 }
+
+/// Distance (in liquid spacings `d`) from the liquid's first lattice layer
+/// to a container face's layer of boundary particles, whose volumes are
+/// scaled so that the lattice still sees rest density there.
+///
+/// The density solve's pressure force on a liquid particle is the gradient
+/// of the density constraints it takes part in (`κ_i` on its own, `κ_j`
+/// on its neighbours'; DFSPH and WCSPH alike). A boundary particle carries
+/// no constraint, so next to a wall the push of the liquid behind (`κ_j`)
+/// has nothing on the wall's side to answer it, and a layer of boundary
+/// particles at one spacing (where the liquid's next layer would be) must
+/// be approached until its density gradient is about twice that of the
+/// missing liquid: at the default settings the first layer sank to
+/// 0.87–0.95 d from the walls and a 20-layer column ended 1.3 cm (0.67 d)
+/// lower, its wall layers sliding outwards. The same density seen from
+/// farther away rises more steeply: a flat layer at 1.33 d with its
+/// volume scaled to match the lattice's density holds the first liquid
+/// layer at its lattice spacing (measured 0.98–1.01 d at 5, 20 and 40
+/// layers). The analytic balance of uniform stiffness (density gradient
+/// exactly twice) is at 1.46 d; measured there, the solver's non-uniform
+/// stiffness near the wall holds the first layer at 1.06–1.10 d.
+pub const WALL_OFFSET: f32 = 1.33;
 
 /// A closed or open-top container box: liquid stays inside `[min, max]`.
 #[derive(Clone, Copy, Debug)]
@@ -101,7 +137,9 @@ impl Boundary {
         let r = 0.5 * spacing;
         let mut b = Self {
             x: Vec::new(),
+            pressure_x: Vec::new(),
             volume: Vec::new(),
+            thermal_volume: Vec::new(),
             body: Vec::new(),
             bodies: CONTAINER_BODIES.to_vec(),
             obstacles: obstacles.to_vec(),
@@ -116,12 +154,18 @@ impl Boundary {
         // towards the missing part; at the floor of a 10 × 10 column the
         // side walls so pulled 19% of its weight down onto the floor.
         let ext = kernel.support();
+        let (w_lattice, _) = layer_sums(spacing, spacing, kernel);
+        let (w_offset, _) = layer_sums(spacing, WALL_OFFSET * spacing, kernel);
+        let scale = w_lattice / w_offset;
         for axis in 0..3 {
             for (side, at) in [(0, lo[axis]), (1, hi[axis])] {
                 if axis == 1 && side == 1 && !container.closed_top {
                     continue;
                 }
                 let body = (2 * axis + side) as u16;
+                let mut out = Vec3::ZERO;
+                out[axis] = if side == 0 { -1.0 } else { 1.0 };
+                let shift = out * ((WALL_OFFSET - 1.0) * spacing);
                 sample_plane(
                     axis,
                     at,
@@ -130,8 +174,10 @@ impl Boundary {
                     spacing,
                     |p, area| {
                         b.x.push(p);
+                        b.pressure_x.push(p + shift);
                         b.body.push(body);
-                        b.volume.push(area * spacing);
+                        b.volume.push(area * spacing * scale);
+                        b.thermal_volume.push(area * spacing);
                     },
                 );
             }
@@ -145,6 +191,7 @@ impl Boundary {
             b.bodies.push(BodyKind::Obstacle(k as u16));
             sample_box_surface(lo, hi, spacing, |p| {
                 b.x.push(p);
+                b.pressure_x.push(p);
                 b.body.push(body);
             });
         }
@@ -163,6 +210,7 @@ impl Boundary {
                 .map(|&j| kernel.w((b.x[i] - b.x[j as usize]).length()))
                 .sum();
             b.volume.push(gamma / sum);
+            b.thermal_volume.push(gamma / sum);
         }
         b
     }
@@ -192,6 +240,22 @@ pub fn flat_layer_calibration(spacing: f32, boundary_spacing: f32, kernel: &Cubi
         }
     }
     sum * spacing * db * db
+}
+
+/// Density (`Σ d³ W`, dimensionless) and its derivative along the normal
+/// (1/m) of a flat square layer of spacing `d`, seen from a point at height
+/// `s` (m) above one of its particles.
+pub fn layer_sums(d: f32, s: f32, kernel: &CubicSpline) -> (f32, f32) {
+    let n = (kernel.support() / d).ceil() as i32 + 1;
+    let (mut w, mut g) = (0.0, 0.0);
+    for i in -n..=n {
+        for j in -n..=n {
+            let x = Vec3::new(i as f32 * d, s, j as f32 * d);
+            w += kernel.w(x.length()) * d * d * d;
+            g += kernel.grad(x, x.length()).y * d * d * d;
+        }
+    }
+    (w, g)
 }
 
 /// Visit a square lattice of spacing at most `spacing` on the plane
@@ -283,10 +347,23 @@ mod tests {
                 }
             }
         }
-        for (p, v) in b.x.iter().zip(&b.volume) {
+        let mut wall_grad = Vec3::ZERO;
+        for (p, v) in b.pressure_x.iter().zip(&b.volume) {
             rho += v * k.w((x - *p).length());
+            wall_grad += k.grad(x - *p, (x - *p).length()) * *v;
         }
         assert!((rho - 1.0).abs() < 2e-3, "ρ/ρ₀ = {rho}");
+        // The floor's layer acts from WALL_OFFSET spacings below the first
+        // liquid layer, and its density rises more steeply than that of
+        // the liquid layer it stands in for (WALL_OFFSET's doc).
+        let floor = (0..b.len())
+            .find(|&i| b.bodies[b.body[i] as usize] == BodyKind::Floor)
+            .map(|i| b.pressure_x[i].y)
+            .unwrap();
+        assert!((x.y - floor - WALL_OFFSET * d).abs() < 1e-5);
+        let (_, missing) = layer_sums(d, d, &k);
+        let steeper = wall_grad.y.abs() / missing.abs();
+        assert!((1.4..1.7).contains(&steeper), "gradient ratio {steeper}");
         let g = flat_layer_calibration(d, d, &k);
         assert!((g - 0.7006).abs() < 2e-3, "γ = {g}");
         // No lid on an open container.
@@ -319,7 +396,7 @@ mod tests {
                 }
             }
         }
-        for (p, v) in b.x.iter().zip(&b.volume) {
+        for (p, v) in b.pressure_x.iter().zip(&b.volume) {
             rho += v * k.w((x - *p).length());
         }
         assert!((rho - 1.0).abs() < 5e-3, "ρ/ρ₀ = {rho}");

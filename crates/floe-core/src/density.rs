@@ -105,11 +105,11 @@ pub fn compute(
             let (mut wsum, mut gsum) = (0.0, Vec3::ZERO);
             for (g, &b) in grads.iter_mut().zip(&near_boundary.index[r]) {
                 let b = b as usize;
-                let d = xi - boundary.x[b];
+                close += ((xi - boundary.x[b]).length() < near) as u32;
+                let d = xi - boundary.pressure_x[b];
                 let len = d.length();
                 *g = kernel.grad(d, len);
                 wsum += boundary.volume[b] * kernel.w(len);
-                close += (len < near) as u32;
                 gsum += *g * boundary.volume[b];
             }
             *count = close;

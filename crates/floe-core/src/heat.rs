@@ -304,7 +304,7 @@ pub fn conduct(
                     for &b in near_boundary.of(i) {
                         let b = b as usize;
                         if params.body_temperature[boundary.body[b] as usize].is_some() {
-                            add(xi - boundary.x[b], boundary.volume[b] as f64);
+                            add(xi - boundary.x[b], boundary.thermal_volume[b] as f64);
                         }
                     }
                 }
@@ -354,7 +354,7 @@ pub fn conduct(
                     for &b in near_boundary.of(i) {
                         let b = b as usize;
                         if let Some(tb) = params.body_temperature[boundary.body[b] as usize] {
-                            let vb = boundary.volume[b] as f64;
+                            let vb = boundary.thermal_volume[b] as f64;
                             from_walls += ki
                                 * norm[i]
                                 * (vi * vb)

@@ -37,7 +37,7 @@ use crate::params::{Params, PressureSolver};
 /// compression grows as `g Δt²/d`. At 0.71 mm radius 2.7 ms steps (0.05 d)
 /// at the start of a dam break threw particles out along the floor at
 /// 1.9 m/s, whose front then ran 45–55% ahead of the experiment; with
-/// 0.01 d (1.2 ms there) the front matches it within 4.1%, and steps at
+/// 0.01 d (1.2 ms there) the front matches it within 3.9%, and steps at
 /// centimetre spacings are not touched (4.5 ms at 1 cm radius).
 pub const GRAVITY_REACH: f32 = 0.01;
 use crate::particles::Particles;

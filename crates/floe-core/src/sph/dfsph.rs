@@ -44,6 +44,16 @@ const MIN_NEIGHBOURS_FOR_DIVERGENCE: usize = 20;
 /// 2–4 iterations per step once warm-started.
 const RELAXATION: f32 = 0.5;
 
+/// Share of last step's stiffness a particle starts the step with (where it
+/// is kept at all, see `jacobi`). A solve stops with its tolerance's worth
+/// of error left, so the stiffness it hands on is a little wrong; carried
+/// over whole, these errors add up from step to step and kept a resting
+/// 20-layer column moving at 2 cm/s (rms) for as long as it ran. With
+/// 80% carried over and the rest solved afresh each step, an error fades
+/// within a few steps: the column's rms speed falls to 5 mm/s at 3 s and
+/// keeps falling (2 cm/s before), at 31 instead of 22 iterations a step.
+const WARM_START_FACTOR: f32 = 0.8;
+
 /// True when particle `i` has too few neighbours to take part in the
 /// divergence solve.
 #[inline]
@@ -193,9 +203,7 @@ fn jacobi(
     warm.par_iter_mut()
         .zip(s.adv.par_iter())
         .for_each(|(k, &e)| {
-            if e <= 0.0 {
-                *k = 0.0
-            }
+            *k = if e <= 0.0 { 0.0 } else { *k * WARM_START_FACTOR };
         });
     apply_stiffness(p, &pairs, &warm, dt);
     let mut iterations = 0;

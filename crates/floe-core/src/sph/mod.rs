@@ -174,8 +174,8 @@ fn stiffness(p: &Particles, params: &Params, i: usize) -> f32 {
 /// Force (N) the liquid exerted on each boundary body in the last step,
 /// added into `out` (indexed by body): the reaction `m_i k_i V_b ∇W_ib` of
 /// the boundary term of each solver's pressure acceleration, with the
-/// stiffness `k_i` = `κ_i` summed over both DFSPH solves, or `2 ρ₀ p_i/ρ_i²`
-/// for WCSPH.
+/// stiffness `k_i` = `κ_i` summed over both DFSPH solves, or
+/// `BOUNDARY_MIRROR ρ₀ p_i/ρ_i²` for WCSPH.
 pub fn boundary_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut [Vec3]) {
     out.fill(Vec3::ZERO);
     for i in 0..p.len() {

@@ -3,11 +3,12 @@
 //! Pressure from the Tait equation `p_i = B ((ρ_i/ρ₀)^7 − 1)`, `B = ρ₀ c²/7`
 //! ([BT07] eq. (6)), clamped at zero (no tensile pressure); the symmetric
 //! pressure acceleration `−Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇W_ij` and, against
-//! boundary particles, `−2 ρ₀ Σ_b V_b (p_i/ρ_i²) ∇W_ib`: the symmetric term
-//! with the boundary particle mirroring `i`'s pressure and density (Akinci
-//! et al. 2012 eq. (10) with `p_b = p_i`). With half of it (no mirrored
-//! `p_b/ρ_b²`), a 19k-particle dam break pushed tens of thousands of
-//! particles through the walls. Integration is
+//! boundary particles, `−ρ₀ Σ_b V_b (p_i/ρ_i²) ∇W_ib` (Akinci et al. 2012
+//! eq. (10)) with the container's layer at `boundary::WALL_OFFSET`
+//! ([`BOUNDARY_MIRROR`]). With the layer at one spacing this term had to
+//! count the pressure twice: once, a 19k-particle dam break pushed tens of
+//! thousands of particles through the walls; with the layer farther out,
+//! once keeps them in (none clamped to 1 s, measured). Integration is
 //! symplectic Euler; the time step is bounded by the speed of sound (see
 //! [`crate::timestep`]).
 //!
@@ -19,9 +20,12 @@ use crate::particles::Particles;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// The boundary term counts `i`'s pressure twice: once as its own, once as
-/// the boundary particle's mirrored pressure.
-pub const BOUNDARY_MIRROR: f32 = 2.0;
+/// How many times the boundary term counts `i`'s pressure: once, as in
+/// [AIAT12] and the DFSPH solver. (Twice, its own and a mirrored one, held
+/// the first layer at its lattice distance when the container's layer sat
+/// at one spacing; with the layer at `boundary::WALL_OFFSET` once does, and
+/// twice holds it 1.2–1.3 d away.)
+pub const BOUNDARY_MIRROR: f32 = 1.0;
 
 /// Tait pressures, then `v += Δt a_pressure`. `accel` is scratch.
 pub fn apply_pressure(
