@@ -203,7 +203,11 @@ fn jacobi(
     warm.par_iter_mut()
         .zip(s.adv.par_iter())
         .for_each(|(k, &e)| {
-            *k = if e <= 0.0 { 0.0 } else { *k * WARM_START_FACTOR };
+            *k = if e <= 0.0 {
+                0.0
+            } else {
+                *k * WARM_START_FACTOR
+            };
         });
     apply_stiffness(p, &pairs, &warm, dt);
     let mut iterations = 0;
