@@ -65,6 +65,11 @@ struct BenchArgs {
     /// Pressure solver: dfsph or wcsph.
     #[arg(long, default_value = "dfsph")]
     solver: String,
+    /// Also run Martin & Moyce's column at particle radius 0.71, 0.36 and
+    /// 0.18 mm (12k, 50k and 200k particles) for this many simulated
+    /// seconds (0 = skip). 0.02 s takes about two minutes on 2 cores.
+    #[arg(long, default_value_t = 0.0)]
+    fine: f64,
 }
 
 fn parse_size(s: &str) -> Result<usize, run::Error> {
@@ -126,6 +131,11 @@ pub fn main() -> i32 {
                         a.solver
                     )));
                 }
+                if a.fine.is_nan() || a.fine < 0.0 {
+                    return Err(run::Error(
+                        "--fine must be 0 (skip) or positive (simulated seconds)".into(),
+                    ));
+                }
                 if a.duration.is_nan() || a.duration <= 0.0 {
                     return Err(run::Error(
                         "--duration must be positive (simulated seconds)".into(),
@@ -169,6 +179,15 @@ pub fn main() -> i32 {
                     "{}",
                     bench::solid_table(&rows, bench::thread_count(opts.threads))
                 );
+                if a.fine > 0.0 {
+                    let radii = [0.71e-3, 0.36e-3, 0.18e-3];
+                    let rows = bench::fine_resolution(&radii, a.fine, opts.threads)?;
+                    println!();
+                    print!(
+                        "{}",
+                        bench::fine_table(&rows, a.fine, bench::thread_count(opts.threads))
+                    );
+                }
                 Ok(())
             })()
         }

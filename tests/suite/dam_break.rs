@@ -43,21 +43,7 @@ const MARTIN_MOYCE_N2_2: [(f64, f64); 15] = [
 const GATE_OFFSET: f64 = 0.3;
 
 fn scene(a: f64, r: f64) -> String {
-    format!(
-        r#"
-[simulation]
-particle_radius = {r}
-[container]
-min = [0.0, 0.0, 0.0]
-max = [{x}, {y}, {z}]
-[[liquid]]
-box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, {z}] }}
-"#,
-        x = 6.0 * a,
-        y = 2.5 * a,
-        z = 8.0 * r,
-        h = 2.0 * a
-    )
+    floe::bench::martin_moyce_scene(a, r)
 }
 
 /// Run the collapse of a column of base `a` (m) at particle radius `r` (m)
