@@ -27,26 +27,33 @@ pub struct BenchOptions {
     pub solver: String,
 }
 
-/// The benchmark dam break with about `particles` liquid particles.
-pub fn dam_break_scene(particles: usize, solver: &str) -> String {
-    let r = 0.025_f64;
-    let d = 2.0 * r;
-    let n = ((particles as f64 / 2.0).cbrt()).round().max(2.0);
-    let a = n * d;
+/// A box of liquid `column` (m) in the corner of a closed tank `tank` (m),
+/// particle radius `r` (m), with `extra` lines for `[simulation]`.
+fn column_in_tank(r: f64, extra: &str, tank: [f64; 3], column: [f64; 3]) -> String {
+    let ([x, y, z], [a, h, c]) = (tank, column);
     format!(
         r#"[simulation]
 particle_radius = {r}
-solver = "{solver}"
-frames = 1
+{extra}
 [container]
 min = [0.0, 0.0, 0.0]
-max = [{x}, {y}, {a}]
+max = [{x}, {y}, {z}]
 [[liquid]]
-box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, {a}] }}
-"#,
-        x = 4.0 * a,
-        y = 2.5 * a,
-        h = 2.0 * a,
+box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, {c}] }}
+"#
+    )
+}
+
+/// The benchmark dam break with about `particles` liquid particles.
+pub fn dam_break_scene(particles: usize, solver: &str) -> String {
+    let r = 0.025_f64;
+    let n = ((particles as f64 / 2.0).cbrt()).round().max(2.0);
+    let a = n * 2.0 * r;
+    column_in_tank(
+        r,
+        &format!("solver = \"{solver}\"\nframes = 1"),
+        [4.0 * a, 2.5 * a, a],
+        [a, 2.0 * a, a],
     )
 }
 
@@ -157,21 +164,8 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
 /// `a`, height `2a`, at the end of a `6a × 2.5a` closed tank four particles
 /// deep (quasi-2D), particle radius `r` (m).
 pub fn martin_moyce_scene(a: f64, r: f64) -> String {
-    format!(
-        r#"
-[simulation]
-particle_radius = {r}
-[container]
-min = [0.0, 0.0, 0.0]
-max = [{x}, {y}, {z}]
-[[liquid]]
-box = {{ min = [0.0, 0.0, 0.0], max = [{a}, {h}, {z}] }}
-"#,
-        x = 6.0 * a,
-        y = 2.5 * a,
-        z = 8.0 * r,
-        h = 2.0 * a
-    )
+    let z = 8.0 * r;
+    column_in_tank(r, "", [6.0 * a, 2.5 * a, z], [a, 2.0 * a, z])
 }
 
 /// The experiment's own column (a = 2.25 in).
