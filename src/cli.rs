@@ -67,7 +67,7 @@ struct BenchArgs {
     solver: String,
     /// Also run Martin & Moyce's column at particle radius 0.71, 0.36 and
     /// 0.18 mm (12k, 50k and 200k particles) for this many simulated
-    /// seconds (0 = skip). 0.02 s takes about two minutes on 2 cores.
+    /// seconds (0 = skip). 0.01 s takes about four minutes on 2 cores.
     #[arg(long, default_value_t = 0.0)]
     fine: f64,
 }

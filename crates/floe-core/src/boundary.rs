@@ -102,15 +102,16 @@ pub struct Boundary {
 /// has nothing on the wall's side to answer it, and a layer of boundary
 /// particles at one spacing (where the liquid's next layer would be) must
 /// be approached until its density gradient is about twice that of the
-/// missing liquid: at the default settings the first layer sank to
-/// 0.87–0.95 d from the walls and a 20-layer column ended 1.3 cm (0.67 d)
-/// lower, its wall layers sliding outwards. The same density seen from
-/// farther away rises more steeply: a flat layer at 1.33 d with its
-/// volume scaled to match the lattice's density holds the first liquid
-/// layer at its lattice spacing (measured 0.98–1.01 d at 5, 20 and 40
-/// layers). The analytic balance of uniform stiffness (density gradient
-/// exactly twice) is at 1.46 d; measured there, the solver's non-uniform
-/// stiffness near the wall holds the first layer at 1.06–1.10 d.
+/// missing liquid: at the default settings the first layer's centres
+/// sank from r to 0.87–0.94 r from the walls (r the particle radius) and
+/// a 20-layer column ended 1.3 cm (0.67 d) lower, its wall layers
+/// sliding outwards. The same density seen from farther away rises more
+/// steeply: a flat layer at 1.33 d with its volume scaled to match the
+/// lattice's density keeps the first layer at 0.97–1.02 r (measured at 5,
+/// 20 and 40 layers). The analytic balance of uniform stiffness (density
+/// gradient exactly twice) is at 1.46 d; measured there, the solver's
+/// non-uniform stiffness near the wall holds the first layer at
+/// 1.05–1.10 r, and at 1.2 d at 0.94–0.96 r.
 pub const WALL_OFFSET: f32 = 1.33;
 
 /// A closed or open-top container box: liquid stays inside `[min, max]`.
