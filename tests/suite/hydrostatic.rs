@@ -54,8 +54,8 @@ struct Rest {
     pressure: f64,
     /// Mean height of the top layer minus its initial height (m).
     height_change: f64,
-    /// Mean distance of the first layer from the floor and from the x = 0
-    /// wall (m; r on the lattice, where liquid starts).
+    /// Mean distance of the first layer's centres from the floor and from
+    /// the x = 0 wall (m; r on the lattice, where liquid starts).
     floor_gap: f64,
     wall_gap: f64,
 }
@@ -72,11 +72,14 @@ fn settle(solver: &str, layers: usize, settle: f64, window: f64) -> Rest {
             .iter()
             .position(|b| *b == BodyKind::Floor)
             .unwrap();
+        // Mean of the `k` smallest values.
+        let lowest = |mut v: Vec<f32>, k: usize| {
+            v.sort_by(|a, b| a.total_cmp(b));
+            v[..k].iter().map(|&y| y as f64).sum::<f64>() / k as f64
+        };
         // The top layer: the 100 highest particles (10 × 10 per layer).
         let top_layer = |sim: &floe_core::Simulation| {
-            let mut y: Vec<f32> = sim.particles.x.iter().map(|x| x.y).collect();
-            y.sort_by(|a, b| b.total_cmp(a));
-            y[..100].iter().map(|&y| y as f64).sum::<f64>() / 100.0
+            -lowest(sim.particles.x.iter().map(|x| -x.y).collect(), 100)
         };
         let top0 = top_layer(&sim);
         sim.advance(settle).unwrap();
@@ -85,11 +88,6 @@ fn settle(solver: &str, layers: usize, settle: f64, window: f64) -> Rest {
         let (mut measured, mut expected) = (0.0f64, 0.0f64);
         let mut height = 0.0;
         let (mut floor_gap, mut wall_gap) = (0.0, 0.0);
-        // The lowest 100 particles (one layer), and one x layer.
-        let lowest = |v: &mut Vec<f32>, k: usize| {
-            v.sort_by(|a, b| a.total_cmp(b));
-            v[..k].iter().map(|&y| y as f64).sum::<f64>() / k as f64
-        };
         for _ in 0..frames {
             sim.advance(window / frames as f64).unwrap();
             let f: Vec3 = sim.mean_body_forces()[floor];
@@ -104,10 +102,10 @@ fn settle(solver: &str, layers: usize, settle: f64, window: f64) -> Rest {
             // the walls.
             let top = top_layer(&sim);
             height += top - top0;
-            let mut y: Vec<f32> = sim.particles.x.iter().map(|x| x.y).collect();
-            floor_gap += lowest(&mut y, 100);
-            let mut x: Vec<f32> = sim.particles.x.iter().map(|x| x.x).collect();
-            wall_gap += lowest(&mut x, 10 * layers);
+            // The first layer above the floor (100 particles) and the
+            // first beside the x = 0 wall (10 per layer).
+            floor_gap += lowest(sim.particles.x.iter().map(|x| x.y).collect(), 100);
+            wall_gap += lowest(sim.particles.x.iter().map(|x| x.x).collect(), 10 * layers);
             let surface = top + R as f64;
             let p = &sim.particles;
             for i in 0..p.len() {
@@ -165,11 +163,15 @@ fn dfsph_columns_are_incompressible_carry_their_weight_and_have_hydrostatic_pres
             "{layers} layers: interior pressure = {:.3} ρ g depth",
             r.pressure
         );
-        // The column rings down and keeps its shape: the first layer stays
+        // The column rings down and keeps its shape: the rms speed after
+        // 2.5 s is below 1.2 cm/s (20 layers) and 2 cm/s (40); the first layer stays
         // at its lattice distance from the floor and the walls (within 5%),
         // and the top within half a spacing of where it started.
+        // (Measured max 9 and 16 mm/s; with last step's stiffness carried
+        // over whole, `WARM_START_FACTOR` = 1, 23 mm/s at 20 layers.)
+        let bound = if layers <= 20 { 0.012 } else { 0.02 };
         assert!(
-            r.max_rms_speed < 0.02,
+            r.max_rms_speed < bound,
             "{layers} layers: rms speed up to {} m/s",
             r.max_rms_speed
         );

@@ -232,15 +232,7 @@ impl Boundary {
 /// a flat boundary layer stand in exactly for the layer of liquid lattice
 /// particles (volume d³ each) it replaces.
 pub fn flat_layer_calibration(spacing: f32, boundary_spacing: f32, kernel: &CubicSpline) -> f32 {
-    let db = boundary_spacing;
-    let n = (kernel.support() / db).ceil() as i32;
-    let mut sum = 0.0;
-    for i in -n..=n {
-        for j in -n..=n {
-            sum += kernel.w(db * ((i * i + j * j) as f32).sqrt());
-        }
-    }
-    sum * spacing * db * db
+    layer_sums(boundary_spacing, 0.0, kernel).0 * spacing / boundary_spacing
 }
 
 /// Density (`Σ d³ W`, dimensionless) and its derivative along the normal
@@ -252,8 +244,11 @@ pub fn layer_sums(d: f32, s: f32, kernel: &CubicSpline) -> (f32, f32) {
     for i in -n..=n {
         for j in -n..=n {
             let x = Vec3::new(i as f32 * d, s, j as f32 * d);
-            w += kernel.w(x.length()) * d * d * d;
-            g += kernel.grad(x, x.length()).y * d * d * d;
+            let r = x.length();
+            w += kernel.w(r) * d * d * d;
+            if r > 0.0 {
+                g += kernel.grad(x, r).y * d * d * d;
+            }
         }
     }
     (w, g)

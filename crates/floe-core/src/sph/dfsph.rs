@@ -18,7 +18,8 @@
 //! Both solves are relaxed Jacobi iterations (ω = [`RELAXATION`]). The stiffness accumulated over a solve
 //! is projected onto `κ ≥ 0` (liquid pulls nothing: no tensile pressure), is
 //! kept per particle and warm-starts the next step ([BK17] §4.4), where the
-//! particle is still compressed (see `jacobi`). The pressure reported for
+//! particle is still compressed (see `jacobi`), with
+//! [`WARM_START_FACTOR`] of it. The pressure reported for
 //! output is `p_i = (κ_i + κᵛ_i) ρ₀ ρ̂_i²` (Pa), the stiffness of both solves
 //! (`κᵛ` the divergence solve's), which makes their accelerations the
 //! symmetric SPH pressure force `−Σ m_j (p_i/ρ_i² + p_j/ρ_j²) ∇W_ij`.
@@ -40,8 +41,9 @@ const MIN_NEIGHBOURS_FOR_DIVERGENCE: usize = 20;
 /// Jacobi relaxation. The stiffness derived for one particle with its
 /// neighbours held fixed overshoots when all of them move at once: unrelaxed
 /// (ω = 1), and already at ω = 0.75, the density solve diverged on a water
-/// column 25 particles deep; ω = 0.5 (the value IISPH uses) converges in
-/// 2–4 iterations per step once warm-started.
+/// column 25 particles deep; ω = 0.5 (the value IISPH uses) converges
+/// (measured: 6–11 iterations a step in the benchmark dam breaks, 31 in a
+/// resting 20-layer column, 63 at 40 layers).
 const RELAXATION: f32 = 0.5;
 
 /// Share of last step's stiffness a particle starts the step with (where it
