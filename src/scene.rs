@@ -30,6 +30,9 @@ use std::path::{Path, PathBuf};
 /// time (README.md, "Validation"); `wall_friction` stays an option.
 pub const WALL_FRICTION: f32 = 0.0;
 
+/// Longest a liquid block may settle before the run (s).
+pub const MAX_SETTLE: f64 = 60.0;
+
 /// The embedded default scene (`floe` with no scene file).
 pub const DEFAULT_SCENE: &str = include_str!("../scenes/dam_break.toml");
 
@@ -380,6 +383,10 @@ pub struct LiquidBlock {
     /// m/s.
     #[serde(default)]
     pub velocity: [f32; 3],
+    /// s: let the block come to rest in its box before the run starts
+    /// (`floe_core::Simulation::settle`); 0 = start on the lattice.
+    #[serde(default)]
+    pub settle: f64,
 }
 
 /// A cylinder `{ center, radius, height, axis }` (m); `axis` defaults to +y.
@@ -962,6 +969,24 @@ pub fn resolve(
             return Err(src.error(
                 &at("velocity"),
                 "velocity must be three finite numbers in m/s",
+            ));
+        }
+        if !(b.settle >= 0.0 && b.settle <= MAX_SETTLE) {
+            return Err(src.error(
+                &at("settle"),
+                format!("settle is how long (s) the block comes to rest before the run, from 0 to {MAX_SETTLE}; got {}", b.settle),
+            ));
+        }
+        // Nothing but the container holds a settling block in place.
+        let fills = b.box_.is_some_and(|bx| {
+            [0, 2]
+                .iter()
+                .all(|&a| bx.min[a] <= c.min[a] + eps && bx.max[a] >= c.max[a] - eps)
+        });
+        if b.settle > 0.0 && !fills {
+            return Err(src.error(
+                &at("settle"),
+                "only a box block that fills the container in x and z can settle (nothing else holds it while it comes to rest): remove settle or widen the box to the container",
             ));
         }
         let count = match (&b.box_, &b.sphere) {
@@ -1649,6 +1674,8 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
         };
         tets.extend(block_tets.into_iter().map(|t| t.map(|v| v + first)));
     }
+    // Per particle: whether it settles (`Simulation::settle`).
+    let mut settles = vec![false; particles.len()];
     for (k, b) in scene.liquid.iter().enumerate() {
         let mi = names.iter().position(|n| **n == b.material).unwrap_or(0);
         let rho0 = params.materials[mi].density;
@@ -1678,6 +1705,7 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
         if particles.len() == before {
             return Err(src.error(&[Key::Element("liquid", k)], format!("the block gets no particles at particle_radius = {r} m: it lies inside an obstacle or another block, or is thinner than one spacing ({} m)", 2.0 * r)));
         }
+        settles.resize(particles.len(), b.settle > 0.0);
     }
     let kernel = floe_core::CubicSpline::new(params.support());
     let margin = Vec3::splat(2.0 * params.support());
@@ -1696,6 +1724,15 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
     );
     let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
     sim.set_tets(tets);
+    let settle = scene.liquid.iter().map(|b| b.settle).fold(0.0, f64::max);
+    if settle > 0.0 {
+        sim.settle(settle, &settles).map_err(|e| {
+            src.error(
+                &[Key::Table("liquid")],
+                format!("the liquid could not settle: {e}"),
+            )
+        })?;
+    }
     Ok(sim)
 }
 

@@ -109,6 +109,23 @@ fn out_of_range_values() {
 }
 
 #[test]
+fn only_a_block_that_fills_the_container_sideways_can_settle() {
+    // GOOD's block is 0.2 of the container's 0.6 in x: a free side.
+    check(
+        &format!("{GOOD}settle = 2.0\n"),
+        Some(11),
+        &["settle", "fills the container in x and z"],
+    );
+    check(
+        &format!("{GOOD}settle = -1.0\n"),
+        Some(11),
+        &["settle", "from 0 to 60"],
+    );
+    let filled = GOOD.replace("max = [0.2, 0.3, 0.4] }", "max = [0.6, 0.1, 0.4] }");
+    resolve(&format!("{filled}settle = 2.0\n")).unwrap();
+}
+
+#[test]
 fn a_block_outside_the_container() {
     check(
         &GOOD.replace("max = [0.2, 0.3, 0.4] }", "max = [0.2, 0.9, 0.4] }"),

@@ -801,10 +801,11 @@ fn solid_rms_speed(sim: &Simulation) -> f64 {
 }
 
 /// A 0.1 m ice cube standing on the floor of a 0.3 × 0.2 m tank, with
-/// water 0.14 m deep around it or without water.
+/// water 0.14 m deep around it (settled for 8 s first, the cube held,
+/// `[[liquid]] settle`) or without water.
 fn resting_cube(water: bool) -> String {
     let liquid = if water {
-        "[[liquid]]\nbox = { min = [0.0, 0.0, 0.0], max = [0.3, 0.14, 0.2] }\n"
+        "[[liquid]]\nbox = { min = [0.0, 0.0, 0.0], max = [0.3, 0.14, 0.2] }\nsettle = 8.0\n"
     } else {
         ""
     };
@@ -835,7 +836,7 @@ fn an_ice_cube_on_the_floor_comes_to_rest_within_a_second() {
 }
 
 #[test]
-#[ignore = "issue 8: an ice cube resting in water jitters with the water (~3 cm/s), which does not rest yet"]
+#[ignore = "issue 8: an ice cube in settled water still moves at 2.9 cm/s (3.1 with the water unsettled): the jitter is the coupling's, not the water's"]
 fn an_ice_cube_in_water_comes_to_rest_within_a_second() {
     let v = resting_cube_speed(true);
     assert!(v < 0.001, "rms speed of the ice {v} m/s");

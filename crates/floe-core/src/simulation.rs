@@ -36,6 +36,18 @@ pub struct Simulation {
     last_step: Option<(f32, f32)>,
 }
 
+/// Damping rate (1/s) of [`Simulation::settle`]: slow enough that the
+/// upper layers of a column can rearrange (at 36/s they still crept after
+/// 10 s), fast enough to take the energy out within seconds. Measured
+/// after a settle: a 20-layer column then moved at 0.1–0.2 mm/s for 6 s
+/// (8 s of settling; 5 s: up to 1.9 mm/s); a 40-layer one at 0.0–0.1 mm/s
+/// (15 s; 8 s left it to rearrange further, 3.8 mm/s within 1 s). Rate
+/// 0.5/s left 0.8 mm/s, 2/s 0.1–0.7 mm/s, both after 8 s at 40 layers.
+/// Moving the particles off the lattice by 5% of a spacing first, so as to
+/// break its symmetry, made it worse: liquid along the walls then slid
+/// down in rolls at up to 8 cm/s in one of five random draws.
+pub const SETTLE_DAMPING: f32 = 1.0;
+
 /// Why a run cannot go on: what [`Simulation::advance`] returns instead of a
 /// frame when the scene cannot be run stably. Its message names what to
 /// change.
@@ -279,6 +291,13 @@ impl Simulation {
             if remaining <= 1e-12 * end.abs().max(1.0) {
                 break Ok(());
             }
+            // A remainder shorter than the shortest step is rounding, not
+            // time to simulate: a step that short would ask for a stiffness
+            // `∝ 1/Δt²` that the next step's warm start carries over.
+            if remaining < 0.5 * dt_min as f64 {
+                self.time = end;
+                break Ok(());
+            }
             let (stable, limit) =
                 timestep::stable_dt(&self.particles, &self.params, &self.ws.heat_kernel);
             if stable < dt_min && (stable as f64) < remaining {
@@ -362,6 +381,86 @@ impl Simulation {
             time: self.time,
             reason,
         })
+    }
+
+    /// Let liquid come to rest before the run starts: `duration` seconds
+    /// (s) of motion with the velocities damped at [`SETTLE_DAMPING`],
+    /// heat and phases held, after which the clock, the step count and the
+    /// energy ledgers start again from zero and the velocities are the
+    /// initial ones again; positions and the solver's stiffness (the
+    /// pressure the liquid settled to) are kept. Particles with
+    /// `settles[i]` false (solids, liquid that is not to settle) are held
+    /// where they are meanwhile. Nothing holds the settling liquid but the
+    /// container and what is held: a block with a free side flows out of
+    /// it (the scene layer only lets blocks settle that fill the
+    /// container sideways).
+    ///
+    /// Why: a block sampled on the lattice is not at rest under gravity.
+    /// Its top layer, which no density constraint holds, slides into the
+    /// hollows of the layer below, and the layers under it follow over
+    /// seconds; undamped, the energy that frees keeps a resting column
+    /// moving at cm/s (ARCHITECTURE.md, "Why a column does not rest").
+    /// Call before the first step.
+    pub fn settle(&mut self, duration: f64, settles: &[bool]) -> Result<(), Unstable> {
+        assert_eq!(
+            settles.len(),
+            self.particles.len(),
+            "one entry per particle"
+        );
+        assert!(self.steps == 0, "settle before the first step");
+        if duration <= 0.0 {
+            return Ok(());
+        }
+        let p = &mut self.particles;
+        let v0 = std::mem::take(&mut p.v);
+        let pinned = p.pinned.clone();
+        let heat = (
+            p.enthalpy.clone(),
+            p.temperature.clone(),
+            p.latent_fraction.clone(),
+            p.phase.clone(),
+        );
+        p.v = vec![Vec3::ZERO; v0.len()];
+        for (pin, &free) in p.pinned.iter_mut().zip(settles) {
+            *pin |= !free;
+        }
+        // No reordering: `settles` and the saved state stay aligned.
+        let interval = std::mem::replace(&mut self.params.reorder_interval, 0);
+        // Equal chunks of about four longest steps (a sliver of a chunk at
+        // the end would be a step so short that its stiffness, `∝ 1/Δt²`,
+        // would blow up the next one).
+        let chunks = (duration / (4.0 * self.params.dt_max as f64))
+            .ceil()
+            .max(1.0);
+        let len = duration / chunks;
+        let mut result = Ok(());
+        for _ in 0..chunks as u64 {
+            if let Err(e) = self.advance(len) {
+                result = Err(e);
+                break;
+            }
+            let p = &mut self.particles;
+            p.enthalpy.copy_from_slice(&heat.0);
+            p.temperature.copy_from_slice(&heat.1);
+            p.latent_fraction.copy_from_slice(&heat.2);
+            p.phase.copy_from_slice(&heat.3);
+            let damp = (-SETTLE_DAMPING * len as f32).exp();
+            for (v, &free) in p.v.iter_mut().zip(settles) {
+                *v = if free { *v * damp } else { Vec3::ZERO };
+            }
+        }
+        let p = &mut self.particles;
+        p.v = v0;
+        p.pinned = pinned;
+        self.params.reorder_interval = interval;
+        self.time = 0.0;
+        self.steps = 0;
+        self.impulse.fill(Vec3::ZERO);
+        self.air_energy_j = 0.0;
+        self.wall_energy_j = 0.0;
+        self.last_step = None;
+        self.refresh_density();
+        result
     }
 
     /// Recompute neighbours and densities for the current positions (no
