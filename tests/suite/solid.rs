@@ -803,21 +803,21 @@ fn solid_rms_speed(sim: &Simulation) -> f64 {
 /// A 0.1 m ice cube standing on the floor of a 0.3 × 0.2 m tank, with
 /// water 0.14 m deep around it (settled for 8 s first, the cube held,
 /// `[[liquid]] settle`) or without water.
-fn resting_cube(water: bool) -> String {
+fn resting_cube(water: bool, coupling: &str) -> String {
     let liquid = if water {
         "[[liquid]]\nbox = { min = [0.0, 0.0, 0.0], max = [0.3, 0.14, 0.2] }\nsettle = 8.0\n"
     } else {
         ""
     };
     format!(
-        "[simulation]\nparticle_radius = 0.01\n[container]\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.4, 0.2]\n[[solid]]\nbox = {{ min = [0.1, 0.0, 0.06], max = [0.2, 0.1, 0.16] }}\n{liquid}"
+        "[simulation]\nparticle_radius = 0.01\ncoupling = \"{coupling}\"\n[container]\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.4, 0.2]\n[[solid]]\nbox = {{ min = [0.1, 0.0, 0.06], max = [0.2, 0.1, 0.16] }}\n{liquid}"
     )
 }
 
-/// The largest rms speed of the solid over 0.5 s after 1 s of settling.
-fn resting_cube_speed(water: bool) -> f64 {
+/// The largest rms speed of the solid over 0.5 s after 1 s of the run.
+fn resting_cube_speed(water: bool, coupling: &str) -> f64 {
     with_threads(2, || {
-        let mut sim = simulation(&resting_cube(water));
+        let mut sim = simulation(&resting_cube(water, coupling));
         sim.advance(1.0).unwrap();
         (0..10)
             .map(|_| {
@@ -831,13 +831,22 @@ fn resting_cube_speed(water: bool) -> f64 {
 #[test]
 fn an_ice_cube_on_the_floor_comes_to_rest_within_a_second() {
     // Measured: below 10⁻⁵ m/s from 0.4 s on.
-    let v = resting_cube_speed(false);
+    let v = resting_cube_speed(false, "coupled");
     assert!(v < 0.001, "rms speed of the ice {v} m/s");
 }
 
 #[test]
-#[ignore = "issue 8: an ice cube in settled water still moves at 2.9 cm/s (3.1 with the water unsettled): the jitter is the coupling's, not the water's"]
+fn an_ice_cube_in_settled_water_comes_to_rest_within_a_second_in_blend_mode() {
+    // The paper's mode (i): the solid pushes the liquid, the liquid does
+    // not push back. Measured: below 0.1 mm/s from 0.2 s on (the water
+    // around it at 1.1–1.4 mm/s).
+    let v = resting_cube_speed(true, "blend");
+    assert!(v < 0.001, "rms speed of the ice {v} m/s");
+}
+
+#[test]
+#[ignore = "issue 8: in coupled mode an ice cube in settled water moves at 2–3 cm/s from the first 0.1 s (the added mass of an explicit coupling at equal densities)"]
 fn an_ice_cube_in_water_comes_to_rest_within_a_second() {
-    let v = resting_cube_speed(true);
+    let v = resting_cube_speed(true, "coupled");
     assert!(v < 0.001, "rms speed of the ice {v} m/s");
 }
