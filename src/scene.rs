@@ -383,8 +383,9 @@ pub struct LiquidBlock {
     /// m/s.
     #[serde(default)]
     pub velocity: [f32; 3],
-    /// s: let the block come to rest in its box before the run starts
-    /// (`floe_core::Simulation::settle`); 0 = start on the lattice.
+    /// s: let the block come to rest before the run starts
+    /// (`floe_core::Simulation::settle`); 0 = start on the lattice. Blocks
+    /// that settle do so together, for the longest `settle` of any block.
     #[serde(default)]
     pub settle: f64,
 }

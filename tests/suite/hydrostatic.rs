@@ -308,3 +308,51 @@ fn wcsph_column_rests_within_its_compressibility() {
         );
     }
 }
+
+#[test]
+fn settling_holds_the_rest_and_starts_the_clock_at_zero() {
+    // A pool settles for 0.5 s under a block of hot water that does not
+    // settle: the block stays where it was sampled, nothing exchanges
+    // heat meanwhile, and the run then starts at t = 0 at rest.
+    let text = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.4, 0.2]
+[[liquid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.1, 0.2] }
+temperature = 20.0
+settle = 0.5
+[[liquid]]
+box = { min = [0.06, 0.2, 0.06], max = [0.14, 0.28, 0.14] }
+temperature = 80.0
+"#;
+    let (sim, lattice) = with_threads(2, || {
+        (
+            simulation(text),
+            simulation(&text.replace("settle = 0.5", "")),
+        )
+    });
+    assert_eq!(sim.time(), 0.0);
+    assert_eq!(sim.steps(), 0);
+    let (p, q) = (&sim.particles, &lattice.particles);
+    assert_eq!(p.len(), q.len());
+    let (mut pool_moved, mut block_moved) = (0.0f32, 0.0f32);
+    for i in 0..p.len() {
+        assert_eq!(p.id[i], q.id[i], "no reordering before the run");
+        assert_eq!(p.v[i], Vec3::ZERO, "the run starts at rest");
+        assert_eq!(p.temperature[i], q.temperature[i], "heat is held");
+        let moved = (p.x[i] - q.x[i]).length();
+        if q.temperature[i] > 50.0 {
+            block_moved = block_moved.max(moved);
+        } else {
+            pool_moved = pool_moved.max(moved);
+        }
+    }
+    assert_eq!(block_moved, 0.0, "the block that does not settle is held");
+    assert!(
+        pool_moved > 1.0e-4,
+        "the pool settled (moved {pool_moved} m)"
+    );
+}

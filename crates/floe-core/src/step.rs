@@ -149,14 +149,15 @@ pub fn step(
         };
     }
     // 5. SPH: non-pressure forces and the pressure solve give v_SPH; β = 0
-    // solid particles are moving boundary samples in it.
+    // solid particles and pinned particles (also liquid held while other
+    // liquid settles, `Simulation::settle`) are moving boundary samples in it.
     ws.rigid.clear();
     if has_solid {
         ws.v_start.clone_from(&p.v);
         ws.rigid
             .extend((0..p.len()).map(|i| p.pinned[i] || p.beta[i] == 0.0));
     } else {
-        ws.rigid.resize(p.len(), false);
+        ws.rigid.extend_from_slice(&p.pinned);
     }
     let pairs = Pairs {
         fluid: &ws.fluid,
