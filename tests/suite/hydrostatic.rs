@@ -225,7 +225,7 @@ fn a_settled_column_rests() {
     for (layers, first) in SETTLE {
         let r = settle("dfsph", layers, first, 1.0, 1.0);
         eprintln!(
-            "settled {layers} layers: rms speed up to {:.5} m/s, density error {:.4}%, floor {:.4} M·g, pressure {:.3} ρ g d, top {:+.4} m",
+            "settled {layers} layers: rms speed up to {:.5} m/s, density error {:.5}%, floor {:.4} M·g, pressure {:.3} ρ g d, top {:+.4} m",
             r.max_rms_speed,
             r.density_error * 100.0,
             r.floor,
@@ -237,6 +237,9 @@ fn a_settled_column_rests() {
             "{layers} layers: rms speed up to {} m/s",
             r.max_rms_speed
         );
+        // At rest the solve's linear prediction is what the step leaves,
+        // so the column sits just under the tolerance (measured 0.04986%
+        // and 0.04997%).
         assert!(
             r.density_error <= 0.0005,
             "{layers} layers: mean density error {:.4}%",
