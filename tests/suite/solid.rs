@@ -815,9 +815,9 @@ fn resting_cube(water: bool, coupling: &str) -> String {
 }
 
 /// The largest rms speed of the solid over 0.5 s after 1 s of the run.
-fn resting_cube_speed(water: bool, coupling: &str) -> f64 {
+fn resting_cube_speed(scene: &str) -> f64 {
     with_threads(2, || {
-        let mut sim = simulation(&resting_cube(water, coupling));
+        let mut sim = simulation(scene);
         sim.advance(1.0).unwrap();
         (0..10)
             .map(|_| {
@@ -831,7 +831,7 @@ fn resting_cube_speed(water: bool, coupling: &str) -> f64 {
 #[test]
 fn an_ice_cube_on_the_floor_comes_to_rest_within_a_second() {
     // Measured: below 10⁻⁵ m/s from 0.4 s on.
-    let v = resting_cube_speed(false, "coupled");
+    let v = resting_cube_speed(&resting_cube(false, "coupled"));
     assert!(v < 0.001, "rms speed of the ice {v} m/s");
 }
 
@@ -840,13 +840,24 @@ fn an_ice_cube_in_settled_water_comes_to_rest_within_a_second_in_blend_mode() {
     // The paper's mode (i): the solid pushes the liquid, the liquid does
     // not push back. Measured: below 0.1 mm/s from 0.2 s on (the water
     // around it at 1.1–1.4 mm/s).
-    let v = resting_cube_speed(true, "blend");
+    let v = resting_cube_speed(&resting_cube(true, "blend"));
     assert!(v < 0.001, "rms speed of the ice {v} m/s");
 }
 
 #[test]
-#[ignore = "issue 8: in coupled mode an ice cube in settled water moves at 2–3 cm/s from the first 0.1 s (the added mass of an explicit coupling at equal densities)"]
+fn a_stiff_ice_cube_in_settled_water_comes_to_rest_within_a_second_in_coupled_mode() {
+    // Coupled mode: the liquid pushes back, and the cube's pieces answer
+    // the pressure inside the solve (`sph::pieces`). Without that answer
+    // this cube sloshed at 3.1–3.6 cm/s and growing (the added mass of a
+    // partitioned coupling at equal densities).
+    let stiff = "[materials.water]\ncluster_depth = 5\ncluster_max = 1000\n";
+    let v = resting_cube_speed(&format!("{}{stiff}", resting_cube(true, "coupled")));
+    assert!(v < 0.001, "rms speed of the ice {v} m/s");
+}
+
+#[test]
+#[ignore = "issue 8: the default (soft) ice in settled water bobs at 1.2–2 cm/s in coupled mode: its elastic vertical mode (~5 Hz) is not what the pieces' rigid answer predicts"]
 fn an_ice_cube_in_water_comes_to_rest_within_a_second() {
-    let v = resting_cube_speed(true, "coupled");
+    let v = resting_cube_speed(&resting_cube(true, "coupled"));
     assert!(v < 0.001, "rms speed of the ice {v} m/s");
 }

@@ -40,6 +40,8 @@ pub struct Workspace {
     /// Shape matching's result, `x_SM` and `v_SM`.
     pub shape_matching: shape_matching::Scratch,
     pub contact: contact::Scratch,
+    /// Coupled mode: the solid's free pieces of this step.
+    pub pieces: sph::pieces::Pieces,
     morton_keys: Vec<(u64, u32)>,
     order: Vec<u32>,
     permute: PermuteScratch,
@@ -64,6 +66,7 @@ impl Workspace {
             liquid_force: Vec::new(),
             shape_matching: Default::default(),
             contact: Default::default(),
+            pieces: Default::default(),
             morton_keys: Vec::new(),
             order: Vec::new(),
             permute: PermuteScratch::default(),
@@ -159,6 +162,10 @@ pub fn step(
     } else {
         ws.rigid.extend_from_slice(&p.pinned);
     }
+    let coupled = has_solid && params.coupling == Coupling::Coupled;
+    if coupled {
+        ws.pieces.build(p, params, solid, &ws.rigid);
+    }
     let pairs = Pairs {
         fluid: &ws.fluid,
         fluid_grad: &ws.cache.fluid_grad,
@@ -169,6 +176,7 @@ pub fn step(
         boundary_volume: &boundary.volume,
         boundary_body: &boundary.body,
         rigid: &ws.rigid,
+        pieces: (coupled && !ws.pieces.is_empty()).then_some(&ws.pieces),
     };
     let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
     if !solver.converged {

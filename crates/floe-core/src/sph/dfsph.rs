@@ -212,6 +212,9 @@ fn jacobi(
             };
         });
     apply_stiffness(p, &pairs, &warm, dt);
+    if let Some(pieces) = pairs.pieces {
+        pieces.respond(p, &pairs, &warm, dt);
+    }
     let mut iterations = 0;
     let mean_error = loop {
         predicted_error(p, &pairs, ratio, dt, solve, &mut s.adv);
@@ -235,6 +238,9 @@ fn jacobi(
                 *acc = next;
             });
         apply_stiffness(p, &pairs, &s.kappa_step, dt);
+        if let Some(pieces) = pairs.pieces {
+            pieces.respond(p, &pairs, &s.kappa_step, dt);
+        }
         iterations += 1;
     };
     match solve {

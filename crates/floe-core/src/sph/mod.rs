@@ -7,6 +7,7 @@
 
 pub mod dfsph;
 pub mod forces;
+pub mod pieces;
 pub mod wcsph;
 
 use crate::kernel::CubicSpline;
@@ -39,6 +40,9 @@ pub struct Pairs<'a> {
     /// pressure mirrored, as a boundary particle does, but its velocity is
     /// left as it is (DESIGN.md §1.6; ARCHITECTURE.md, "Solid and liquid").
     pub rigid: &'a [bool],
+    /// Coupled mode: the solid's free pieces, which answer the DFSPH
+    /// solves' pressure as rigid bodies ([`pieces`]); `None` otherwise.
+    pub pieces: Option<&'a pieces::Pieces>,
 }
 
 /// Per-particle scratch of the solvers, reused across steps.
@@ -89,6 +93,11 @@ pub fn advance(
             dfsph::compute_factors(p, pairs, &mut s.factor);
             let divergence_iterations = dfsph::correct_divergence(p, d, pairs, ratio, s, dt);
             forces::apply(p, params, kernel, pairs, &mut s.accel, dt);
+            if let Some(pieces) = pairs.pieces {
+                // The solid falls in this step as well (shape matching
+                // will add the same): the density solve must see it.
+                pieces.fall(p, params.gravity, dt);
+            }
             let start_density_error = dfsph::mean_compression(pairs, ratio, &mut s.partials);
             let (pressure_iterations, err) =
                 dfsph::correct_density(p, params, d, pairs, ratio, s, dt);

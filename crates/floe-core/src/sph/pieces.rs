@@ -1,0 +1,213 @@
+//! Coupled mode: the solid's rigid answer inside the pressure solves.
+//!
+//! In coupled mode the liquid pushes the solid, but the pressure solves
+//! treat solid particles as moving boundary samples whose velocities they
+//! do not change. Solved that way, the liquid's push comes from a pressure
+//! that assumed the solid would not move, and a solid about as dense as the
+//! liquid answers it with a lag that feeds on itself (the added-mass
+//! problem of a partitioned coupling): an ice cube resting in still water
+//! bobbed at 2–3 cm/s. Here every connected piece of the solid (particles
+//! joined through tets, none pinned) answers each stiffness increment of a
+//! solve as a rigid body would, `Δv = Δt F/M`, `Δω = Δt I⁻¹ τ`, with `F` and
+//! `τ` the reaction of the liquid's pressure on the piece's particles
+//! (`super::solid_forces`, per increment), so that the solve sees the solid
+//! give way. Shape matching afterwards moves the solid under the final
+//! pressure as before; these velocities are only the solve's prediction.
+//!
+//! Reads: positions, masses, materials, the solid's tets, the pair rows.
+//! Writes: the velocities of the pieces' particles.
+
+use super::Pairs;
+use crate::params::Params;
+use crate::particles::Particles;
+use crate::solid::Solid;
+use glam::{Mat3, Vec3};
+use rayon::prelude::*;
+
+/// Marks a particle that belongs to no piece.
+const NONE: u32 = u32::MAX;
+
+/// The solid's free pieces of one step.
+#[derive(Clone, Debug, Default)]
+pub struct Pieces {
+    /// Per particle: its piece, or `NONE`.
+    piece: Vec<u32>,
+    /// The pieces' particles, piece by piece (`start` indexes it).
+    members: Vec<u32>,
+    start: Vec<u32>,
+    mass: Vec<f32>,
+    centre: Vec<Vec3>,
+    inverse_inertia: Vec<Mat3>,
+    /// Per particle: rest density of its material (kg/m³).
+    rest: Vec<f32>,
+}
+
+impl Pieces {
+    /// Find the pieces among the moving boundary samples `rigid` that are
+    /// joined through `solid`'s tets; a piece with a pinned particle is
+    /// held and left out.
+    pub fn build(&mut self, p: &Particles, params: &Params, solid: &Solid, rigid: &[bool]) {
+        let n = p.len();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                let up = parent[parent[i as usize] as usize];
+                parent[i as usize] = up;
+                i = up;
+            }
+            i
+        }
+        for t in &solid.tets {
+            if t.iter().any(|&v| !rigid[v as usize]) {
+                continue;
+            }
+            let a = root(&mut parent, t[0]);
+            for &v in &t[1..] {
+                let b = root(&mut parent, v);
+                if a != b {
+                    // The smaller index is the root: the same pieces in the
+                    // same order for any visiting order.
+                    let (lo, hi) = (a.min(b), a.max(b));
+                    parent[hi as usize] = lo;
+                }
+            }
+        }
+        // Number the roots in index order; a pinned particle holds its piece.
+        let mut id = vec![NONE; n];
+        let mut held = Vec::new();
+        self.piece.clear();
+        self.piece.resize(n, NONE);
+        let mut count = 0u32;
+        for (i, _) in rigid.iter().enumerate().filter(|&(_, &r)| r) {
+            if solid.owners(i).is_empty() {
+                continue;
+            }
+            let r = root(&mut parent, i as u32) as usize;
+            if id[r] == NONE {
+                id[r] = count;
+                held.push(false);
+                count += 1;
+            }
+            self.piece[i] = id[r];
+            held[id[r] as usize] |= p.pinned[i];
+        }
+        for q in self.piece.iter_mut() {
+            if *q != NONE && held[*q as usize] {
+                *q = NONE;
+            }
+        }
+        // Members piece by piece, in index order within each.
+        let pieces = count as usize;
+        self.start.clear();
+        self.start.resize(pieces + 1, 0);
+        for &q in &self.piece {
+            if q != NONE {
+                self.start[q as usize + 1] += 1;
+            }
+        }
+        for k in 0..pieces {
+            self.start[k + 1] += self.start[k];
+        }
+        let mut fill = self.start.clone();
+        self.members.clear();
+        self.members.resize(self.start[pieces] as usize, 0);
+        for (i, &q) in self.piece.iter().enumerate() {
+            if q != NONE {
+                self.members[fill[q as usize] as usize] = i as u32;
+                fill[q as usize] += 1;
+            }
+        }
+        self.mass.clear();
+        self.centre.clear();
+        self.inverse_inertia.clear();
+        for k in 0..pieces {
+            let list = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
+            let mass: f32 = list.iter().map(|&i| p.mass[i as usize]).sum();
+            let centre = list
+                .iter()
+                .map(|&i| p.x[i as usize] * p.mass[i as usize])
+                .sum::<Vec3>()
+                / mass.max(f32::MIN_POSITIVE);
+            let mut inertia = Mat3::ZERO;
+            for &i in list {
+                let r = p.x[i as usize] - centre;
+                let m = p.mass[i as usize];
+                inertia += (Mat3::IDENTITY * r.length_squared()
+                    - Mat3::from_cols(r * r.x, r * r.y, r * r.z))
+                    * m;
+            }
+            // A piece too small or too thin to turn (a single particle, a
+            // row) does not: its inertia is not inverted.
+            let inverse = if list.len() >= 4 && inertia.determinant().abs() > 1e-12 {
+                inertia.inverse()
+            } else {
+                Mat3::ZERO
+            };
+            self.mass.push(mass);
+            self.centre.push(centre);
+            self.inverse_inertia.push(inverse);
+        }
+        self.rest.clear();
+        self.rest.extend(
+            p.material
+                .iter()
+                .map(|&m| params.materials[m as usize].density),
+        );
+    }
+
+    /// True when there is no free piece.
+    pub fn is_empty(&self) -> bool {
+        self.mass.is_empty()
+    }
+
+    /// Add `Δt g` to the pieces' particles, as shape matching will.
+    pub fn fall(&self, p: &mut Particles, g: Vec3, dt: f32) {
+        for &i in &self.members {
+            p.v[i as usize] += g * dt;
+        }
+    }
+
+    /// The pieces' rigid answer to the liquid's stiffness increment
+    /// `kappa` over a step `dt`, added to their particles' velocities.
+    pub fn respond(&self, p: &mut Particles, pairs: &Pairs, kappa: &[f32], dt: f32) {
+        // The liquid's force on each member (in parallel), summed per piece
+        // in member order (deterministic).
+        let force: Vec<Vec3> = self
+            .members
+            .par_iter()
+            .map(|&j| {
+                let j = j as usize;
+                let rho_j = self.rest[j];
+                let r = pairs.fluid.range(j);
+                let mut a = Vec3::ZERO;
+                for (g, &i) in pairs.fluid_grad[r.clone()]
+                    .iter()
+                    .zip(&pairs.fluid.index[r])
+                {
+                    let i = i as usize;
+                    if !pairs.rigid[i] {
+                        a -= *g * (kappa[i] * rho_j / self.rest[i]);
+                    }
+                }
+                a * p.mass[j]
+            })
+            .collect();
+        for k in 0..self.mass.len() {
+            let range = self.start[k] as usize..self.start[k + 1] as usize;
+            let (mut total, mut torque) = (Vec3::ZERO, Vec3::ZERO);
+            for (&j, f) in self.members[range.clone()]
+                .iter()
+                .zip(&force[range.clone()])
+            {
+                total += *f;
+                torque += (p.x[j as usize] - self.centre[k]).cross(*f);
+            }
+            let dv = total * (dt / self.mass[k]);
+            let dw = self.inverse_inertia[k] * torque * dt;
+            for &j in &self.members[range] {
+                let j = j as usize;
+                p.v[j] += dv + dw.cross(p.x[j] - self.centre[k]);
+            }
+        }
+    }
+}
