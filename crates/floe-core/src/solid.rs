@@ -263,33 +263,53 @@ impl Solid {
         }
     }
 
-    /// Connected pieces of the solid (particles joined through tets), by
-    /// union–find. For the stats only: the simulation never needs them.
-    pub fn pieces(&self, particles: usize) -> usize {
-        fn root(parent: &mut [u32], mut i: u32) -> u32 {
-            while parent[i as usize] != i {
-                let up = parent[parent[i as usize] as usize];
-                parent[i as usize] = up;
-                i = up;
-            }
-            i
-        }
-        let mut parent: Vec<u32> = (0..particles as u32).collect();
-        for t in &self.tets {
-            let a = root(&mut parent, t[0]);
+    /// Union–find over the tets whose four corners pass `keep`: each
+    /// particle's parent link into `parent` (follow with [`root`] to its
+    /// piece's root).
+    pub(crate) fn union(
+        &self,
+        particles: usize,
+        keep: impl Fn(usize) -> bool,
+        parent: &mut Vec<u32>,
+    ) {
+        parent.clear();
+        parent.extend(0..particles as u32);
+        for t in self
+            .tets
+            .iter()
+            .filter(|t| t.iter().all(|&v| keep(v as usize)))
+        {
+            let a = root(parent, t[0]);
             for &v in &t[1..] {
-                let b = root(&mut parent, v);
+                let b = root(parent, v);
                 if a != b {
                     parent[b as usize] = a;
                 }
             }
         }
+    }
+
+    /// Connected pieces of the solid (particles joined through tets), by
+    /// union–find. For the stats only: the simulation never needs them.
+    pub fn pieces(&self, particles: usize) -> usize {
+        let mut parent = Vec::new();
+        self.union(particles, |_| true, &mut parent);
         (0..particles)
             .filter(|&i| {
                 !self.incidence.of(i).is_empty() && root(&mut parent, i as u32) == i as u32
             })
             .count()
     }
+}
+
+/// The root of `i` in a union–find `parent` array, halving paths on the way.
+pub(crate) fn root(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let up = parent[parent[i as usize] as usize];
+        parent[i as usize] = up;
+        i = up;
+    }
+    i
 }
 
 #[cfg(test)]

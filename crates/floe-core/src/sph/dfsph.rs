@@ -213,7 +213,7 @@ fn jacobi(
         });
     apply_stiffness(p, &pairs, &warm, dt);
     if let Some(pieces) = pairs.pieces {
-        pieces.respond(p, &pairs, &warm, dt);
+        pieces.respond(p, &pairs, &warm, dt, &mut s.piece_force);
     }
     let mut iterations = 0;
     let mean_error = loop {
@@ -239,7 +239,7 @@ fn jacobi(
             });
         apply_stiffness(p, &pairs, &s.kappa_step, dt);
         if let Some(pieces) = pairs.pieces {
-            pieces.respond(p, &pairs, &s.kappa_step, dt);
+            pieces.respond(p, &pairs, &s.kappa_step, dt, &mut s.piece_force);
         }
         iterations += 1;
     };

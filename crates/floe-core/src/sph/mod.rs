@@ -53,6 +53,8 @@ pub struct Scratch {
     pub kappa_step: Vec<f32>,
     pub accel: Vec<Vec3>,
     pub partials: Vec<f64>,
+    /// The liquid's force on each particle of the solid's pieces.
+    pub piece_force: Vec<Vec3>,
 }
 
 /// What the pressure solver did in one step.

@@ -20,7 +20,7 @@
 use super::Pairs;
 use crate::params::Params;
 use crate::particles::Particles;
-use crate::solid::Solid;
+use crate::solid::{root, Solid};
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
 
@@ -40,6 +40,11 @@ pub struct Pieces {
     inverse_inertia: Vec<Mat3>,
     /// Per particle: rest density of its material (kg/m³).
     rest: Vec<f32>,
+    /// Scratch of `build`.
+    parent: Vec<u32>,
+    id: Vec<u32>,
+    held: Vec<bool>,
+    fill: Vec<u32>,
 }
 
 impl Pieces {
@@ -48,33 +53,12 @@ impl Pieces {
     /// held and left out.
     pub fn build(&mut self, p: &Particles, params: &Params, solid: &Solid, rigid: &[bool]) {
         let n = p.len();
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn root(parent: &mut [u32], mut i: u32) -> u32 {
-            while parent[i as usize] != i {
-                let up = parent[parent[i as usize] as usize];
-                parent[i as usize] = up;
-                i = up;
-            }
-            i
-        }
-        for t in &solid.tets {
-            if t.iter().any(|&v| !rigid[v as usize]) {
-                continue;
-            }
-            let a = root(&mut parent, t[0]);
-            for &v in &t[1..] {
-                let b = root(&mut parent, v);
-                if a != b {
-                    // The smaller index is the root: the same pieces in the
-                    // same order for any visiting order.
-                    let (lo, hi) = (a.min(b), a.max(b));
-                    parent[hi as usize] = lo;
-                }
-            }
-        }
-        // Number the roots in index order; a pinned particle holds its piece.
-        let mut id = vec![NONE; n];
-        let mut held = Vec::new();
+        solid.union(n, |i| rigid[i], &mut self.parent);
+        // Number the pieces in the order of their first particle (the same
+        // for any thread count); a pinned particle holds its piece.
+        self.id.clear();
+        self.id.resize(n, NONE);
+        self.held.clear();
         self.piece.clear();
         self.piece.resize(n, NONE);
         let mut count = 0u32;
@@ -82,17 +66,17 @@ impl Pieces {
             if solid.owners(i).is_empty() {
                 continue;
             }
-            let r = root(&mut parent, i as u32) as usize;
-            if id[r] == NONE {
-                id[r] = count;
-                held.push(false);
+            let r = root(&mut self.parent, i as u32) as usize;
+            if self.id[r] == NONE {
+                self.id[r] = count;
+                self.held.push(false);
                 count += 1;
             }
-            self.piece[i] = id[r];
-            held[id[r] as usize] |= p.pinned[i];
+            self.piece[i] = self.id[r];
+            self.held[self.id[r] as usize] |= p.pinned[i];
         }
         for q in self.piece.iter_mut() {
-            if *q != NONE && held[*q as usize] {
+            if *q != NONE && self.held[*q as usize] {
                 *q = NONE;
             }
         }
@@ -108,7 +92,8 @@ impl Pieces {
         for k in 0..pieces {
             self.start[k + 1] += self.start[k];
         }
-        let mut fill = self.start.clone();
+        self.fill.clone_from(&self.start);
+        let fill = &mut self.fill;
         self.members.clear();
         self.members.resize(self.start[pieces] as usize, 0);
         for (i, &q) in self.piece.iter().enumerate() {
@@ -138,7 +123,8 @@ impl Pieces {
             }
             // A piece too small or too thin to turn (a single particle, a
             // row) does not: its inertia is not inverted.
-            let inverse = if list.len() >= 4 && inertia.determinant().abs() > 1e-12 {
+            let scale = (inertia.x_axis.x + inertia.y_axis.y + inertia.z_axis.z) / 3.0;
+            let inverse = if list.len() >= 4 && inertia.determinant() > 1e-6 * scale.powi(3) {
                 inertia.inverse()
             } else {
                 Mat3::ZERO
@@ -169,11 +155,18 @@ impl Pieces {
 
     /// The pieces' rigid answer to the liquid's stiffness increment
     /// `kappa` over a step `dt`, added to their particles' velocities.
-    pub fn respond(&self, p: &mut Particles, pairs: &Pairs, kappa: &[f32], dt: f32) {
+    /// `force` is scratch.
+    pub fn respond(
+        &self,
+        p: &mut Particles,
+        pairs: &Pairs,
+        kappa: &[f32],
+        dt: f32,
+        force: &mut Vec<Vec3>,
+    ) {
         // The liquid's force on each member (in parallel), summed per piece
         // in member order (deterministic).
-        let force: Vec<Vec3> = self
-            .members
+        self.members
             .par_iter()
             .map(|&j| {
                 let j = j as usize;
@@ -191,7 +184,7 @@ impl Pieces {
                 }
                 a * p.mass[j]
             })
-            .collect();
+            .collect_into_vec(force);
         for k in 0..self.mass.len() {
             let range = self.start[k] as usize..self.start[k + 1] as usize;
             let (mut total, mut torque) = (Vec3::ZERO, Vec3::ZERO);
