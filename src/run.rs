@@ -123,6 +123,10 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
         .build()
         .map_err(|e| Error(format!("cannot start {threads} worker threads: {e}")))?;
     pool.install(|| {
+        let settle = scene::settle_time(&resolved);
+        if settle > 0.0 && !opts.quiet {
+            eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
+        }
         let mut sim = scene::build(&resolved, &src)?;
         frame_loop(&mut sim, &resolved, &out, opts.quiet)
     })
@@ -330,7 +334,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
         ..Default::default()
     };
     let (src, resolved) = resolve_scene(&opts)?;
-    let sim = scene::build(&resolved, &src)?;
+    let sim = scene::build_with(&resolved, &src, false)?;
     let s = &resolved.simulation;
     let solid = sim
         .particles
@@ -339,8 +343,14 @@ pub fn check(path: &Path) -> Result<String, Error> {
         .filter(|&&p| p == floe_core::Phase::Solid)
         .count();
     let stats = sim.solid_stats();
+    let settle = scene::settle_time(&resolved);
+    let settle = if settle > 0.0 {
+        format!(", after the liquid settles for {settle} s")
+    } else {
+        String::new()
+    };
     Ok(format!(
-        "{}: ok — {} liquid and {} solid particles ({} tets, {} clusters of {:.1} on average), {} boundary particles, solver {}, {} frames at {} fps ({:.2} s simulated)",
+        "{}: ok — {} liquid and {} solid particles ({} tets, {} clusters of {:.1} on average), {} boundary particles, solver {}, {} frames at {} fps ({:.2} s simulated{settle})",
         src.file,
         sim.particles.len() - solid,
         solid,

@@ -1595,8 +1595,20 @@ fn heat_material(m: &MaterialSection) -> HeatMaterial {
     }
 }
 
-/// Build the simulation of a resolved scene: sample blocks and boundaries.
+/// Build the simulation of a resolved scene: sample blocks and boundaries,
+/// and let the blocks that ask for it settle ([`settle_time`]).
 pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> {
+    build_with(scene, src, true)
+}
+
+/// How long (s) the scene's liquid settles before the run: the longest
+/// `settle` of its blocks.
+pub fn settle_time(scene: &SceneFile) -> f64 {
+    scene.liquid.iter().map(|b| b.settle).fold(0.0, f64::max)
+}
+
+/// [`build`], settling or not (`floe check` does not: it only validates).
+pub fn build_with(scene: &SceneFile, src: &Source, settle: bool) -> Result<Simulation, SceneError> {
     let params = params(scene);
     let r = params.particle_radius;
     let (cmin, cmax) = (params.container_min, params.container_max);
@@ -1725,9 +1737,9 @@ pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> 
     );
     let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
     sim.set_tets(tets);
-    let settle = scene.liquid.iter().map(|b| b.settle).fold(0.0, f64::max);
-    if settle > 0.0 {
-        sim.settle(settle, &settles).map_err(|e| {
+    let duration = settle_time(scene);
+    if settle && duration > 0.0 {
+        sim.settle(duration, &settles).map_err(|e| {
             src.error(
                 &[Key::Table("liquid")],
                 format!("the liquid could not settle: {e}"),
