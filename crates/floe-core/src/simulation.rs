@@ -408,7 +408,8 @@ impl Simulation {
             "one entry per particle"
         );
         assert!(self.steps == 0, "settle before the first step");
-        if duration <= 0.0 {
+        // Nothing moves in thermal-only mode: there is nothing to settle.
+        if duration <= 0.0 || !self.params.motion {
             return Ok(());
         }
         let p = &mut self.particles;
