@@ -127,7 +127,18 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
         if settle > 0.0 && !opts.quiet {
             eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
         }
-        let mut sim = scene::build(&resolved, &src)?;
+        // A line per tenth of the settling, with the time left.
+        let start = std::time::Instant::now();
+        let mut told = 0;
+        let mut progress = |t: f64| {
+            let tenth = (10.0 * t / settle).floor() as i32;
+            if !opts.quiet && tenth > told && t < settle {
+                told = tenth;
+                let left = start.elapsed().as_secs_f64() * (settle - t) / t;
+                eprintln!("settling: {t:.2} of {settle} s, about {left:.0} s left");
+            }
+        };
+        let mut sim = scene::build_with(&resolved, &src, Some(&mut progress))?;
         frame_loop(&mut sim, &resolved, &out, opts.quiet)
     })
 }
@@ -334,7 +345,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
         ..Default::default()
     };
     let (src, resolved) = resolve_scene(&opts)?;
-    let sim = scene::build_with(&resolved, &src, false)?;
+    let sim = scene::build_with(&resolved, &src, None)?;
     let s = &resolved.simulation;
     let solid = sim
         .particles

@@ -1598,7 +1598,7 @@ fn heat_material(m: &MaterialSection) -> HeatMaterial {
 /// Build the simulation of a resolved scene: sample blocks and boundaries,
 /// and let the blocks that ask for it settle ([`settle_time`]).
 pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> {
-    build_with(scene, src, true)
+    build_with(scene, src, Some(&mut |_| {}))
 }
 
 /// How long (s) the scene's liquid settles before the run: the longest
@@ -1607,8 +1607,13 @@ pub fn settle_time(scene: &SceneFile) -> f64 {
     scene.liquid.iter().map(|b| b.settle).fold(0.0, f64::max)
 }
 
-/// [`build`], settling or not (`floe check` does not: it only validates).
-pub fn build_with(scene: &SceneFile, src: &Source, settle: bool) -> Result<Simulation, SceneError> {
+/// [`build`], settling with `progress` told the settled time (s), or not
+/// settling for `None` (`floe check` only validates).
+pub fn build_with(
+    scene: &SceneFile,
+    src: &Source,
+    settle: Option<&mut dyn FnMut(f64)>,
+) -> Result<Simulation, SceneError> {
     let params = params(scene);
     let r = params.particle_radius;
     let (cmin, cmax) = (params.container_min, params.container_max);
@@ -1738,8 +1743,8 @@ pub fn build_with(scene: &SceneFile, src: &Source, settle: bool) -> Result<Simul
     let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
     sim.set_tets(tets);
     let duration = settle_time(scene);
-    if settle && duration > 0.0 {
-        sim.settle(duration, &settles).map_err(|e| {
+    if let Some(progress) = settle.filter(|_| duration > 0.0) {
+        sim.settle(duration, &settles, progress).map_err(|e| {
             src.error(
                 &[Key::Table("liquid")],
                 format!("the liquid could not settle: {e}"),

@@ -400,8 +400,14 @@ impl Simulation {
     /// hollows of the layer below, and the layers under it follow over
     /// seconds; undamped, the energy that frees keeps a resting column
     /// moving at cm/s (ARCHITECTURE.md, "Why a column does not rest").
-    /// Call before the first step.
-    pub fn settle(&mut self, duration: f64, settles: &[bool]) -> Result<(), Unstable> {
+    /// Call before the first step. `progress` hears the settled time (s)
+    /// after every few steps.
+    pub fn settle(
+        &mut self,
+        duration: f64,
+        settles: &[bool],
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<(), Unstable> {
         assert_eq!(
             settles.len(),
             self.particles.len(),
@@ -435,11 +441,12 @@ impl Simulation {
             .max(1.0);
         let len = duration / chunks;
         let mut result = Ok(());
-        for _ in 0..chunks as u64 {
+        for chunk in 0..chunks as u64 {
             if let Err(e) = self.advance(len) {
                 result = Err(e);
                 break;
             }
+            progress((chunk + 1) as f64 * len);
             let p = &mut self.particles;
             p.enthalpy.copy_from_slice(&heat.0);
             p.temperature.copy_from_slice(&heat.1);
