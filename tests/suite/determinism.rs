@@ -18,8 +18,9 @@ max = [1.2, 0.8, 0.4]
 box = { min = [0.0, 0.0, 0.0], max = [0.4, 0.5, 0.4] }
 "#;
 
-/// An ice cube dropped into water (coupled mode), shape matching, contacts
-/// and the liquid's force on the solid all in play.
+/// An ice cube dropped into water that settled first (coupled mode), shape
+/// matching, contacts, the liquid's force on the solid and the solid's
+/// pieces answering the pressure solve all in play.
 const ICE_IN_WATER: &str = r#"
 [simulation]
 particle_radius = 0.01
@@ -28,6 +29,7 @@ min = [0.0, 0.0, 0.0]
 max = [0.3, 0.4, 0.2]
 [[liquid]]
 box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
+settle = 0.2
 [[solid]]
 box = { min = [0.1, 0.15, 0.06], max = [0.2, 0.25, 0.16] }
 angular_velocity = [1.0, 0.0, 2.0]
