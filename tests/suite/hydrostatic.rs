@@ -12,13 +12,13 @@
 //! 3.7 cm/s at 1 s, 1.4 cm/s at 2 s, 2.3 mm/s at 4 s at 20 layers;
 //! `sph::dfsph`'s warm start).
 //!
-//! What the column does not do yet (issue 8, `column_comes_to_rest` and
-//! `a_settled_column_stays_at_rest`, ignored): come to rest within 1 s.
-//! The lattice's top layer, which no density constraint holds, slides into
-//! the hollows of the layer below (7.5 mm down, 18 mm sideways), which
-//! frees about as much energy as the column then carries; and with that
-//! energy taken out first, the solves leave a noise floor of 3–4 mm/s in
-//! the top layers (ARCHITECTURE.md, "Why a column does not rest").
+//! Started on the lattice, the column does not come to rest within 1 s:
+//! the lattice's top layer, which no density constraint holds, slides into
+//! the hollows of the layer below (7.5 mm down, 18 mm sideways) and the
+//! layers under it follow over seconds (ARCHITECTURE.md, "Why a column
+//! does not rest"). Settled first (`[[liquid]] settle`), it rests
+//! (`a_settled_column_rests`); its interior pressure then reads 3–5% high
+//! (`a_settled_column_has_hydrostatic_pressure`, ignored).
 
 use super::{simulation, with_threads};
 use floe_core::{BodyKind, Vec3};
@@ -358,4 +358,23 @@ temperature = 80.0
         pool_moved > 1.0e-4,
         "the pool settled (moved {pool_moved} m)"
     );
+}
+
+#[test]
+fn a_sliver_of_a_frame_is_not_a_step() {
+    // A frame that ends a rounding error after the last step must not take
+    // a step that short: its stiffness (∝ 1/Δt²) would be carried into the
+    // next step by the warm start and blow the column apart.
+    let speed = with_threads(2, || {
+        let mut sim = simulation(&column("dfsph", 5, 0.0));
+        sim.advance(0.2).unwrap();
+        sim.advance(1.0e-7).unwrap();
+        sim.advance(0.02).unwrap();
+        sim.particles
+            .v
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0f32, f32::max)
+    });
+    assert!(speed < 0.5, "fastest particle {speed} m/s after a sliver");
 }

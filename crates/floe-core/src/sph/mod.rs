@@ -153,20 +153,38 @@ pub fn solid_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut Vec<
         if !pairs.rigid[j] || p.pinned[j] {
             return;
         }
-        let rho_j = rest_density(p, params, j);
-        let r = pairs.fluid.range(j);
-        for (g, &i) in pairs.fluid_grad[r.clone()]
-            .iter()
-            .zip(&pairs.fluid.index[r])
-        {
-            let i = i as usize;
-            if pairs.rigid[i] {
-                continue;
-            }
-            let k = stiffness(p, params, i);
-            *a -= *g * (k * rho_j / rest_density(p, params, i));
-        }
+        *a = liquid_push(
+            &pairs,
+            j,
+            |i| stiffness(p, params, i),
+            |i| rest_density(p, params, i),
+        );
     });
+}
+
+/// `a_j = −Σ_i k_i (ρ₀_j/ρ₀_i) V_i ∇W_ji` over the liquid neighbours `i` of
+/// moving boundary sample `j`: the reaction of the boundary term of their
+/// pressure accelerations with stiffness `k` (`rest` gives rest densities).
+#[inline]
+pub(crate) fn liquid_push(
+    pairs: &Pairs,
+    j: usize,
+    k: impl Fn(usize) -> f32,
+    rest: impl Fn(usize) -> f32,
+) -> Vec3 {
+    let rho_j = rest(j);
+    let r = pairs.fluid.range(j);
+    let mut a = Vec3::ZERO;
+    for (g, &i) in pairs.fluid_grad[r.clone()]
+        .iter()
+        .zip(&pairs.fluid.index[r])
+    {
+        let i = i as usize;
+        if !pairs.rigid[i] {
+            a -= *g * (k(i) * rho_j / rest(i));
+        }
+    }
+    a
 }
 
 /// `k_i` of particle `i`: the factor of its pressure acceleration's

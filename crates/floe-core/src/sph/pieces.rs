@@ -10,7 +10,7 @@
 //! joined through tets, none pinned) answers each stiffness increment of a
 //! solve as a rigid body would, `Δv = Δt F/M`, `Δω = Δt I⁻¹ τ`, with `F` and
 //! `τ` the reaction of the liquid's pressure on the piece's particles
-//! (`super::solid_forces`, per increment), so that the solve sees the solid
+//! (`super::liquid_push`, per increment), so that the solve sees the solid
 //! give way. Shape matching afterwards moves the solid under the final
 //! pressure as before; these velocities are only the solve's prediction.
 //!
@@ -170,19 +170,7 @@ impl Pieces {
             .par_iter()
             .map(|&j| {
                 let j = j as usize;
-                let rho_j = self.rest[j];
-                let r = pairs.fluid.range(j);
-                let mut a = Vec3::ZERO;
-                for (g, &i) in pairs.fluid_grad[r.clone()]
-                    .iter()
-                    .zip(&pairs.fluid.index[r])
-                {
-                    let i = i as usize;
-                    if !pairs.rigid[i] {
-                        a -= *g * (kappa[i] * rho_j / self.rest[i]);
-                    }
-                }
-                a * p.mass[j]
+                super::liquid_push(pairs, j, |i| kappa[i], |i| self.rest[i]) * p.mass[j]
             })
             .collect_into_vec(force);
         for k in 0..self.mass.len() {
