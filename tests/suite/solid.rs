@@ -236,8 +236,7 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
         assert!(stats.mean_cluster_size > 8.0);
         {
             let (s, p) = (&sim.solid, &sim.particles);
-            for k in 0..s.clusters.len() {
-                let m = s.clusters.of(k);
+            for (k, (_, m)) in s.clusters().enumerate() {
                 let side = p.id[m[0] as usize] < split;
                 assert!(
                     m.iter().all(|&j| (p.id[j as usize] < split) == side),

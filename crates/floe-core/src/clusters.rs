@@ -14,7 +14,8 @@
 //! four particles and grows the same way. Because growth follows tets, not a radius, two solids that
 //! are not connected never share a cluster.
 
-use crate::tetra::{Incidence, Tet};
+use crate::rows::Rows;
+use crate::tetra::Tet;
 use glam::Vec3;
 
 /// Growth limits of the clusters of one material.
@@ -65,7 +66,7 @@ pub enum Seed {
 /// `rest` are rest positions and `id` stable ids (for ties).
 pub fn per_particle(
     tets: &[Tet],
-    incidence: &Incidence,
+    incidence: &Rows,
     rest: &[Vec3],
     id: &[u32],
     limits: ClusterLimits,
@@ -80,7 +81,7 @@ pub fn per_particle(
 /// One cluster per seed, in the seeds' order, each grown with its limits.
 pub fn grow(
     tets: &[Tet],
-    incidence: &Incidence,
+    incidence: &Rows,
     rest: &[Vec3],
     id: &[u32],
     seeds: &[(Seed, ClusterLimits)],
@@ -90,21 +91,80 @@ pub fn grow(
         members: Vec::new(),
     };
     out.offsets.push(0);
-    // Generation stamps instead of clearing sets for every cluster.
-    let mut tet_seen = vec![u32::MAX; tets.len()];
-    let mut particle_seen = vec![u32::MAX; rest.len()];
-    let (mut frontier, mut next, mut layer) = (Vec::new(), Vec::new(), Vec::new());
-    for (k, &(seed, limits)) in seeds.iter().enumerate() {
-        let stamp = k as u32;
-        let start = out.members.len();
+    let mut grower = Grower::default();
+    for &(seed, limits) in seeds {
+        grower.grow(seed, limits, tets, incidence, rest, id, &mut out.members);
+        out.offsets.push(out.members.len() as u32);
+    }
+    out
+}
+
+/// Grows one cluster at a time, reusing its memory: generation stamps
+/// instead of sets cleared for every cluster, so that growing a cluster
+/// costs what it visits, not the size of the solid.
+#[derive(Clone, Debug, Default)]
+pub struct Grower {
+    tet_seen: Vec<u32>,
+    particle_seen: Vec<u32>,
+    stamp: u32,
+    frontier: Vec<u32>,
+    next: Vec<u32>,
+    layer: Vec<u32>,
+}
+
+impl Grower {
+    /// A fresh stamp, the stamp arrays covering `tets` tets and `particles`
+    /// particles.
+    fn next_stamp(&mut self, tets: usize, particles: usize) -> u32 {
+        if self.stamp == u32::MAX {
+            self.tet_seen.fill(u32::MAX);
+            self.particle_seen.fill(u32::MAX);
+            self.stamp = 0;
+        }
+        if self.tet_seen.len() < tets {
+            self.tet_seen.resize(tets, u32::MAX);
+        }
+        if self.particle_seen.len() < particles {
+            self.particle_seen.resize(particles, u32::MAX);
+        }
+        let s = self.stamp;
+        self.stamp += 1;
+        s
+    }
+
+    /// Append the members of the cluster of `seed` to `out` (its centre
+    /// particle first for a particle seed). `tets` may hold dead slots that
+    /// `incidence` does not list.
+    #[allow(clippy::too_many_arguments)]
+    pub fn grow(
+        &mut self,
+        seed: Seed,
+        limits: ClusterLimits,
+        tets: &[Tet],
+        incidence: &Rows,
+        rest: &[Vec3],
+        id: &[u32],
+        out: &mut Vec<u32>,
+    ) {
+        let stamp = self.next_stamp(tets.len(), rest.len());
+        let Self {
+            tet_seen,
+            particle_seen,
+            frontier,
+            next,
+            layer,
+            ..
+        } = self;
+        let start = out.len();
         frontier.clear();
         // The point members are sorted around: the seed particle, or the
         // seed tet's centroid.
         let centre = match seed {
             Seed::Particle(i) => {
-                out.members.push(i);
+                out.push(i);
                 particle_seen[i as usize] = stamp;
                 frontier.extend_from_slice(incidence.of(i as usize));
+                frontier.sort_unstable();
                 rest[i as usize]
             }
             Seed::Tet(t) => {
@@ -116,14 +176,14 @@ pub fn grow(
                     * 0.25
             }
         };
-        for &t in &frontier {
+        for &t in frontier.iter() {
             tet_seen[t as usize] = stamp;
         }
         let mut depth = 0;
         loop {
             // The particles this layer's tets bring, nearest first.
             layer.clear();
-            for &t in &frontier {
+            for &t in frontier.iter() {
                 for &v in &tets[t as usize] {
                     if particle_seen[v as usize] != stamp {
                         particle_seen[v as usize] = stamp;
@@ -138,7 +198,7 @@ pub fn grow(
                 );
                 da.total_cmp(&db).then(id[a as usize].cmp(&id[b as usize]))
             });
-            let room = (limits.max as usize).saturating_sub(out.members.len() - start);
+            let room = (limits.max as usize).saturating_sub(out.len() - start);
             let full = layer.len() >= room;
             let mut take = room.min(layer.len());
             if take < layer.len() && take > 0 {
@@ -153,18 +213,18 @@ pub fn grow(
                 while shell > 0 && (dist(layer[shell - 1]) - edge).abs() <= 1e-6 * edge {
                     shell -= 1;
                 }
-                if out.members.len() - start + shell >= 4 {
+                if out.len() - start + shell >= 4 {
                     take = shell;
                 }
             }
-            out.members.extend(layer.iter().take(take));
-            let size = out.members.len() - start;
+            out.extend(layer.iter().take(take));
+            let size = out.len() - start;
             if full || (depth >= limits.depth && size >= limits.min as usize) {
                 break;
             }
             // The next layer: tets sharing a particle with this one's, not taken yet.
             next.clear();
-            for &t in &frontier {
+            for &t in frontier.iter() {
                 for &v in &tets[t as usize] {
                     for &u in incidence.of(v as usize) {
                         if tet_seen[u as usize] != stamp {
@@ -178,12 +238,10 @@ pub fn grow(
                 break; // the whole connected solid is in the cluster
             }
             next.sort_unstable();
-            std::mem::swap(&mut frontier, &mut next);
+            std::mem::swap(frontier, next);
             depth += 1;
         }
-        out.offsets.push(out.members.len() as u32);
     }
-    out
 }
 
 #[cfg(test)]
@@ -195,14 +253,14 @@ mod tests {
     /// A solid made of `tets` over lattice `points`, with ids = indices.
     struct Solid {
         tets: Vec<Tet>,
-        inc: Incidence,
+        inc: Rows,
         rest: Vec<Vec3>,
         id: Vec<u32>,
     }
 
     impl Solid {
         fn new(points: &[[i64; 3]], tets: Vec<Tet>) -> Self {
-            let inc = Incidence::new(points.len(), &tets);
+            let inc = Rows::incidence(points.len(), &tets);
             let rest = points
                 .iter()
                 .map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32))

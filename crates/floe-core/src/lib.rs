@@ -84,6 +84,7 @@ pub mod neighbors;
 pub mod params;
 pub mod particles;
 pub mod reduce;
+pub mod rows;
 pub mod sampling;
 pub mod shape_matching;
 mod simulation;

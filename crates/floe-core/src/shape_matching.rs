@@ -119,14 +119,14 @@ pub fn solve(
     s.x.extend_from_slice(&p.x);
     s.v.clear();
     s.v.extend_from_slice(v0);
-    if solid.clusters.is_empty() {
+    if solid.cluster_count() == 0 {
         return;
     }
     let tau = params.solid_substep;
     let k = (dt / tau).ceil().max(1.0);
     let delta = dt / k;
     let scale = (delta / tau).powi(2);
-    let members = solid.clusters.members.len();
+    let members = solid.members.len();
     s.gap.resize(members, Vec3::ZERO);
     s.rigid.resize(members, Vec3::ZERO);
     s.push
@@ -207,7 +207,9 @@ fn match_clusters(
     out: Matched,
 ) {
     let Solid {
-        clusters,
+        start,
+        len,
+        members,
         rest_offset,
         weight,
         total_weight,
@@ -217,16 +219,25 @@ fn match_clusters(
         cluster_material,
         ..
     } = solid;
-    let (clusters, rest_offset, weight, total_weight) =
-        (&*clusters, &*rest_offset, &*weight, &*total_weight);
+    let (start, len, members, rest_offset, weight, total_weight) = (
+        &*start,
+        &*len,
+        &*members,
+        &*rest_offset,
+        &*weight,
+        &*total_weight,
+    );
     rotation
         .par_iter_mut()
         .zip(plastic.par_iter_mut())
         .enumerate()
         .with_min_len(64)
         .for_each(|(c, (q, sp))| {
-            let r = clusters.offsets[c] as usize..clusters.offsets[c + 1] as usize;
-            let members = &clusters.members[r.clone()];
+            let r = start[c] as usize..(start[c] + len[c]) as usize;
+            if r.is_empty() {
+                return; // a free slot
+            }
+            let members = &members[r.clone()];
             let w = &weight[r.clone()];
             let d0 = &rest_offset[r.clone()];
             // One pass of sums relative to the first member (small numbers,

@@ -209,8 +209,8 @@ impl Simulation {
     /// Solid structure counts for the stats.
     pub fn solid_stats(&self) -> SolidStats {
         SolidStats {
-            tets: self.solid.tets.len(),
-            clusters: self.solid.clusters.len(),
+            tets: self.solid.tet_count(),
+            clusters: self.solid.cluster_count(),
             mean_cluster_size: self.solid.mean_cluster_size(),
             pieces: self.solid.pieces(self.particles.len()),
         }

@@ -14,147 +14,132 @@
 //! its clusters changes neither linear nor angular momentum
 //! ([`crate::shape_matching`]).
 
-use crate::clusters::{self, Clusters, Seed};
+use crate::clusters::{Grower, Seed};
 use crate::params::{ClusterKind, SolidMaterial};
 use crate::particles::{permute_into, Particles};
-use crate::tetra::{group_by_key, Incidence, Tet};
+use crate::rows::Rows;
+use crate::tetra::Tet;
 use glam::{DQuat, Mat3, Vec3};
 
+/// No cluster / no slot.
+const NONE: u32 = u32::MAX;
+/// The corners of a dissolved tet's slot.
+const DEAD: Tet = [u32::MAX; 4];
+
 /// Tets, clusters and rest shapes of every solid in the scene.
+///
+/// Tets and clusters live in slots that keep their number while others
+/// come and go (free lists), so a cluster keeps its warm-start rotation and
+/// plastic state while the solid changes around it. Cluster members live in
+/// one buffer (the member entries), each cluster a range of it sized to
+/// what it holds. Shape matching reads the per-cluster and per-entry
+/// arrays directly (`pub(crate)`); everything else goes through methods.
 #[derive(Clone, Debug, Default)]
 pub struct Solid {
-    /// Tetrahedra, four particle slots each, positively oriented.
-    pub tets: Vec<Tet>,
-    /// The tets around each particle.
-    pub incidence: Incidence,
-    /// Cluster members (particle slots).
-    pub clusters: Clusters,
-    /// Per member: rest offset `x⁰_j − c⁰` (m) in its cluster.
-    pub rest_offset: Vec<Vec3>,
-    /// Per member: weight `m_j / n_j` (kg).
-    pub weight: Vec<f32>,
-    /// Per member: its cluster.
-    pub member_cluster: Vec<u32>,
+    /// Per tet slot: four particle slots, positively oriented ([`DEAD`]
+    /// for a free slot).
+    pub(crate) tets: Vec<Tet>,
+    free_tets: Vec<u32>,
+    live_tets: usize,
+    /// Per particle: the tet slots that contain it.
+    incidence: Rows,
+    /// Per cluster slot: where it grew from (None: a free slot).
+    seed: Vec<Option<Seed>>,
+    /// Per cluster slot: its member entries `start..start + len`, with room
+    /// for `cap`.
+    pub(crate) start: Vec<u32>,
+    pub(crate) len: Vec<u32>,
+    cap: Vec<u32>,
+    free_clusters: Vec<u32>,
+    live_clusters: usize,
+    /// The cluster slot of each particle's seed and each tet's ([`NONE`]).
+    particle_cluster: Vec<u32>,
+    tet_cluster: Vec<u32>,
     /// Per cluster: `Σ w` (kg).
-    pub total_weight: Vec<f32>,
+    pub(crate) total_weight: Vec<f32>,
     /// Per cluster: the rotation of the last shape match (warm start).
-    pub rotation: Vec<DQuat>,
+    pub(crate) rotation: Vec<DQuat>,
     /// Per cluster: its material (that of its first member).
-    pub cluster_material: Vec<u16>,
+    pub(crate) cluster_material: Vec<u16>,
     /// Per cluster: `A_qq⁻¹ = (Σ w d⁰ d⁰ᵀ)⁻¹` (identity when singular),
     /// for linear goals and plasticity.
-    pub rest_moment_inv: Vec<Mat3>,
+    pub(crate) rest_moment_inv: Vec<Mat3>,
     /// Per cluster: plastic deformation of the rest shape (identity: none).
-    pub plastic: Vec<Mat3>,
+    pub(crate) plastic: Vec<Mat3>,
+    /// Per member entry: the particle.
+    pub(crate) members: Vec<u32>,
+    /// Per member entry: rest offset `x⁰_j − c⁰` (m) in its cluster.
+    pub(crate) rest_offset: Vec<Vec3>,
+    /// Per member entry: weight `m_j / n_j` (kg).
+    pub(crate) weight: Vec<f32>,
+    /// Per member entry: its cluster slot.
+    pub(crate) member_cluster: Vec<u32>,
+    /// Entries inside clusters' ranges (the rest of `members` is room or
+    /// left behind by clusters that moved).
+    live_members: usize,
+    /// Per particle: the member entries that are it.
+    owners: Rows,
     /// Per particle: its outward direction in the rest shape (unit, the
     /// mean of its offsets from the centres of its clusters; zero inside a
-    /// solid), and one of its clusters: rotated by that cluster's rotation
-    /// it is the surface normal the contact stage uses.
-    pub outward: Vec<Vec3>,
-    pub outward_cluster: Vec<u32>,
-    /// Per particle, compressed rows of the member entries that are it:
-    /// `owner_entries[owner_offsets[i]..owner_offsets[i + 1]]`.
-    pub owner_offsets: Vec<u32>,
-    pub owner_entries: Vec<u32>,
-    scratch: Vec<u32>,
-    scratch_u32: Vec<u32>,
-    scratch_vec3: Vec<Vec3>,
+    /// solid), and the cluster whose rotation turns it into the current
+    /// surface normal the contact stage uses.
+    outward: Vec<Vec3>,
+    outward_cluster: Vec<u32>,
+    /// The lattice spacing (or a cloud's): the shortest edge of the first tet.
+    spacing: f32,
+    grower: Grower,
+    scratch: Scratch,
+}
+
+/// Reused lists of one change of the solid.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    touched: Vec<u32>,
+    kill: Vec<u32>,
+    regrow: Vec<u32>,
+    changed: Vec<u32>,
+    reweigh: Vec<u32>,
+    grown: Vec<u32>,
+    u32s: Vec<u32>,
+    vec3s: Vec<Vec3>,
+    /// A spare set of rows to permute into.
+    rows: Rows,
+}
+
+/// What one change of the solid touched, for the stats and the tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Change {
+    pub tets_dissolved: u32,
+    pub clusters_removed: u32,
+    pub clusters_regrown: u32,
+    /// Clusters whose weights and rest shape were recomputed (the regrown
+    /// ones and those sharing a member whose cluster count changed).
+    pub clusters_reweighed: u32,
+}
+
+/// Sort and remove repeats.
+fn dedup(v: &mut Vec<u32>) {
+    v.sort_unstable();
+    v.dedup();
 }
 
 impl Solid {
     /// The solid of `tets` over `p`, with clusters grown by each material's
     /// rules (`solids` indexed by material).
     pub fn new(p: &Particles, tets: Vec<Tet>, solids: &[SolidMaterial]) -> Self {
+        let n = p.len();
         let mut s = Self {
-            incidence: Incidence::new(p.len(), &tets),
+            incidence: Rows::incidence(n, &tets),
+            live_tets: tets.len(),
+            tet_cluster: vec![NONE; tets.len()],
             tets,
+            particle_cluster: vec![NONE; n],
+            outward: vec![Vec3::ZERO; n],
+            outward_cluster: vec![NONE; n],
             ..Default::default()
         };
-        s.rebuild_clusters(p, solids);
-        s
-    }
-
-    /// True when there is no tet.
-    pub fn is_empty(&self) -> bool {
-        self.tets.is_empty()
-    }
-
-    /// Grow every cluster again from the tets and the reference positions.
-    pub fn rebuild_clusters(&mut self, p: &Particles, solids: &[SolidMaterial]) {
-        let material = |i: u32| &solids[p.material[i as usize] as usize];
-        let mut seeds = Vec::new();
-        for i in 0..p.len() as u32 {
-            let m = material(i);
-            if m.cluster_kind == ClusterKind::Particle && !self.incidence.of(i as usize).is_empty()
-            {
-                seeds.push((Seed::Particle(i), m.clusters));
-            }
-        }
-        for (t, tet) in self.tets.iter().enumerate() {
-            let m = material(tet[0]);
-            if m.cluster_kind == ClusterKind::Tet {
-                seeds.push((Seed::Tet(t as u32), m.clusters));
-            }
-        }
-        self.clusters = clusters::grow(&self.tets, &self.incidence, &p.reference, &p.id, &seeds);
-        self.rebuild_rest_shapes(p);
-    }
-
-    /// Member weights, rest offsets and owner rows from the clusters.
-    fn rebuild_rest_shapes(&mut self, p: &Particles) {
-        let c = &self.clusters;
-        let mut count = vec![0u32; p.len()];
-        for &j in &c.members {
-            count[j as usize] += 1;
-        }
-        self.weight = c
-            .members
-            .iter()
-            .map(|&j| p.mass[j as usize] / count[j as usize] as f32)
-            .collect();
-        self.rest_offset = vec![Vec3::ZERO; c.members.len()];
-        self.member_cluster = vec![0; c.members.len()];
-        self.total_weight = vec![0.0; c.len()];
-        self.rotation = vec![DQuat::IDENTITY; c.len()];
-        self.plastic = vec![Mat3::IDENTITY; c.len()];
-        self.rest_moment_inv = vec![Mat3::IDENTITY; c.len()];
-        self.cluster_material = (0..c.len())
-            .map(|k| p.material[c.members[c.offsets[k] as usize] as usize])
-            .collect();
-        for k in 0..c.len() {
-            let r = c.offsets[k] as usize..c.offsets[k + 1] as usize;
-            // The rest centre relative to the first member keeps f32 sums small.
-            let origin = p.reference[c.members[r.start] as usize];
-            let (mut sw, mut sx) = (0.0f32, Vec3::ZERO);
-            for e in r.clone() {
-                sw += self.weight[e];
-                sx += (p.reference[c.members[e] as usize] - origin) * self.weight[e];
-            }
-            let centre = sx / sw;
-            let mut aqq = Mat3::ZERO;
-            for e in r {
-                let d = p.reference[c.members[e] as usize] - origin - centre;
-                self.rest_offset[e] = d;
-                self.member_cluster[e] = k as u32;
-                let wd = d * self.weight[e];
-                aqq += Mat3::from_cols(wd * d.x, wd * d.y, wd * d.z);
-            }
-            if aqq.determinant().abs()
-                > 1e-12
-                    * aqq
-                        .to_cols_array()
-                        .iter()
-                        .map(|v| v.abs())
-                        .fold(0.0, f32::max)
-                        .powi(3)
-            {
-                self.rest_moment_inv[k] = aqq.inverse();
-            }
-            self.total_weight[k] = sw;
-        }
-        self.rebuild_owners(p.len());
         // The lattice spacing (or a cloud's): the shortest edge of the first tet.
-        let spacing = self.tets.first().map_or(1.0, |t| {
+        s.spacing = s.tets.first().map_or(1.0, |t| {
             let q = t.map(|v| p.reference[v as usize]);
             let mut e = f32::INFINITY;
             for a in 0..4 {
@@ -164,25 +149,359 @@ impl Solid {
             }
             e
         });
-        self.outward = vec![Vec3::ZERO; p.len()];
-        self.outward_cluster = vec![0; p.len()];
-        for i in 0..p.len() {
-            let owners = self.owners(i);
-            let Some(&first) = owners.first() else {
-                continue;
-            };
-            // The mean offset from the centres of the clusters it is in:
-            // about zero inside a solid, outward at its surface.
-            let mean = owners
-                .iter()
-                .map(|&e| self.rest_offset[e as usize])
-                .sum::<Vec3>()
-                / owners.len() as f32;
-            if mean.length() > 0.25 * spacing {
-                self.outward[i] = mean.normalize();
+        for i in 0..n as u32 {
+            if s.seeds_at_particle(p, solids, i) {
+                s.add_cluster(p, solids, Seed::Particle(i));
             }
-            self.outward_cluster[i] = self.member_cluster[first as usize];
         }
+        for t in 0..s.tets.len() as u32 {
+            if s.seeds_at_tet(p, solids, t) {
+                s.add_cluster(p, solids, Seed::Tet(t));
+            }
+        }
+        s.refill_owners(n);
+        for c in 0..s.seed.len() {
+            s.rest_shape(p, c);
+        }
+        for i in 0..n {
+            s.update_outward(i);
+        }
+        s
+    }
+
+    /// True when particle `i` grows a cluster of its own: its material
+    /// clusters per particle and it is in a tet.
+    fn seeds_at_particle(&self, p: &Particles, solids: &[SolidMaterial], i: u32) -> bool {
+        solids[p.material[i as usize] as usize].cluster_kind == ClusterKind::Particle
+            && !self.incidence.of(i as usize).is_empty()
+    }
+
+    /// True when tet `t` is live and grows a cluster of its own.
+    fn seeds_at_tet(&self, p: &Particles, solids: &[SolidMaterial], t: u32) -> bool {
+        let tet = self.tets[t as usize];
+        tet != DEAD && solids[p.material[tet[0] as usize] as usize].cluster_kind == ClusterKind::Tet
+    }
+
+    /// True when there is no tet.
+    pub fn is_empty(&self) -> bool {
+        self.live_tets == 0
+    }
+
+    /// Number of tets.
+    pub fn tet_count(&self) -> usize {
+        self.live_tets
+    }
+
+    /// Number of clusters.
+    pub fn cluster_count(&self) -> usize {
+        self.live_clusters
+    }
+
+    /// The live tets.
+    pub fn tets(&self) -> impl Iterator<Item = &Tet> + '_ {
+        self.tets.iter().filter(|t| **t != DEAD)
+    }
+
+    /// The tet slots that contain particle `i`.
+    pub fn tets_of(&self, i: usize) -> &[u32] {
+        if i >= self.incidence.len() {
+            return &[];
+        }
+        self.incidence.of(i)
+    }
+
+    /// Every cluster, with its seed and its members (particle slots).
+    pub fn clusters(&self) -> impl Iterator<Item = (Seed, &[u32])> + '_ {
+        (0..self.seed.len()).filter_map(|c| self.seed[c].map(|s| (s, self.members_of(c))))
+    }
+
+    /// The members of cluster slot `c`.
+    pub(crate) fn members_of(&self, c: usize) -> &[u32] {
+        let s = self.start[c] as usize;
+        &self.members[s..s + self.len[c] as usize]
+    }
+
+    /// The cluster of `seed`, if it has one.
+    pub fn cluster_of(&self, seed: Seed) -> Option<&[u32]> {
+        let c = match seed {
+            Seed::Particle(i) => *self.particle_cluster.get(i as usize)?,
+            Seed::Tet(t) => *self.tet_cluster.get(t as usize)?,
+        };
+        (c != NONE).then(|| self.members_of(c as usize))
+    }
+
+    /// The member entries of cluster slot `c`.
+    fn entries(&self, c: usize) -> std::ops::Range<usize> {
+        let s = self.start[c] as usize;
+        s..s + self.len[c] as usize
+    }
+
+    /// Grow the cluster of `seed` into a free slot and enter its members
+    /// (rest shape not yet computed).
+    fn add_cluster(&mut self, p: &Particles, solids: &[SolidMaterial], seed: Seed) {
+        let c = match self.free_clusters.pop() {
+            Some(c) => c,
+            None => {
+                self.seed.push(None);
+                self.start.push(self.members.len() as u32);
+                self.len.push(0);
+                self.cap.push(0);
+                self.total_weight.push(0.0);
+                self.rotation.push(DQuat::IDENTITY);
+                self.cluster_material.push(0);
+                self.rest_moment_inv.push(Mat3::IDENTITY);
+                self.plastic.push(Mat3::IDENTITY);
+                (self.seed.len() - 1) as u32
+            }
+        };
+        let ci = c as usize;
+        self.seed[ci] = Some(seed);
+        self.rotation[ci] = DQuat::IDENTITY;
+        self.plastic[ci] = Mat3::IDENTITY;
+        match seed {
+            Seed::Particle(i) => self.particle_cluster[i as usize] = c,
+            Seed::Tet(t) => self.tet_cluster[t as usize] = c,
+        }
+        self.live_clusters += 1;
+        self.grow_cluster(p, solids, ci);
+    }
+
+    /// The owner rows from the member entries, packed (entries of each row
+    /// in increasing order).
+    fn refill_owners(&mut self, particles: usize) {
+        let (members, start, len) = (&self.members, &self.start, &self.len);
+        let pairs = (0..start.len()).flat_map(move |c| {
+            let s = start[c] as usize;
+            (s..s + len[c] as usize).map(move |e| (members[e], e as u32))
+        });
+        self.owners.refill(particles, pairs);
+    }
+
+    /// Grow cluster slot `c` from its seed into its entries (the old members
+    /// must have left the owner rows) and enter the new members there.
+    fn grow_cluster(&mut self, p: &Particles, solids: &[SolidMaterial], c: usize) {
+        let seed = self.seed[c].expect("a live cluster");
+        let first = match seed {
+            Seed::Particle(i) => i,
+            Seed::Tet(t) => self.tets[t as usize][0],
+        };
+        let limits = solids[p.material[first as usize] as usize].clusters;
+        let mut grown = std::mem::take(&mut self.scratch.grown);
+        grown.clear();
+        self.grower.grow(
+            seed,
+            limits,
+            &self.tets,
+            &self.incidence,
+            &p.reference,
+            &p.id,
+            &mut grown,
+        );
+        let len = grown.len();
+        self.live_members = self.live_members + len - self.len[c] as usize;
+        if len > self.cap[c] as usize {
+            // Move to the end of the entries with the room it needs.
+            let at = self.members.len();
+            let end = at + len;
+            self.members.resize(end, 0);
+            self.rest_offset.resize(end, Vec3::ZERO);
+            self.weight.resize(end, 0.0);
+            self.member_cluster.resize(end, NONE);
+            self.start[c] = at as u32;
+            self.cap[c] = len as u32;
+        }
+        self.len[c] = len as u32;
+        let s = self.start[c] as usize;
+        for (k, &j) in grown.iter().enumerate() {
+            self.members[s + k] = j;
+            self.member_cluster[s + k] = c as u32;
+            // While the solid is built, the rows are filled at the end.
+            if !self.owners.is_empty() {
+                self.owners.push(j as usize, (s + k) as u32);
+            }
+        }
+        self.cluster_material[c] = p.material[grown[0] as usize];
+        self.scratch.grown = grown;
+    }
+
+    /// Take cluster slot `c`'s members out of the owner rows, noting them in
+    /// `changed`.
+    fn detach(&mut self, c: usize, changed: &mut Vec<u32>) {
+        for e in self.entries(c) {
+            let j = self.members[e];
+            self.owners.remove(j as usize, e as u32);
+            changed.push(j);
+        }
+    }
+
+    /// Free cluster slot `c` (its members detached already).
+    fn free_cluster(&mut self, c: usize) {
+        match self.seed[c].take() {
+            Some(Seed::Particle(i)) => self.particle_cluster[i as usize] = NONE,
+            Some(Seed::Tet(t)) => self.tet_cluster[t as usize] = NONE,
+            None => return,
+        }
+        self.live_members -= self.len[c] as usize;
+        self.len[c] = 0;
+        self.live_clusters -= 1;
+        self.free_clusters.push(c as u32);
+    }
+
+    /// Member weights, rest centre, rest offsets, `A_qq⁻¹` and `Σ w` of
+    /// cluster slot `c`, from the reference positions and each member's
+    /// current cluster count.
+    fn rest_shape(&mut self, p: &Particles, c: usize) {
+        let r = self.entries(c);
+        if r.is_empty() {
+            return;
+        }
+        // The rest centre relative to the first member keeps f32 sums small.
+        let origin = p.reference[self.members[r.start] as usize];
+        let (mut sw, mut sx) = (0.0f32, Vec3::ZERO);
+        for e in r.clone() {
+            let j = self.members[e] as usize;
+            let w = p.mass[j] / self.owners.of(j).len() as f32;
+            self.weight[e] = w;
+            sw += w;
+            sx += (p.reference[j] - origin) * w;
+        }
+        let centre = sx / sw;
+        let mut aqq = Mat3::ZERO;
+        for e in r {
+            let d = p.reference[self.members[e] as usize] - origin - centre;
+            self.rest_offset[e] = d;
+            let wd = d * self.weight[e];
+            aqq += Mat3::from_cols(wd * d.x, wd * d.y, wd * d.z);
+        }
+        let scale = aqq
+            .to_cols_array()
+            .iter()
+            .map(|v| v.abs())
+            .fold(0.0, f32::max);
+        self.rest_moment_inv[c] = if aqq.determinant().abs() > 1e-12 * scale.powi(3) {
+            aqq.inverse()
+        } else {
+            Mat3::IDENTITY
+        };
+        self.total_weight[c] = sw;
+    }
+
+    /// Particle `i`'s outward direction from its member entries' offsets.
+    fn update_outward(&mut self, i: usize) {
+        let owners = self.owners.of(i);
+        self.outward[i] = Vec3::ZERO;
+        self.outward_cluster[i] = NONE;
+        let Some(&first) = owners.first() else {
+            return;
+        };
+        // The mean offset from the centres of the clusters it is in:
+        // about zero inside a solid, outward at its surface.
+        let mean = owners
+            .iter()
+            .map(|&e| self.rest_offset[e as usize])
+            .sum::<Vec3>()
+            / owners.len() as f32;
+        if mean.length() > 0.25 * self.spacing {
+            self.outward[i] = mean.normalize();
+        }
+        // Its own cluster when it has one (the choice must not depend on
+        // the order of the owner row).
+        let own = self.particle_cluster[i];
+        self.outward_cluster[i] = if own != NONE {
+            own
+        } else {
+            self.member_cluster[first as usize]
+        };
+    }
+
+    /// The solid particles in `melted` leave it: every tet that contains one
+    /// dissolves, and only the clusters that change are rebuilt (DESIGN.md
+    /// §1.5): those seeded at a dissolved tet or at a particle left with no
+    /// tet are removed; those holding a corner of a dissolved tet are grown
+    /// again from their seed (every tet a cluster's growth visits has a
+    /// corner among its members, so no other cluster can grow differently);
+    /// and the clusters sharing a member whose cluster count changed get
+    /// new weights `m/n_j` and rest shapes. Surviving clusters keep their
+    /// slot, rotation and plastic state. Several events are applied
+    /// together, each cluster rebuilt once, in slot order: the result does
+    /// not depend on the order of `melted` nor on the thread count.
+    pub fn remove(&mut self, p: &Particles, solids: &[SolidMaterial], melted: &[u32]) -> Change {
+        let mut change = Change::default();
+        if melted.is_empty() || self.incidence.is_empty() {
+            return change;
+        }
+        let mut sc = std::mem::take(&mut self.scratch);
+        sc.touched.clear();
+        sc.kill.clear();
+        for &i in melted {
+            while let Some(&t) = self.incidence.of(i as usize).last() {
+                let tet = std::mem::replace(&mut self.tets[t as usize], DEAD);
+                for &v in &tet {
+                    self.incidence.remove(v as usize, t);
+                    sc.touched.push(v);
+                }
+                // A cluster seeded at the tet goes with it.
+                let c = self.tet_cluster[t as usize];
+                if c != NONE {
+                    sc.kill.push(c);
+                }
+                self.free_tets.push(t);
+                self.live_tets -= 1;
+                change.tets_dissolved += 1;
+            }
+        }
+        dedup(&mut sc.touched);
+        sc.regrow.clear();
+        for &v in &sc.touched {
+            let c = self.particle_cluster[v as usize];
+            if c != NONE && self.incidence.of(v as usize).is_empty() {
+                sc.kill.push(c);
+            }
+            for &e in self.owners.of(v as usize) {
+                sc.regrow.push(self.member_cluster[e as usize]);
+            }
+        }
+        dedup(&mut sc.kill);
+        dedup(&mut sc.regrow);
+        sc.regrow.retain(|c| sc.kill.binary_search(c).is_err());
+        sc.changed.clear();
+        for &c in sc.kill.iter().chain(&sc.regrow) {
+            self.detach(c as usize, &mut sc.changed);
+        }
+        for &c in &sc.kill {
+            self.free_cluster(c as usize);
+        }
+        for &c in &sc.regrow {
+            self.grow_cluster(p, solids, c as usize);
+            sc.changed.extend_from_slice(self.members_of(c as usize));
+        }
+        dedup(&mut sc.changed);
+        // Weights m/n_j changed for every cluster holding a member whose
+        // count changed: a second ring around the event.
+        sc.reweigh.clear();
+        sc.reweigh.extend_from_slice(&sc.regrow);
+        for &j in &sc.changed {
+            for &e in self.owners.of(j as usize) {
+                sc.reweigh.push(self.member_cluster[e as usize]);
+            }
+        }
+        dedup(&mut sc.reweigh);
+        for &c in &sc.reweigh {
+            self.rest_shape(p, c as usize);
+        }
+        // Outward directions follow the offsets of every member of those.
+        for &c in &sc.reweigh {
+            sc.changed.extend_from_slice(self.members_of(c as usize));
+        }
+        dedup(&mut sc.changed);
+        for &j in &sc.changed {
+            self.update_outward(j as usize);
+        }
+        change.clusters_removed = sc.kill.len() as u32;
+        change.clusters_regrown = sc.regrow.len() as u32;
+        change.clusters_reweighed = sc.reweigh.len() as u32;
+        self.scratch = sc;
+        change
     }
 
     /// The current outward surface direction of particle `i` (zero inside).
@@ -195,71 +514,108 @@ impl Solid {
         q * n
     }
 
-    fn rebuild_owners(&mut self, particles: usize) {
-        let pairs = self
-            .clusters
-            .members
-            .iter()
-            .enumerate()
-            .map(|(e, &j)| (j, e as u32));
-        group_by_key(
-            particles,
-            pairs,
-            &mut self.owner_offsets,
-            &mut self.owner_entries,
-            &mut self.scratch,
-        );
-    }
-
     /// The member entries that are particle `i` (empty when it is in no cluster).
+    #[inline]
     pub fn owners(&self, i: usize) -> &[u32] {
-        if self.owner_offsets.is_empty() {
+        if i >= self.owners.len() {
             return &[];
         }
-        &self.owner_entries[self.owner_offsets[i] as usize..self.owner_offsets[i + 1] as usize]
+        self.owners.of(i)
     }
 
     /// True when particles `i` and `j` are corners of one tet.
     pub fn share_tet(&self, i: usize, j: u32) -> bool {
-        self.incidence
-            .of(i)
+        self.tets_of(i)
             .iter()
             .any(|&t| self.tets[t as usize].contains(&j))
     }
 
     /// After the particles were permuted (slot `k` now holds the particle
     /// that was in slot `order[k]`), point every reference to its new slot.
+    /// The rows and the member entries are packed again here (a reorder
+    /// costs a pass over everything anyway).
     pub fn remap(&mut self, order: &[u32]) {
-        if self.is_empty() {
+        if self.incidence.is_empty() {
             return;
         }
-        // Every buffer is reused: a reorder allocates nothing once warm.
-        let mut new_slot = std::mem::take(&mut self.scratch);
+        let mut new_slot = std::mem::take(&mut self.scratch.u32s);
         new_slot.clear();
         new_slot.resize(order.len(), 0);
         for (k, &old) in order.iter().enumerate() {
             new_slot[old as usize] = k as u32;
         }
         for t in &mut self.tets {
-            *t = t.map(|v| new_slot[v as usize]);
+            if *t != DEAD {
+                *t = t.map(|v| new_slot[v as usize]);
+            }
         }
-        for j in &mut self.clusters.members {
+        for j in &mut self.members {
             *j = new_slot[*j as usize];
         }
-        self.scratch = new_slot;
-        self.incidence
-            .rebuild(order.len(), &self.tets, &mut self.scratch);
-        self.rebuild_owners(order.len());
-        permute_into(&mut self.outward, order, &mut self.scratch_vec3);
-        permute_into(&mut self.outward_cluster, order, &mut self.scratch_u32);
+        for s in self.seed.iter_mut().flatten() {
+            if let Seed::Particle(i) = s {
+                *i = new_slot[*i as usize];
+            }
+        }
+        let mut rows = std::mem::take(&mut self.scratch.rows);
+        rows.permute_from(&self.incidence, order, |t| t);
+        std::mem::swap(&mut self.incidence, &mut rows);
+        let mut scratch = std::mem::take(&mut self.scratch.grown);
+        permute_into(&mut self.particle_cluster, order, &mut scratch);
+        permute_into(&mut self.outward_cluster, order, &mut scratch);
+        self.scratch.grown = scratch;
+        permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
+        self.scratch.u32s = new_slot;
+        if self.members.len() > self.live_members {
+            self.pack_members();
+            self.refill_owners(order.len());
+        } else {
+            rows.permute_from(&self.owners, order, |e| e);
+            std::mem::swap(&mut self.owners, &mut rows);
+        }
+        self.scratch.rows = rows;
+    }
+
+    /// Move the clusters' entries down over the room left between them, in
+    /// the order they lie in (each moves down or stays), so that the entry
+    /// buffers hold nothing else.
+    fn pack_members(&mut self) {
+        let mut by_start = std::mem::take(&mut self.scratch.kill);
+        by_start.clear();
+        by_start.extend((0..self.seed.len() as u32).filter(|&c| self.len[c as usize] > 0));
+        by_start.sort_unstable_by_key(|&c| self.start[c as usize]);
+        let mut at = 0usize;
+        for &c in &by_start {
+            let c = c as usize;
+            let r = self.entries(c);
+            self.members.copy_within(r.clone(), at);
+            self.rest_offset.copy_within(r.clone(), at);
+            self.weight.copy_within(r.clone(), at);
+            self.member_cluster.copy_within(r.clone(), at);
+            self.start[c] = at as u32;
+            self.cap[c] = self.len[c];
+            at += r.len();
+        }
+        // Free slots keep no room.
+        for c in 0..self.seed.len() {
+            if self.len[c] == 0 {
+                self.start[c] = at as u32;
+                self.cap[c] = 0;
+            }
+        }
+        self.members.truncate(at);
+        self.rest_offset.truncate(at);
+        self.weight.truncate(at);
+        self.member_cluster.truncate(at);
+        self.scratch.kill = by_start;
     }
 
     /// Mean particles per cluster (0 without clusters).
     pub fn mean_cluster_size(&self) -> f64 {
-        if self.clusters.is_empty() {
+        if self.live_clusters == 0 {
             0.0
         } else {
-            self.clusters.members.len() as f64 / self.clusters.len() as f64
+            self.live_members as f64 / self.live_clusters as f64
         }
     }
 
@@ -274,11 +630,7 @@ impl Solid {
     ) {
         parent.clear();
         parent.extend(0..particles as u32);
-        for t in self
-            .tets
-            .iter()
-            .filter(|t| t.iter().all(|&v| keep(v as usize)))
-        {
+        for t in self.tets().filter(|t| t.iter().all(|&v| keep(v as usize))) {
             let a = root(parent, t[0]);
             for &v in &t[1..] {
                 let b = root(parent, v);
@@ -295,9 +647,7 @@ impl Solid {
         let mut parent = Vec::new();
         self.union(particles, |_| true, &mut parent);
         (0..particles)
-            .filter(|&i| {
-                !self.incidence.of(i).is_empty() && root(&mut parent, i as u32) == i as u32
-            })
+            .filter(|&i| !self.tets_of(i).is_empty() && root(&mut parent, i as u32) == i as u32)
             .count()
     }
 }
@@ -344,11 +694,10 @@ mod tests {
         let pts = block(4, 3, 3, [0, 0, 0]);
         let mut p = particles(&pts);
         let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[SolidMaterial::default()]);
-        assert_eq!(solid.clusters.len(), pts.len());
-        for k in 0..solid.clusters.len() {
-            let r = solid.clusters.offsets[k] as usize..solid.clusters.offsets[k + 1] as usize;
-            let s: Vec3 = r
-                .clone()
+        assert_eq!(solid.cluster_count(), pts.len());
+        for k in 0..solid.seed.len() {
+            let s: Vec3 = solid
+                .entries(k)
                 .map(|e| solid.rest_offset[e] * solid.weight[e])
                 .sum();
             assert!(s.length() < 1e-5, "cluster {k}: Σ w d⁰ = {s}");
@@ -364,7 +713,7 @@ mod tests {
         }
         // Reverse the particle order: the same tets and clusters by id.
         let by_id = |s: &Solid, p: &Particles| {
-            let mut t: Vec<[u32; 4]> = s.tets.iter().map(|t| t.map(|v| p.id[v as usize])).collect();
+            let mut t: Vec<[u32; 4]> = s.tets().map(|t| t.map(|v| p.id[v as usize])).collect();
             t.sort();
             t
         };
@@ -374,8 +723,8 @@ mod tests {
         p.permute(&order, &mut Default::default());
         moved.remap(&order);
         assert_eq!(by_id(&moved, &p), before);
-        for e in 0..moved.clusters.members.len() {
-            let j = moved.clusters.members[e] as usize;
+        for e in 0..moved.members.len() {
+            let j = moved.members[e] as usize;
             assert!(moved.owners(j).contains(&(e as u32)));
         }
         assert_eq!(moved.pieces(p.len()), 1);
@@ -392,6 +741,128 @@ mod tests {
         let side = solid.surface_normal(at([0, 3, 3]));
         assert!(side.dot(-Vec3::X) > 0.99, "side face normal {side}");
         assert_eq!(solid.surface_normal(at([3, 3, 3])), Vec3::ZERO);
+    }
+
+    /// Everything a cluster is, by seed (a tet seed named by its sorted
+    /// corners' ids), for comparing two solids over the same particles.
+    /// Seed key, members, rest offsets and weights (bits) of one cluster.
+    type Bits = (Vec<u32>, Vec<u32>, Vec<[u32; 3]>, Vec<u32>);
+
+    fn by_seed(s: &Solid, p: &Particles) -> Vec<Bits> {
+        let mut v = Vec::new();
+        for c in 0..s.seed.len() {
+            let Some(seed) = s.seed[c] else { continue };
+            let key = match seed {
+                Seed::Particle(i) => vec![p.id[i as usize]],
+                Seed::Tet(t) => {
+                    let mut k = s.tets[t as usize].map(|v| p.id[v as usize]).to_vec();
+                    k.sort();
+                    k
+                }
+            };
+            let r = s.entries(c);
+            let members = s.members[r.clone()]
+                .iter()
+                .map(|&j| p.id[j as usize])
+                .collect();
+            let offsets = s.rest_offset[r.clone()]
+                .iter()
+                .map(|d| d.to_array().map(f32::to_bits))
+                .collect();
+            let weights = s.weight[r].iter().map(|w| w.to_bits()).collect();
+            v.push((key, members, offsets, weights));
+        }
+        v.sort();
+        v
+    }
+
+    /// A random melt sequence on a solid, applied event batch by event
+    /// batch, leaves the tets, clusters, weights and rest shapes that a
+    /// solid built from scratch from the surviving tets has; no tet or
+    /// cluster holds a melted particle; surviving clusters keep their state.
+    #[test]
+    fn local_melting_equals_a_rebuild_from_scratch() {
+        for (kind, depth, min, max) in [
+            (ClusterKind::Particle, 1, 1, 64),
+            (ClusterKind::Particle, 3, 20, 60),
+            (ClusterKind::Tet, 1, 10, 40),
+        ] {
+            let pts = block(7, 6, 5, [0, 0, 0]);
+            let mut p = particles(&pts);
+            let material = SolidMaterial {
+                cluster_kind: kind,
+                clusters: crate::clusters::ClusterLimits { depth, min, max },
+                ..Default::default()
+            };
+            let solids = [material];
+            let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
+            let mut melted = vec![false; p.len()];
+            let mut state = 12345u64;
+            let mut rand = |n: usize| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 33) as usize) % n
+            };
+            for batch in 0..25 {
+                // Mark every live cluster's rotation with its seed, to see
+                // that survivors keep theirs.
+                let mark = |s: &Solid, p: &Particles, c: usize| {
+                    let k = match s.seed[c].unwrap() {
+                        Seed::Particle(i) => p.id[i as usize] as f64,
+                        Seed::Tet(t) => 1000.0 + t as f64,
+                    };
+                    DQuat::from_rotation_y(1e-3 * k)
+                };
+                for c in 0..solid.seed.len() {
+                    if solid.seed[c].is_some() {
+                        solid.rotation[c] = mark(&solid, &p, c);
+                    }
+                }
+                if batch % 8 == 7 {
+                    // A reorder in between: a rotation of the slots.
+                    let order: Vec<u32> = (0..p.len() as u32)
+                        .map(|k| (k + 17) % p.len() as u32)
+                        .collect();
+                    p.permute(&order, &mut Default::default());
+                    solid.remap(&order);
+                    melted = order.iter().map(|&o| melted[o as usize]).collect();
+                }
+                let events: Vec<u32> = (0..1 + batch % 3).map(|_| rand(p.len()) as u32).collect();
+                for &i in &events {
+                    melted[i as usize] = true;
+                }
+                solid.remove(&p, &solids, &events);
+                for c in 0..solid.seed.len() {
+                    if solid.seed[c].is_some() && solid.rotation[c] != DQuat::IDENTITY {
+                        assert_eq!(
+                            solid.rotation[c],
+                            mark(&solid, &p, c),
+                            "a cluster changed seed"
+                        );
+                    }
+                }
+                let live: Vec<Tet> = solid.tets().copied().collect();
+                assert!(live.iter().flatten().all(|&v| !melted[v as usize]));
+                let fresh = Solid::new(&p, live, &solids);
+                assert_eq!(solid.cluster_count(), fresh.cluster_count());
+                assert_eq!(
+                    by_seed(&solid, &p),
+                    by_seed(&fresh, &p),
+                    "{kind:?} batch {batch}"
+                );
+                for (i, &gone) in melted.iter().enumerate() {
+                    assert_eq!(solid.owners(i).len(), fresh.owners(i).len());
+                    for &e in solid.owners(i) {
+                        assert_eq!(solid.members[e as usize], i as u32);
+                    }
+                    assert!(!gone || solid.owners(i).is_empty());
+                    let (a, b) = (solid.outward[i], fresh.outward[i]);
+                    assert!((a - b).length() < 1e-5, "outward of {i}: {a} against {b}");
+                }
+            }
+            assert!(solid.cluster_count() > 0, "the test melted everything");
+        }
     }
 
     #[test]

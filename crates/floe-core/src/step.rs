@@ -42,6 +42,8 @@ pub struct Workspace {
     pub contact: contact::Scratch,
     /// Coupled mode: the solid's free pieces of this step.
     pub pieces: sph::pieces::Pieces,
+    /// The particles that melted this step (stage 4).
+    pub melted: Vec<u32>,
     morton_keys: Vec<(u64, u32)>,
     order: Vec<u32>,
     permute: PermuteScratch,
@@ -67,6 +69,7 @@ impl Workspace {
             shape_matching: Default::default(),
             contact: Default::default(),
             pieces: Default::default(),
+            melted: Vec::new(),
             morton_keys: Vec::new(),
             order: Vec::new(),
             permute: PermuteScratch::default(),
@@ -88,6 +91,8 @@ pub struct StepReport {
     pub contacts: u32,
     /// Wall time of stage 6, shape matching with its sub-steps' contacts (s).
     pub shape_matching_s: f64,
+    /// What stage 4 changed in the solid.
+    pub topology: crate::solid::Change,
     /// True when the step stopped after stage 5 because the density solve
     /// ran out of iterations above twice its tolerance and the starting
     /// compression
@@ -139,15 +144,19 @@ pub fn step(
         &mut ws.heat,
         &mut ws.sph.partials,
     );
-    // 4. Topology: each particle's blend weight β.
-    let has_solid = !solid.is_empty();
-    if has_solid {
+    // 4. Topology: melted particles leave the solid, each particle gets
+    // its blend weight β.
+    let mut topology_change = crate::solid::Change::default();
+    if !solid.is_empty() {
+        topology_change = topology::apply_events(p, params, solid, &ws.heat.events, &mut ws.melted);
         topology::update_blend(p, params, solid);
     }
+    let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {
             dt,
             heat,
+            topology: topology_change,
             ..Default::default()
         };
     }
@@ -184,6 +193,7 @@ pub fn step(
             dt,
             solver,
             heat,
+            topology: topology_change,
             rejected: true,
             ..Default::default()
         };
@@ -237,6 +247,7 @@ pub fn step(
         clamped,
         contacts,
         shape_matching_s,
+        topology: topology_change,
         rejected: false,
     }
 }

@@ -332,67 +332,6 @@ impl Mesh3 {
     }
 }
 
-/// Compressed rows of `(key, item)` pairs grouped by key (a counting sort,
-/// items in their given order within a key): `items[offsets[k]..offsets[k
-/// + 1]]` are key `k`'s. Reuses the three buffers; `pairs` is walked twice.
-pub(crate) fn group_by_key<I>(
-    keys: usize,
-    pairs: I,
-    offsets: &mut Vec<u32>,
-    items: &mut Vec<u32>,
-    cursor: &mut Vec<u32>,
-) where
-    I: Iterator<Item = (u32, u32)> + Clone,
-{
-    offsets.clear();
-    offsets.resize(keys + 1, 0);
-    for (k, _) in pairs.clone() {
-        offsets[k as usize + 1] += 1;
-    }
-    for i in 0..keys {
-        offsets[i + 1] += offsets[i];
-    }
-    cursor.clear();
-    cursor.extend_from_slice(&offsets[..keys]);
-    items.clear();
-    items.resize(offsets[keys] as usize, 0);
-    for (k, item) in pairs {
-        items[cursor[k as usize] as usize] = item;
-        cursor[k as usize] += 1;
-    }
-}
-
-/// Compressed rows of the tetrahedra around each particle:
-/// `tets[offsets[i]..offsets[i + 1]]` are the tets that contain particle `i`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Incidence {
-    pub offsets: Vec<u32>,
-    pub tets: Vec<u32>,
-}
-
-impl Incidence {
-    /// The incidence of `tets` over `particles` particles.
-    pub fn new(particles: usize, tets: &[Tet]) -> Self {
-        let mut inc = Self::default();
-        inc.rebuild(particles, tets, &mut Vec::new());
-        inc
-    }
-
-    /// The same, reusing this incidence's memory (and `cursor` as scratch).
-    pub fn rebuild(&mut self, particles: usize, tets: &[Tet], cursor: &mut Vec<u32>) {
-        let pairs = tets
-            .iter()
-            .enumerate()
-            .flat_map(|(k, t)| t.iter().map(move |&v| (v, k as u32)));
-        group_by_key(particles, pairs, &mut self.offsets, &mut self.tets, cursor);
-    }
-
-    /// The tets that contain particle `i`, in increasing order.
-    pub fn of(&self, i: usize) -> &[u32] {
-        &self.tets[self.offsets[i] as usize..self.offsets[i + 1] as usize]
-    }
-}
-
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -460,7 +399,7 @@ pub(crate) mod tests {
                 "a tet spans both blocks"
             );
         }
-        let inc = Incidence::new(p.len(), &tets);
+        let inc = crate::rows::Rows::incidence(p.len(), &tets);
         for (k, t) in tets.iter().enumerate() {
             for &v in t {
                 assert!(inc.of(v as usize).contains(&(k as u32)));

@@ -1,23 +1,60 @@
-//! Stage 4 of the step (DESIGN.md §2): the solid's topology and each
-//! particle's blend weight β (paper §2.5, §2.6).
+//! Stage 4 of the step (DESIGN.md §2): the solid's topology follows the
+//! heat stage's phase changes, and each particle gets its blend weight β
+//! (paper §2.5, §2.6).
 //!
-//! β follows the phase and the material's [`PhaseBlend`]: 1 for liquid,
+//! **Melting.** A solid particle that melts (for a material with a range,
+//! wax, only once it passes the liquidus) leaves the solid: the tets that
+//! contain it dissolve and only the clusters that used them are rebuilt
+//! ([`Solid::remove`]); no pass over the whole solid. Melting releases a
+//! pin. A neighbour left with no tet has nothing to match its shape to and
+//! moves as liquid does until it melts too.
+//!
+//! **Freezing** changes the phase only, for now: the frozen particle has no
+//! tet and moves with the liquid (its attachment to the solid is the next
+//! step).
+//!
+//! A step the frame loop takes again shorter (its density solve failed)
+//! keeps the solid's changes of the rejected attempt: a particle that then
+//! melts later than it did there is a solid particle without tets until it
+//! does (it moves with the liquid), which is what a tetless solid particle
+//! does anyway.
+//!
+//! **β** follows the phase and the material's [`PhaseBlend`]: 1 for liquid,
 //! 0 for a solid particle of a binary material (ice), the latent fraction
 //! for a solid particle of a continuous one (wax between solidus and
-//! liquidus). A solid particle that belongs to no tet has nothing to match
-//! its shape to: it moves on its own, with SPH (β = 1). Pinned particles
-//! have β = 0.
+//! liquidus). A solid particle in no cluster moves with SPH (β = 1).
+//! Pinned particles have β = 0.
 //!
-//! Melting and freezing do not change the tets yet: the heat stage's events
-//! are applied to the phase only (local tet and cluster updates are the
-//! next step of the solid).
-//!
-//! Reads: phase, latent fraction, pinned, the solid's incidence. Writes: β.
+//! Reads: the heat stage's events, phase, latent fraction, pinned, the
+//! solid. Writes: the solid, pinned, β.
 
+use crate::enthalpy::PhaseChange;
 use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
-use crate::solid::Solid;
+use crate::solid::{Change, Solid};
 use rayon::prelude::*;
+
+/// Apply the melt events of `events` (particle, change) to the solid and
+/// release the melted particles' pins; `melted` is scratch.
+pub fn apply_events(
+    p: &mut Particles,
+    params: &Params,
+    solid: &mut Solid,
+    events: &[(u32, PhaseChange)],
+    melted: &mut Vec<u32>,
+) -> Change {
+    melted.clear();
+    melted.extend(
+        events
+            .iter()
+            .filter(|e| e.1 == PhaseChange::Melt)
+            .map(|e| e.0),
+    );
+    for &i in melted.iter() {
+        p.pinned[i as usize] = false;
+    }
+    solid.remove(p, &params.solids, melted)
+}
 
 /// Set every particle's β from its state.
 pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid) {

@@ -1,0 +1,191 @@
+//! Editable compressed rows: a list of `u32` per key (the tets around a
+//! particle, the cluster entries that are a particle) in one shared buffer,
+//! with O(1) edits.
+//!
+//! Each row owns a range of the buffer with room to spare (its capacity). A
+//! push into a full row moves the row to the end of the buffer with twice
+//! the room; the range it leaves is waste until the rows are copied packed
+//! ([`Rows::permute_from`], which the solid does when the particles are
+//! reordered: that costs a pass over everything anyway). So a local change to the
+//! solid costs the size of the rows it touches, never a pass over all rows.
+
+/// Rows of `u32`, one per key `0..len()`.
+#[derive(Clone, Debug, Default)]
+pub struct Rows {
+    start: Vec<u32>,
+    len: Vec<u32>,
+    cap: Vec<u32>,
+    data: Vec<u32>,
+    /// Σ len over all rows.
+    used: usize,
+}
+
+impl Rows {
+    /// Rows built from `(key, value)` pairs over `keys` keys, each row in
+    /// the pairs' order, packed without spare room.
+    pub fn from_pairs(keys: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+        let mut r = Self::default();
+        r.refill(keys, pairs);
+        r
+    }
+
+    /// The same, reusing this one's memory.
+    pub fn refill(&mut self, keys: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) {
+        self.len.clear();
+        self.len.resize(keys, 0);
+        for (k, _) in pairs.clone() {
+            self.len[k as usize] += 1;
+        }
+        self.start.clear();
+        let mut at = 0u32;
+        for &l in &self.len {
+            self.start.push(at);
+            at += l;
+        }
+        self.data.clear();
+        self.data.resize(at as usize, 0);
+        // Fill with `cap` as the cursor, then set it to the length.
+        self.cap.clone_from(&self.start);
+        for (k, v) in pairs {
+            let c = &mut self.cap[k as usize];
+            self.data[*c as usize] = v;
+            *c += 1;
+        }
+        self.cap.clone_from(&self.len);
+        self.used = at as usize;
+    }
+
+    /// The rows of each particle's tets: row `i` lists the tets (their
+    /// indices in `tets`) that contain particle `i`, in increasing order.
+    /// Tets marked dead (`u32::MAX` corners) are left out.
+    pub fn incidence(particles: usize, tets: &[[u32; 4]]) -> Self {
+        Self::from_pairs(
+            particles,
+            tets.iter()
+                .enumerate()
+                .filter(|(_, t)| t[0] != u32::MAX)
+                .flat_map(|(k, t)| t.iter().map(move |&v| (v, k as u32))),
+        )
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.len.len()
+    }
+
+    /// True when there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len.is_empty()
+    }
+
+    /// Number of values in all rows.
+    pub fn values(&self) -> usize {
+        self.used
+    }
+
+    /// Add empty rows up to `keys` rows.
+    pub fn grow_to(&mut self, keys: usize) {
+        while self.len.len() < keys {
+            self.start.push(self.data.len() as u32);
+            self.len.push(0);
+            self.cap.push(0);
+        }
+    }
+
+    /// Row `k`.
+    #[inline]
+    pub fn of(&self, k: usize) -> &[u32] {
+        let s = self.start[k] as usize;
+        &self.data[s..s + self.len[k] as usize]
+    }
+
+    /// Append `v` to row `k`.
+    pub fn push(&mut self, k: usize, v: u32) {
+        let (s, l, c) = (
+            self.start[k] as usize,
+            self.len[k] as usize,
+            self.cap[k] as usize,
+        );
+        if l == c {
+            // Move the row to the end with twice the room.
+            let cap = (2 * c).max(4);
+            let at = self.data.len();
+            self.data.extend_from_within(s..s + l);
+            self.data.resize(at + cap, 0);
+            self.start[k] = at as u32;
+            self.cap[k] = cap as u32;
+        }
+        let s = self.start[k] as usize;
+        self.data[s + l] = v;
+        self.len[k] += 1;
+        self.used += 1;
+    }
+
+    /// Remove one `v` from row `k` (the last value takes its place); false
+    /// when the row does not hold it.
+    pub fn remove(&mut self, k: usize, v: u32) -> bool {
+        let s = self.start[k] as usize;
+        let l = self.len[k] as usize;
+        let Some(at) = self.data[s..s + l].iter().position(|&x| x == v) else {
+            return false;
+        };
+        self.data[s + at] = self.data[s + l - 1];
+        self.len[k] -= 1;
+        self.used -= 1;
+        true
+    }
+
+    /// Buffer entries not in any row (left behind by moved rows, or spare
+    /// room).
+    pub fn waste(&self) -> usize {
+        self.data.len() - self.used
+    }
+
+    /// Make these the rows of `src` with its keys permuted (row `k` becomes
+    /// that of key `order[k]`) and every value mapped by `map`, packed,
+    /// reusing this one's memory.
+    pub fn permute_from(&mut self, src: &Rows, order: &[u32], map: impl Fn(u32) -> u32) {
+        self.start.clear();
+        self.len.clear();
+        self.cap.clear();
+        self.data.clear();
+        for &old in order {
+            let row = src.of(old as usize);
+            self.start.push(self.data.len() as u32);
+            self.len.push(row.len() as u32);
+            self.cap.push(row.len() as u32);
+            self.data.extend(row.iter().map(|&v| map(v)));
+        }
+        self.used = src.used;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edits_keep_every_row_and_a_permuted_copy_is_packed() {
+        let mut r = Rows::from_pairs(3, [(0, 5), (2, 7), (0, 6)].into_iter());
+        assert_eq!(r.of(0), &[5, 6]);
+        assert_eq!(r.of(1), &[] as &[u32]);
+        for v in 0..10 {
+            r.push(1, v);
+        }
+        r.push(0, 8);
+        assert!(r.remove(0, 5));
+        assert!(!r.remove(0, 5));
+        let mut row0 = r.of(0).to_vec();
+        row0.sort();
+        assert_eq!(row0, [6, 8]);
+        assert_eq!(r.of(1), &(0..10).collect::<Vec<_>>()[..]);
+        assert_eq!(r.of(2), &[7]);
+        assert_eq!(r.values(), 13);
+        assert!(r.waste() > 0);
+        let mut p = Rows::default();
+        p.permute_from(&r, &[2, 0, 1], |v| v + 100);
+        assert_eq!(p.of(0), &[107]);
+        assert_eq!(p.of(2).len(), 10);
+        assert_eq!((p.values(), p.waste()), (13, 0));
+    }
+}
