@@ -19,7 +19,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run a scene (the embedded dam break when no file is given).
+    /// Run a scene (the embedded melting ice cube when no file is given).
     Run(RunArgs),
     /// Validate a scene file without running it.
     Check {

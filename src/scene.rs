@@ -34,7 +34,7 @@ pub const WALL_FRICTION: f32 = 0.0;
 pub const MAX_SETTLE: f64 = 60.0;
 
 /// The embedded default scene (`floe` with no scene file).
-pub const DEFAULT_SCENE: &str = include_str!("../scenes/dam_break.toml");
+pub const DEFAULT_SCENE: &str = include_str!("../scenes/melting_cube.toml");
 
 /// Names of the built-in materials.
 pub const PRESETS: [&str; 2] = ["water", "wax"];

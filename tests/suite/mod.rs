@@ -4,6 +4,7 @@ mod determinism;
 mod docs;
 mod heat;
 mod hydrostatic;
+mod melting;
 mod obstacles;
 mod outputs;
 mod solid;

@@ -1,0 +1,127 @@
+//! Melting changes the solid (issue 9): the paper's experiment 1, an ice
+//! cube melting in warm air (`scenes/melting_cube.toml`, run as shipped).
+
+use super::with_threads;
+use floe::scene::{self, Source};
+use floe_core::particles::Phase;
+use floe_core::shape_matching::extract_rotation;
+use floe_core::{Simulation, Vec3};
+use glam::{DQuat, Mat3};
+
+/// A scene of `scenes/`, built as `floe run` builds it.
+fn shipped(name: &str) -> Simulation {
+    let path = format!("{}/scenes/{name}", env!("CARGO_MANIFEST_DIR"));
+    let src = Source {
+        file: path.clone(),
+        text: std::fs::read_to_string(&path).expect("scene file"),
+    };
+    let resolved = src.resolve(16 << 30).unwrap_or_else(|e| panic!("{e}"));
+    scene::build(&resolved, &src).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The rms distance (m) of the solid particles that are still in a tet
+/// from the best rigid fit of their reference positions.
+fn rigid_fit(sim: &Simulation) -> f64 {
+    let p = &sim.particles;
+    let solid: Vec<usize> = (0..p.len())
+        .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .collect();
+    let n = solid.len() as f32;
+    let c = solid.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
+    let c0 = solid.iter().map(|&i| p.reference[i]).sum::<Vec3>() / n;
+    let mut a = Mat3::ZERO;
+    for &i in &solid {
+        let (x, d) = (p.x[i] - c, p.reference[i] - c0);
+        a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
+    }
+    let mut q = DQuat::IDENTITY;
+    extract_rotation(&a, &mut q, 50);
+    let r = glam::DMat3::from_quat(q).as_mat3();
+    let sum: f64 = solid
+        .iter()
+        .map(|&i| (c + r * (p.reference[i] - c0) - p.x[i]).length_squared() as f64)
+        .sum();
+    (sum / n as f64).sqrt()
+}
+
+#[test]
+fn the_melting_cube_melts_from_its_top_edges_and_keeps_its_shape() {
+    with_threads(2, || {
+        let mut sim = shipped("melting_cube.toml");
+        let n = sim.particles.len();
+        assert_eq!(n, 13 * 13 * 13);
+        let d = 2.0 * sim.params.particle_radius;
+        // Lattice coordinates 0..=12 of every particle, by id.
+        let p = &sim.particles;
+        let lo = p.x.iter().fold(Vec3::splat(f32::MAX), |a, &x| a.min(x));
+        let mut cell = vec![[0i32; 3]; n];
+        for i in 0..n {
+            let c = ((p.x[i] - lo) / d).round();
+            cell[p.id[i] as usize] = [c.x as i32, c.y as i32, c.z as i32];
+        }
+        let top = |c: &[i32; 3]| c[1] == 12;
+        let rim = |v: i32| v == 0 || v == 12;
+        let mut melted_at = vec![f64::INFINITY; n];
+        let frame = 1.0 / 30.0;
+        let (mut t, mut before, mut during) = (0.0, 0.0f64, 0.0f64);
+        while t < 10.0 {
+            sim.advance(frame).unwrap();
+            t += frame;
+            let p = &sim.particles;
+            for i in 0..n {
+                let id = p.id[i] as usize;
+                if p.phase[i] == Phase::Liquid && melted_at[id].is_infinite() {
+                    melted_at[id] = t;
+                }
+            }
+            for (seed, members) in sim.solid.clusters() {
+                assert!(
+                    members.iter().all(|&j| p.phase[j as usize] == Phase::Solid),
+                    "t = {t:.2} s: the cluster of {seed:?} holds a liquid particle"
+                );
+            }
+            // The cube's own elastic sag under gravity (soft ice: issue 11)
+            // is there before anything melts; melting must not add to it.
+            let rms = rigid_fit(&sim);
+            if melted_at.iter().all(|m| m.is_infinite()) {
+                before = rms;
+            } else {
+                during = during.max(rms);
+            }
+            if (0..n)
+                .filter(|&k| top(&cell[k]))
+                .all(|k| melted_at[k].is_finite())
+            {
+                break;
+            }
+        }
+        let mean = |pick: &dyn Fn(&[i32; 3]) -> bool| {
+            let v: Vec<f64> = (0..n)
+                .filter(|&k| pick(&cell[k]))
+                .map(|k| melted_at[k])
+                .collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let corners = mean(&|c| top(c) && rim(c[0]) && rim(c[2]));
+        let edges = mean(&|c| top(c) && (rim(c[0]) != rim(c[2])));
+        let centres = mean(&|c| top(c) && (4..=8).contains(&c[0]) && (4..=8).contains(&c[2]));
+        let core = (0..n)
+            .filter(|&k| cell[k].iter().all(|&v| (3..=9).contains(&v)))
+            .filter(|&k| melted_at[k].is_finite())
+            .count();
+        eprintln!(
+            "top layer melted by {t:.2} s: corners {corners:.2} s, edges {edges:.2} s, face centres {centres:.2} s; core melted {core}; off the rigid fit (rms) {:.4} d before the first melt, up to {:.4} d after",
+            before / d as f64,
+            during / d as f64
+        );
+        assert!(t < 10.0, "the top layer had not melted after 10 s");
+        assert!(corners < edges && edges < centres, "melting order: corners {corners:.2} s, edges {edges:.2} s, face centres {centres:.2} s");
+        assert_eq!(core, 0, "the core melted before the top face");
+        assert!(
+            during <= before + 0.01 * d as f64,
+            "melting deformed the rest of the cube: {:.4} d (rms) off its rigid fit, {:.4} d before",
+            during / d as f64,
+            before / d as f64
+        );
+    })
+}
