@@ -1202,10 +1202,8 @@ fn mesh_path(src: &Source, file: &str) -> PathBuf {
 }
 
 /// Delaunay tets of a point cloud join points at most this many particle
-/// spacings apart (lattice neighbours are 1, √2 and √3 apart).
-pub const CLOUD_CONNECTION: f32 = 1.8;
-/// Quality floor (`6√2 V / e_max³`) of a point cloud's tets.
-pub const CLOUD_QUALITY: f32 = 0.1;
+/// spacings apart, above this quality (the core's, which freezing uses too).
+pub use floe_core::tetra::{CONNECTION as CLOUD_CONNECTION, QUALITY as CLOUD_QUALITY};
 
 /// The median nearest-neighbour distance of a point cloud (m), by a grid.
 fn cloud_spacing(points: &[Vec3], spacing: f32) -> f32 {

@@ -4,10 +4,10 @@ mod determinism;
 mod docs;
 mod heat;
 mod hydrostatic;
-mod melting;
 mod obstacles;
 mod outputs;
 mod solid;
+mod topology;
 
 use floe::scene::{self, Source};
 use floe_core::Simulation;

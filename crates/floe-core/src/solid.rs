@@ -15,10 +15,11 @@
 //! ([`crate::shape_matching`]).
 
 use crate::clusters::{Grower, Seed};
+use crate::neighbors::NeighborLists;
 use crate::params::{ClusterKind, SolidMaterial};
-use crate::particles::{permute_into, Particles};
+use crate::particles::{permute_into, Particles, Phase};
 use crate::rows::Rows;
-use crate::tetra::Tet;
+use crate::tetra::{self, Tet, CONNECTION, QUALITY};
 use glam::{DQuat, Mat3, Vec3};
 
 /// No cluster / no slot.
@@ -87,6 +88,14 @@ pub struct Solid {
     outward_cluster: Vec<u32>,
     /// The lattice spacing (or a cloud's): the shortest edge of the first tet.
     spacing: f32,
+    /// Rest frames. Each particle of the solid has its reference position
+    /// in the frame of the piece it belongs to (`frame`, [`NONE`] outside
+    /// the solid); `frame_members` lists each frame's particles and
+    /// `frame_slot` a particle's place in that list.
+    frame: Vec<u32>,
+    frame_slot: Vec<u32>,
+    frame_members: Vec<Vec<u32>>,
+    free_frames: Vec<u32>,
     grower: Grower,
     scratch: Scratch,
 }
@@ -104,17 +113,50 @@ struct Scratch {
     vec3s: Vec<Vec3>,
     /// A spare set of rows to permute into.
     rows: Rows,
+    seeds: Vec<Seed>,
+    /// Clusters whose members' references moved to another frame.
+    reframed: Vec<u32>,
+    /// Freezing: candidate tets (face key, tet, quality), those taken, and
+    /// a group forming a new solid.
+    faces: Vec<([u32; 3], Tet, f64)>,
+    taken: Vec<Tet>,
+    group: Vec<u32>,
 }
 
 /// What one change of the solid touched, for the stats and the tests.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Change {
     pub tets_dissolved: u32,
+    pub tets_added: u32,
     pub clusters_removed: u32,
+    pub clusters_added: u32,
     pub clusters_regrown: u32,
     /// Clusters whose weights and rest shape were recomputed (the regrown
     /// ones and those sharing a member whose cluster count changed).
     pub clusters_reweighed: u32,
+}
+
+/// True when `x` is strictly inside the tet `r` (either orientation).
+fn inside(r: &[glam::DVec3; 4], x: glam::DVec3) -> bool {
+    let o = tetra::orient(r[0], r[1], r[2], r[3]);
+    let s = [
+        tetra::orient(x, r[1], r[2], r[3]),
+        tetra::orient(r[0], x, r[2], r[3]),
+        tetra::orient(r[0], r[1], x, r[3]),
+        tetra::orient(r[0], r[1], r[2], x),
+    ];
+    let eps = 1e-9 * o.abs();
+    s.iter().all(|&v| v * o.signum() > eps)
+}
+
+/// True when two tets that share a corner overlap: a corner or the
+/// centroid of one strictly inside the other.
+fn overlaps(a: &[glam::DVec3; 4], b: &[glam::DVec3; 4]) -> bool {
+    let centroid = |q: &[glam::DVec3; 4]| (q[0] + q[1] + q[2] + q[3]) * 0.25;
+    inside(b, centroid(a))
+        || inside(a, centroid(b))
+        || a.iter().any(|&x| inside(b, x))
+        || b.iter().any(|&x| inside(a, x))
 }
 
 /// Sort and remove repeats.
@@ -166,7 +208,136 @@ impl Solid {
         for i in 0..n {
             s.update_outward(i);
         }
+        // One frame per connected piece: the blocks' references are their
+        // sampled positions, each block in its own frame.
+        s.frame = vec![NONE; n];
+        s.frame_slot = vec![NONE; n];
+        let mut parent = Vec::new();
+        s.union(n, |_| true, &mut parent);
+        let mut frame_of_root = vec![NONE; n];
+        for i in 0..n {
+            if s.incidence.of(i).is_empty() {
+                continue;
+            }
+            let r = root(&mut parent, i as u32) as usize;
+            if frame_of_root[r] == NONE {
+                frame_of_root[r] = s.new_frame();
+            }
+            s.join_frame(i as u32, frame_of_root[r]);
+        }
         s
+    }
+
+    /// A new, empty frame.
+    fn new_frame(&mut self) -> u32 {
+        match self.free_frames.pop() {
+            Some(f) => f,
+            None => {
+                self.frame_members.push(Vec::new());
+                (self.frame_members.len() - 1) as u32
+            }
+        }
+    }
+
+    /// Put particle `i` (in no frame) into frame `f`.
+    fn join_frame(&mut self, i: u32, f: u32) {
+        let list = &mut self.frame_members[f as usize];
+        self.frame[i as usize] = f;
+        self.frame_slot[i as usize] = list.len() as u32;
+        list.push(i);
+    }
+
+    /// Take particle `i` out of its frame (freeing the frame when empty).
+    fn leave_frame(&mut self, i: u32) {
+        let f = self.frame[i as usize];
+        if f == NONE {
+            return;
+        }
+        let k = self.frame_slot[i as usize] as usize;
+        let list = &mut self.frame_members[f as usize];
+        list.swap_remove(k);
+        if let Some(&moved) = list.get(k) {
+            self.frame_slot[moved as usize] = k as u32;
+        }
+        if list.is_empty() {
+            self.free_frames.push(f);
+        }
+        self.frame[i as usize] = NONE;
+        self.frame_slot[i as usize] = NONE;
+    }
+
+    /// Re-express every particle of frame `from` in frame `to`, which the
+    /// tet just made between `a` (of `to`) and `b` (of `from`) joins it to:
+    /// through the current pose of `b`'s cluster to the world and back
+    /// through that of `a`'s, so neither piece moves. Clusters holding one
+    /// of them get their rest shape again (listed in `reframed`) and their
+    /// warm-start rotation turned to match. Costs the size of `from`: the
+    /// caller merges the smaller frame into the larger.
+    fn merge_frames(
+        &mut self,
+        p: &mut Particles,
+        to: u32,
+        from: u32,
+        a: u32,
+        b: u32,
+        reframed: &mut Vec<u32>,
+    ) {
+        let (ca, cb) = (self.pose(p, a), self.pose(p, b));
+        let (Some((c_to, c0_to, r_to)), Some((c_from, c0_from, r_from))) = (ca, cb) else {
+            return;
+        };
+        // x⁰_to = c⁰_to + R_toᵀ (c_from + R_from (x⁰ − c⁰_from) − c_to)
+        let turn = r_to.transpose() * r_from;
+        let list = std::mem::take(&mut self.frame_members[from as usize]);
+        for &j in &list {
+            let x0 = p.reference[j as usize].as_dvec3();
+            let world = c_from + r_from * (x0 - c0_from);
+            p.reference[j as usize] = (c0_to + r_to.transpose() * (world - c_to)).as_vec3();
+            for &e in self.owners.of(j as usize) {
+                reframed.push(self.member_cluster[e as usize]);
+            }
+        }
+        dedup(reframed);
+        // The rest offsets of a cluster wholly in `from` turn by `turn`:
+        // its rotation (rest → current) turns back by as much.
+        let back = glam::DQuat::from_mat3(&turn.transpose());
+        for &c in reframed.iter() {
+            let all_from = self
+                .members_of(c as usize)
+                .iter()
+                .all(|&j| self.frame[j as usize] == from);
+            if all_from {
+                self.rotation[c as usize] = (self.rotation[c as usize] * back).normalize();
+            }
+        }
+        for &j in &list {
+            self.frame[j as usize] = NONE;
+            self.join_frame(j, to);
+        }
+        let mut list = list;
+        list.clear();
+        self.frame_members[from as usize] = list;
+        self.free_frames.push(from);
+    }
+
+    /// The current and rest centres and last rotation of the cluster of
+    /// particle `j` (its own, or the first it is in).
+    fn pose(&self, p: &Particles, j: u32) -> Option<(glam::DVec3, glam::DVec3, glam::DMat3)> {
+        let own = self.particle_cluster[j as usize];
+        let c = if own != NONE {
+            own as usize
+        } else {
+            self.member_cluster[*self.owners.of(j as usize).first()? as usize] as usize
+        };
+        let (mut sw, mut cx, mut c0) = (0.0f64, glam::DVec3::ZERO, glam::DVec3::ZERO);
+        for e in self.entries(c) {
+            let m = self.members[e] as usize;
+            let w = self.weight[e] as f64;
+            sw += w;
+            cx += p.x[m].as_dvec3() * w;
+            c0 += p.reference[m].as_dvec3() * w;
+        }
+        Some((cx / sw, c0 / sw, glam::DMat3::from_quat(self.rotation[c])))
     }
 
     /// True when particle `i` grows a cluster of its own: its material
@@ -434,6 +605,7 @@ impl Solid {
         sc.touched.clear();
         sc.kill.clear();
         for &i in melted {
+            self.leave_frame(i);
             while let Some(&t) = self.incidence.of(i as usize).last() {
                 let tet = std::mem::replace(&mut self.tets[t as usize], DEAD);
                 for &v in &tet {
@@ -450,6 +622,21 @@ impl Solid {
                 change.tets_dissolved += 1;
             }
         }
+        self.rebuild_around(p, solids, &mut sc, &mut change);
+        self.scratch = sc;
+        change
+    }
+
+    /// Rebuild the clusters around a change of the tets: `sc.touched` holds
+    /// the corners of every tet added or dissolved, `sc.kill` the clusters
+    /// whose seed tet dissolved, `sc.seeds` the seeds of new clusters.
+    fn rebuild_around(
+        &mut self,
+        p: &Particles,
+        solids: &[SolidMaterial],
+        sc: &mut Scratch,
+        change: &mut Change,
+    ) {
         dedup(&mut sc.touched);
         sc.regrow.clear();
         for &v in &sc.touched {
@@ -475,11 +662,22 @@ impl Solid {
             self.grow_cluster(p, solids, c as usize);
             sc.changed.extend_from_slice(self.members_of(c as usize));
         }
+        for k in 0..sc.seeds.len() {
+            let seed = sc.seeds[k];
+            self.add_cluster(p, solids, seed);
+            let c = match seed {
+                Seed::Particle(i) => self.particle_cluster[i as usize],
+                Seed::Tet(t) => self.tet_cluster[t as usize],
+            };
+            sc.regrow.push(c);
+            sc.changed.extend_from_slice(self.members_of(c as usize));
+        }
         dedup(&mut sc.changed);
         // Weights m/n_j changed for every cluster holding a member whose
         // count changed: a second ring around the event.
         sc.reweigh.clear();
         sc.reweigh.extend_from_slice(&sc.regrow);
+        sc.reweigh.append(&mut sc.reframed);
         for &j in &sc.changed {
             for &e in self.owners.of(j as usize) {
                 sc.reweigh.push(self.member_cluster[e as usize]);
@@ -497,11 +695,273 @@ impl Solid {
         for &j in &sc.changed {
             self.update_outward(j as usize);
         }
-        change.clusters_removed = sc.kill.len() as u32;
-        change.clusters_regrown = sc.regrow.len() as u32;
-        change.clusters_reweighed = sc.reweigh.len() as u32;
+        change.clusters_removed += sc.kill.len() as u32;
+        change.clusters_regrown += (sc.regrow.len() - sc.seeds.len()) as u32;
+        change.clusters_added += sc.seeds.len() as u32;
+        change.clusters_reweighed += sc.reweigh.len() as u32;
+        sc.seeds.clear();
+    }
+
+    /// Rows and per-particle state for `n` particles (a solid made before
+    /// any particle was solid has none).
+    fn cover(&mut self, n: usize) {
+        self.incidence.grow_to(n);
+        self.owners.grow_to(n);
+        self.particle_cluster.resize(n, NONE);
+        self.outward.resize(n, Vec3::ZERO);
+        self.outward_cluster.resize(n, NONE);
+        self.frame.resize(n, NONE);
+        self.frame_slot.resize(n, NONE);
+    }
+
+    /// Add the positively oriented tet `t` in a free slot; notes its corners
+    /// in `touched`.
+    fn add_tet(&mut self, t: Tet, touched: &mut Vec<u32>) -> u32 {
+        let slot = match self.free_tets.pop() {
+            Some(k) => {
+                self.tets[k as usize] = t;
+                k
+            }
+            None => {
+                self.tets.push(t);
+                self.tet_cluster.push(NONE);
+                (self.tets.len() - 1) as u32
+            }
+        };
+        for &v in &t {
+            self.incidence.push(v as usize, slot);
+            touched.push(v);
+        }
+        self.live_tets += 1;
+        slot
+    }
+
+    /// True when no tet but `t` has the face `f`: the face is on the
+    /// solid's surface.
+    fn on_surface(&self, f: [u32; 3], t: u32) -> bool {
+        !self.incidence.of(f[0] as usize).iter().any(|&u| {
+            u != t && {
+                let q = self.tets[u as usize];
+                q.contains(&f[1]) && q.contains(&f[2])
+            }
+        })
+    }
+
+    /// Join the solid particles in `joining` (in no tet; frozen this step,
+    /// or left without tets) to the solid, one after the other in the
+    /// given order (DESIGN.md §1.5). A particle near solid particles of its
+    /// material (in tets, at most [`CONNECTION`] spacings away, among its
+    /// `neighbours`) gets a tet on each surface face of theirs that it sees
+    /// from outside, best quality first, each above [`QUALITY`] and not
+    /// overlapping those taken before. Its reference position is its
+    /// current one in the rest frame of its nearest partner's cluster,
+    /// `c⁰ + Rᵀ(x − c)`, so that the grown solid's rest shape is its current
+    /// shape. With no solid near but at least three other such particles
+    /// near, they form a new solid together (Delaunay tets; reference =
+    /// current positions). Then the clusters around the new tets are
+    /// rebuilt as for a melt.
+    pub fn attach(
+        &mut self,
+        p: &mut Particles,
+        solids: &[SolidMaterial],
+        joining: &[u32],
+        neighbours: &NeighborLists,
+        spacing: f32,
+    ) -> Change {
+        let mut change = Change::default();
+        if joining.is_empty() {
+            return change;
+        }
+        self.cover(p.len());
+        if self.spacing == 0.0 || self.tets.is_empty() {
+            self.spacing = spacing;
+        }
+        let mut sc = std::mem::take(&mut self.scratch);
+        sc.touched.clear();
+        sc.kill.clear();
+        sc.seeds.clear();
+        sc.reframed.clear();
+        let reach = CONNECTION * spacing;
+        for &i in joining {
+            let iu = i as usize;
+            if !self.incidence.of(iu).is_empty() || p.phase[iu] != Phase::Solid {
+                continue;
+            }
+            let xi = p.x[iu].as_dvec3();
+            let mat = p.material[iu];
+            let near = |j: u32| {
+                let j = j as usize;
+                p.material[j] == mat
+                    && p.phase[j] == Phase::Solid
+                    && (p.x[j] - p.x[iu]).length() <= reach
+            };
+            // Surface faces of the nearby solid, seen from outside.
+            sc.faces.clear();
+            let mut solid_near = false;
+            for &j in neighbours.of(iu) {
+                if !near(j) || self.incidence.of(j as usize).is_empty() {
+                    continue;
+                }
+                solid_near = true;
+                for &t in self.incidence.of(j as usize) {
+                    let tet = self.tets[t as usize];
+                    for k in 0..4 {
+                        if tet[k] == j {
+                            continue;
+                        }
+                        // The face opposite corner k, ordered so that
+                        // orient(face, corner k) > 0.
+                        let f = match k {
+                            0 => [tet[1], tet[3], tet[2]],
+                            1 => [tet[0], tet[2], tet[3]],
+                            2 => [tet[0], tet[3], tet[1]],
+                            _ => [tet[0], tet[1], tet[2]],
+                        };
+                        let mut key = f;
+                        key.sort_unstable();
+                        if sc.faces.iter().any(|(k2, _, _)| *k2 == key) {
+                            continue;
+                        }
+                        if !self.on_surface(f, t) {
+                            continue;
+                        }
+                        let q = [f[0], f[2], f[1], i].map(|v| p.x[v as usize].as_dvec3());
+                        let within = q[..3].iter().all(|c| (*c - xi).length() <= reach as f64);
+                        let quality = tetra::quality(q);
+                        if within && quality >= QUALITY as f64 {
+                            sc.faces.push((key, [f[0], f[2], f[1], i], quality));
+                        }
+                    }
+                }
+            }
+            sc.faces
+                .sort_by(|a, b| b.2.total_cmp(&a.2).then(a.0.cmp(&b.0)));
+            sc.taken.clear();
+            for k in 0..sc.faces.len() {
+                let t = sc.faces[k].1;
+                let q = t.map(|v| p.x[v as usize].as_dvec3());
+                let clear = sc.taken.iter().all(|u| {
+                    let r = u.map(|v| p.x[v as usize].as_dvec3());
+                    !overlaps(&q, &r)
+                }) && self.clear_of_solid(p, &q, &t);
+                if clear {
+                    sc.taken.push(t);
+                }
+            }
+            if !sc.taken.is_empty() {
+                // The reference in the rest frame of the nearest partner's
+                // cluster.
+                let nearest = sc
+                    .taken
+                    .iter()
+                    .flat_map(|t| t[..3].iter().copied())
+                    .min_by(|&a, &b| {
+                        let (da, db) = (
+                            (p.x[a as usize] - p.x[iu]).length_squared(),
+                            (p.x[b as usize] - p.x[iu]).length_squared(),
+                        );
+                        da.total_cmp(&db).then(a.cmp(&b))
+                    })
+                    .unwrap();
+                p.reference[iu] = self.rest_position(p, nearest, p.x[iu]);
+                self.leave_frame(i);
+                let f = self.frame[nearest as usize];
+                self.join_frame(i, f);
+                // A tet that bridges to another piece joins their frames,
+                // the smaller re-expressed in the larger.
+                for k in 0..sc.taken.len() {
+                    for v in sc.taken[k] {
+                        let (fi, fv) = (self.frame[iu], self.frame[v as usize]);
+                        if fv == fi || fv == NONE {
+                            continue;
+                        }
+                        let (ni, nv) = (
+                            self.frame_members[fi as usize].len(),
+                            self.frame_members[fv as usize].len(),
+                        );
+                        if nv >= ni {
+                            self.merge_frames(p, fv, fi, v, nearest, &mut sc.reframed);
+                        } else {
+                            self.merge_frames(p, fi, fv, nearest, v, &mut sc.reframed);
+                        }
+                    }
+                }
+                for k in 0..sc.taken.len() {
+                    let t = sc.taken[k];
+                    let slot = self.add_tet(t, &mut sc.touched);
+                    change.tets_added += 1;
+                    if solids[mat as usize].cluster_kind == ClusterKind::Tet {
+                        sc.seeds.push(Seed::Tet(slot));
+                    }
+                }
+                if solids[mat as usize].cluster_kind == ClusterKind::Particle {
+                    sc.seeds.push(Seed::Particle(i));
+                }
+            } else if !solid_near {
+                // A new solid of the tetless solid particles around.
+                sc.group.clear();
+                sc.group.push(i);
+                sc.group.extend(
+                    neighbours
+                        .of(iu)
+                        .iter()
+                        .copied()
+                        .filter(|&j| near(j) && self.incidence.of(j as usize).is_empty()),
+                );
+                if sc.group.len() < 4 {
+                    continue;
+                }
+                dedup(&mut sc.group);
+                let points: Vec<Vec3> = sc.group.iter().map(|&j| p.x[j as usize]).collect();
+                let tets = tetra::delaunay_tetrahedra(&points, reach, QUALITY);
+                for t in tets {
+                    let t = t.map(|k| sc.group[k as usize]);
+                    let slot = self.add_tet(t, &mut sc.touched);
+                    change.tets_added += 1;
+                    if solids[mat as usize].cluster_kind == ClusterKind::Tet {
+                        sc.seeds.push(Seed::Tet(slot));
+                    }
+                }
+                let f = self.new_frame();
+                for k in 0..sc.group.len() {
+                    let j = sc.group[k];
+                    if !self.incidence.of(j as usize).is_empty() {
+                        p.reference[j as usize] = p.x[j as usize];
+                        self.leave_frame(j);
+                        self.join_frame(j, f);
+                        if solids[mat as usize].cluster_kind == ClusterKind::Particle {
+                            sc.seeds.push(Seed::Particle(j));
+                        }
+                    }
+                }
+            }
+        }
+        if !sc.touched.is_empty() {
+            self.rebuild_around(p, solids, &mut sc, &mut change);
+        }
         self.scratch = sc;
         change
+    }
+
+    /// Where the current position `x` lies in the rest frame of the cluster
+    /// of particle `j`: `c⁰ + Rᵀ(x − c)` ([`Solid::pose`]).
+    fn rest_position(&self, p: &Particles, j: u32, x: Vec3) -> Vec3 {
+        match self.pose(p, j) {
+            Some((c, c0, r)) => (c0 + r.transpose() * (x.as_dvec3() - c)).as_vec3(),
+            None => x,
+        }
+    }
+
+    /// True when the centroid of the new tet `q` (corners `t`) is inside no
+    /// tet around its first three corners.
+    fn clear_of_solid(&self, p: &Particles, q: &[glam::DVec3; 4], t: &Tet) -> bool {
+        let centre = (q[0] + q[1] + q[2] + q[3]) * 0.25;
+        t[..3].iter().all(|&v| {
+            self.incidence.of(v as usize).iter().all(|&u| {
+                let r = self.tets[u as usize].map(|w| p.x[w as usize].as_dvec3());
+                !inside(&r, centre)
+            })
+        })
     }
 
     /// The current outward surface direction of particle `i` (zero inside).
@@ -557,12 +1017,19 @@ impl Solid {
                 *i = new_slot[*i as usize];
             }
         }
+        for list in &mut self.frame_members {
+            for j in list.iter_mut() {
+                *j = new_slot[*j as usize];
+            }
+        }
         let mut rows = std::mem::take(&mut self.scratch.rows);
         rows.permute_from(&self.incidence, order, |t| t);
         std::mem::swap(&mut self.incidence, &mut rows);
         let mut scratch = std::mem::take(&mut self.scratch.grown);
         permute_into(&mut self.particle_cluster, order, &mut scratch);
         permute_into(&mut self.outward_cluster, order, &mut scratch);
+        permute_into(&mut self.frame, order, &mut scratch);
+        permute_into(&mut self.frame_slot, order, &mut scratch);
         self.scratch.grown = scratch;
         permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
         self.scratch.u32s = new_slot;
@@ -776,12 +1243,12 @@ mod tests {
         v
     }
 
-    /// A random melt sequence on a solid, applied event batch by event
-    /// batch, leaves the tets, clusters, weights and rest shapes that a
-    /// solid built from scratch from the surviving tets has; no tet or
-    /// cluster holds a melted particle; surviving clusters keep their state.
+    /// A random sequence of melt and freeze events on a solid, applied
+    /// batch by batch, leaves the tets, clusters, weights and rest shapes
+    /// that a solid built from scratch from its tets has; no tet or cluster
+    /// holds a melted particle; surviving clusters keep their state.
     #[test]
-    fn local_melting_equals_a_rebuild_from_scratch() {
+    fn local_melting_and_freezing_equal_a_rebuild_from_scratch() {
         for (kind, depth, min, max) in [
             (ClusterKind::Particle, 1, 1, 64),
             (ClusterKind::Particle, 3, 20, 60),
@@ -797,6 +1264,7 @@ mod tests {
             let solids = [material];
             let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
             let mut melted = vec![false; p.len()];
+            let mut froze = 0;
             let mut state = 12345u64;
             let mut rand = |n: usize| {
                 state = state
@@ -805,18 +1273,18 @@ mod tests {
                 ((state >> 33) as usize) % n
             };
             for batch in 0..25 {
-                // Mark every live cluster's rotation with its seed, to see
-                // that survivors keep theirs.
+                // Mark every live cluster's plastic state with its seed, to
+                // see that survivors keep theirs.
                 let mark = |s: &Solid, p: &Particles, c: usize| {
                     let k = match s.seed[c].unwrap() {
                         Seed::Particle(i) => p.id[i as usize] as f64,
                         Seed::Tet(t) => 1000.0 + t as f64,
                     };
-                    DQuat::from_rotation_y(1e-3 * k)
+                    Mat3::from_diagonal(Vec3::splat(1.0 + 1e-4 * k as f32))
                 };
                 for c in 0..solid.seed.len() {
                     if solid.seed[c].is_some() {
-                        solid.rotation[c] = mark(&solid, &p, c);
+                        solid.plastic[c] = mark(&solid, &p, c);
                     }
                 }
                 if batch % 8 == 7 {
@@ -831,12 +1299,32 @@ mod tests {
                 let events: Vec<u32> = (0..1 + batch % 3).map(|_| rand(p.len()) as u32).collect();
                 for &i in &events {
                     melted[i as usize] = true;
+                    p.phase[i as usize] = Phase::Liquid;
                 }
                 solid.remove(&p, &solids, &events);
+                if batch % 3 == 2 {
+                    // Some of the melted freeze again and join.
+                    for (gone, phase) in melted.iter_mut().zip(p.phase.iter_mut()) {
+                        if *gone && rand(2) == 0 {
+                            *gone = false;
+                            *phase = Phase::Solid;
+                        }
+                    }
+                    let joining: Vec<u32> = (0..p.len() as u32)
+                        .filter(|&i| !melted[i as usize] && solid.tets_of(i as usize).is_empty())
+                        .collect();
+                    let mut grid =
+                        crate::neighbors::Grid::new(Vec3::splat(-3.0), Vec3::splat(10.0), 2.0);
+                    grid.rebuild(&p.x);
+                    let mut lists = crate::neighbors::NeighborLists::default();
+                    lists.build(&p.x, &grid, &p.x, 2.0, true);
+                    let change = solid.attach(&mut p, &solids, &joining, &lists, 1.0);
+                    froze += change.tets_added;
+                }
                 for c in 0..solid.seed.len() {
-                    if solid.seed[c].is_some() && solid.rotation[c] != DQuat::IDENTITY {
+                    if solid.seed[c].is_some() && solid.plastic[c] != Mat3::IDENTITY {
                         assert_eq!(
-                            solid.rotation[c],
+                            solid.plastic[c],
                             mark(&solid, &p, c),
                             "a cluster changed seed"
                         );
@@ -862,6 +1350,7 @@ mod tests {
                 }
             }
             assert!(solid.cluster_count() > 0, "the test melted everything");
+            assert!(froze > 20, "{kind:?}: only {froze} tets made by freezing");
         }
     }
 

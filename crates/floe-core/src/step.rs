@@ -42,7 +42,7 @@ pub struct Workspace {
     pub contact: contact::Scratch,
     /// Coupled mode: the solid's free pieces of this step.
     pub pieces: sph::pieces::Pieces,
-    /// The particles that melted this step (stage 4).
+    /// Stage 4's list of particles (melted, then joining).
     pub melted: Vec<u32>,
     morton_keys: Vec<(u64, u32)>,
     order: Vec<u32>,
@@ -144,13 +144,11 @@ pub fn step(
         &mut ws.heat,
         &mut ws.sph.partials,
     );
-    // 4. Topology: melted particles leave the solid, each particle gets
-    // its blend weight β.
-    let mut topology_change = crate::solid::Change::default();
-    if !solid.is_empty() {
-        topology_change = topology::apply_events(p, params, solid, &ws.heat.events, &mut ws.melted);
-        topology::update_blend(p, params, solid);
-    }
+    // 4. Topology: melted particles leave the solid, frozen ones join it,
+    // each particle gets its blend weight β.
+    let topology_change =
+        topology::apply_events(p, params, solid, &ws.heat.events, &ws.fluid, &mut ws.melted);
+    topology::update_blend(p, params, solid);
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {

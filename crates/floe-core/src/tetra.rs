@@ -22,6 +22,26 @@ use std::collections::HashMap;
 /// A tetrahedron: four particle indices, positively oriented.
 pub type Tet = [u32; 4];
 
+/// Tets made after the lattice (point clouds, freezing) join particles at
+/// most this many spacings apart (lattice neighbours are 1, √2 and √3
+/// apart).
+pub const CONNECTION: f32 = 1.8;
+/// Their quality floor, [`quality`] (the lattice's tets have 0.27).
+pub const QUALITY: f32 = 0.1;
+
+/// Quality `6√2 V / e_max³` of the tet `q` (1 for a regular tet, 0 flat,
+/// negative when inverted).
+pub fn quality(q: [glam::DVec3; 4]) -> f64 {
+    let mut e2: f64 = 0.0;
+    for a in 0..4 {
+        for b in a + 1..4 {
+            e2 = e2.max((q[a] - q[b]).length_squared());
+        }
+    }
+    let vol = orient(q[0], q[1], q[2], q[3]) / 6.0;
+    6.0 * 2f64.sqrt() * vol / e2.powf(1.5)
+}
+
 /// The six tetrahedra of the cubes whose corners are all in `points`, where
 /// `points[i]` is the integer lattice coordinate of particle `i`. Cubes are
 /// visited in lattice order, so the result is deterministic.
@@ -153,8 +173,7 @@ pub fn delaunay_tetrahedra(points: &[Vec3], connection: f32, quality: f32) -> Ve
                     e2 = e2.max((q[a] - q[b]).length_squared());
                 }
             }
-            let vol = orient(q[0], q[1], q[2], q[3]) / 6.0;
-            e2 <= max_edge2 && 6.0 * 2f64.sqrt() * vol / e2.powf(1.5) >= quality as f64
+            e2 <= max_edge2 && self::quality(q) >= quality as f64
         })
         .collect();
     out.sort_unstable();
@@ -164,7 +183,7 @@ pub fn delaunay_tetrahedra(points: &[Vec3], connection: f32, quality: f32) -> Ve
 const NONE: u32 = u32::MAX;
 
 /// `(b − a) · ((c − a) × (d − a))`: six times the signed volume.
-fn orient(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3, d: glam::DVec3) -> f64 {
+pub fn orient(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3, d: glam::DVec3) -> f64 {
     (b - a).dot((c - a).cross(d - a))
 }
 

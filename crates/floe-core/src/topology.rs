@@ -9,9 +9,13 @@
 //! pin. A neighbour left with no tet has nothing to match its shape to and
 //! moves as liquid does until it melts too.
 //!
-//! **Freezing** changes the phase only, for now: the frozen particle has no
-//! tet and moves with the liquid (its attachment to the solid is the next
-//! step).
+//! **Freezing.** A solid particle in no tet (frozen this step, or left
+//! without tets by a melt) is joined to the solid near it by new tets on
+//! the surface faces it sees ([`Solid::attach`]), its reference position
+//! taken in the rest frame of its nearest partner's cluster, so the grown
+//! solid's rest shape is its current shape; with no solid near but three
+//! or more such particles, they form a new solid. Otherwise it moves with
+//! the liquid and is offered again next step.
 //!
 //! A step the frame loop takes again shorter (its density solve failed)
 //! keeps the solid's changes of the rejected attempt: a particle that then
@@ -29,31 +33,48 @@
 //! solid. Writes: the solid, pinned, β.
 
 use crate::enthalpy::PhaseChange;
+use crate::neighbors::NeighborLists;
 use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
 use crate::solid::{Change, Solid};
 use rayon::prelude::*;
 
 /// Apply the melt events of `events` (particle, change) to the solid and
-/// release the melted particles' pins; `melted` is scratch.
+/// release the melted particles' pins, then join every solid particle in
+/// no tet (frozen this step, or left without tets) to the solid where it
+/// can be; `neighbours` are this step's neighbour lists, `list` scratch.
 pub fn apply_events(
     p: &mut Particles,
     params: &Params,
     solid: &mut Solid,
     events: &[(u32, PhaseChange)],
-    melted: &mut Vec<u32>,
+    neighbours: &NeighborLists,
+    list: &mut Vec<u32>,
 ) -> Change {
-    melted.clear();
-    melted.extend(
+    list.clear();
+    list.extend(
         events
             .iter()
             .filter(|e| e.1 == PhaseChange::Melt)
             .map(|e| e.0),
     );
-    for &i in melted.iter() {
+    for &i in list.iter() {
         p.pinned[i as usize] = false;
     }
-    solid.remove(p, &params.solids, melted)
+    let mut change = solid.remove(p, &params.solids, list);
+    list.clear();
+    list.extend(
+        (0..p.len() as u32).filter(|&i| {
+            p.phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()
+        }),
+    );
+    let joined = solid.attach(p, &params.solids, list, neighbours, params.spacing());
+    change.tets_added = joined.tets_added;
+    change.clusters_added += joined.clusters_added;
+    change.clusters_removed += joined.clusters_removed;
+    change.clusters_regrown += joined.clusters_regrown;
+    change.clusters_reweighed += joined.clusters_reweighed;
+    change
 }
 
 /// Set every particle's β from its state.

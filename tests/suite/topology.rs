@@ -1,7 +1,8 @@
-//! Melting changes the solid (issue 9): the paper's experiment 1, an ice
-//! cube melting in warm air (`scenes/melting_cube.toml`, run as shipped).
+//! Melting and freezing change the solid (issue 9): the paper's experiment
+//! 1, an ice cube melting in warm air (`scenes/melting_cube.toml`, run as
+//! shipped), and water freezing onto a spinning cold cube.
 
-use super::with_threads;
+use super::{simulation, with_threads};
 use floe::scene::{self, Source};
 use floe_core::particles::Phase;
 use floe_core::shape_matching::extract_rotation;
@@ -122,6 +123,109 @@ fn the_melting_cube_melts_from_its_top_edges_and_keeps_its_shape() {
             "melting deformed the rest of the cube: {:.4} d (rms) off its rigid fit, {:.4} d before",
             during / d as f64,
             before / d as f64
+        );
+    })
+}
+
+#[test]
+fn water_freezes_onto_a_spinning_cold_cube_in_its_rest_frame() {
+    // An 8³ ice cube at −40 °C with a layer of 0.1 °C water two particles
+    // thick on its top, spinning together at 2 rad/s about the vertical in
+    // zero gravity, in −40 °C air. By the time the water has frozen the
+    // cube has turned by about a radian, so a frozen particle whose
+    // reference were its current position (not in the cube's rest frame)
+    // would pull the grown solid out of shape as it spins on.
+    let text = r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+[thermal]
+time_scale = 2000.0
+[air]
+temperature = -40.0
+heat_transfer = 100.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.4, 0.4]
+[[solid]]
+material = "water"
+box = { min = [0.16, 0.16, 0.16], max = [0.24, 0.24, 0.24] }
+temperature = -40.0
+[[liquid]]
+box = { min = [0.16, 0.24, 0.16], max = [0.24, 0.26, 0.24] }
+temperature = 0.1
+"#;
+    with_threads(2, || {
+        let mut sim = simulation(text);
+        let n = sim.particles.len();
+        let cube = (0..n)
+            .filter(|&i| sim.particles.phase[i] == Phase::Solid)
+            .count();
+        assert_eq!((n, cube), (640, 512));
+        let w = Vec3::new(0.0, 2.0, 0.0);
+        let centre = Vec3::splat(0.2);
+        for i in 0..n {
+            let x = sim.particles.x[i];
+            sim.particles.v[i] = w.cross(x - centre);
+        }
+        let frame = 1.0 / 30.0;
+        let mut t = 0.0;
+        while sim.particles.phase.contains(&Phase::Liquid) && t < 3.0 {
+            sim.advance(frame).unwrap();
+            t += frame;
+        }
+        let p = &sim.particles;
+        let frozen = (0..n).filter(|&i| p.phase[i] == Phase::Solid).count() - cube;
+        let in_tets = (0..n)
+            .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+            .count();
+        let stats = sim.solid_stats();
+        let turned = 2.0 * t;
+        // Spin on for a second.
+        let before = rigid_fit(&sim);
+        for _ in 0..30 {
+            sim.advance(frame).unwrap();
+        }
+        let after = rigid_fit(&sim);
+        // Frozen particles that are not in a tet flew off before they froze:
+        // none is within the connection length of the solid.
+        let p = &sim.particles;
+        let reach = floe_core::tetra::CONNECTION * 0.01;
+        let loose_near = (0..n)
+            .filter(|&i| p.phase[i] == Phase::Solid && sim.solid.tets_of(i).is_empty())
+            .filter(|&i| {
+                (0..n).any(|j| {
+                    !sim.solid.tets_of(j).is_empty() && (p.x[j] - p.x[i]).length() <= reach
+                })
+            })
+            .count();
+        let size = 0.08f64;
+        eprintln!(
+            "{frozen} of 128 froze by {t:.2} s (turned {turned:.2} rad), {} of them in tets, {} piece(s); off the rigid fit (rms) {:.4} of the size, {:.4} a second later",
+            in_tets - cube,
+            stats.pieces,
+            before / size,
+            after / size
+        );
+        assert!(frozen >= 100, "only {frozen} of 128 water particles froze");
+        assert!(
+            in_tets - cube >= 100,
+            "only {} frozen particles joined the cube",
+            in_tets - cube
+        );
+        assert_eq!(
+            loose_near, 0,
+            "a frozen particle next to the solid is in no tet"
+        );
+        assert_eq!(
+            stats.pieces, 1,
+            "the frozen water is not joined to the cube"
+        );
+        assert!(turned > 0.5, "the cube turned only {turned:.2} rad");
+        assert!(
+            after <= 0.05 * size,
+            "the grown solid is {:.3} of its size off its rigid fit",
+            after / size
         );
     })
 }
