@@ -164,6 +164,8 @@ struct Writer<'a> {
     ply: bool,
     series: Vec<(f64, String)>,
     stats: String,
+    /// Each particle's piece of the solid, for the frame being written.
+    piece: Vec<i32>,
 }
 
 impl Writer<'_> {
@@ -175,10 +177,11 @@ impl Writer<'_> {
         stats: FrameStats,
     ) -> Result<(), Error> {
         let p = &sim.particles;
+        sim.solid.piece_labels(p.len(), &mut self.piece);
         if self.vtu {
             let rel = format!("frames/frame_{frame:05}.vtu");
             let path = self.out.join(&rel);
-            io::vtu::write_frame(&path, p).map_err(|e| io_error("frame", &path, e))?;
+            io::vtu::write_frame(&path, p, &self.piece).map_err(|e| io_error("frame", &path, e))?;
             self.series.push((time, rel));
             let pvd = self.out.join("frames.pvd");
             io::vtu::write_pvd(&pvd, &self.series)
@@ -186,7 +189,7 @@ impl Writer<'_> {
         }
         if self.ply {
             let path = self.out.join(format!("frames/frame_{frame:05}.ply"));
-            io::ply::write_frame(&path, p).map_err(|e| io_error("frame", &path, e))?;
+            io::ply::write_frame(&path, p, &self.piece).map_err(|e| io_error("frame", &path, e))?;
         }
         self.stats.push_str(&stats.to_line());
         self.stats.push('\n');
@@ -211,6 +214,7 @@ fn frame_loop(
         ply: formats.iter().any(|f| f == "ply"),
         series: Vec::new(),
         stats: String::new(),
+        piece: Vec::new(),
     };
     let progress = Progress::new(frames, quiet);
     let start = Instant::now();

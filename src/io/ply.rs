@@ -4,7 +4,8 @@
 //! (float, m/s), `density` (float, kg/m³), `pressure` (float, Pa),
 //! `temperature` (double, °C), `latent_fraction` (double, 0–1), `phase`
 //! (uchar: 0 liquid, 1 solid), `id` (uint), `beta` (float: the blend
-//! weight, 0 moves as solid, 1 as liquid).
+//! weight, 0 moves as solid, 1 as liquid), `piece` (int: the particle's
+//! piece of the solid, −1 for none).
 //! Blender imports the positions; Houdini keeps every property as an attribute.
 
 use super::write_atomic;
@@ -12,13 +13,15 @@ use floe_core::Particles;
 use std::io::{self, Write};
 use std::path::Path;
 
-/// Write one frame.
-pub fn write_frame(path: &Path, p: &Particles) -> io::Result<()> {
-    write_atomic(path, |w| write_frame_to(w, p))
+/// Write one frame; `piece` is each particle's piece of the solid (−1:
+/// none, [`floe_core::solid::Solid::piece_labels`]).
+pub fn write_frame(path: &Path, p: &Particles, piece: &[i32]) -> io::Result<()> {
+    write_atomic(path, |w| write_frame_to(w, p, piece))
 }
 
 /// Write one frame to any writer.
-pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
+pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Result<()> {
+    assert_eq!(piece.len(), p.len(), "one piece label per particle");
     writeln!(w, "ply")?;
     writeln!(w, "format binary_little_endian 1.0")?;
     writeln!(w, "comment floe particles; units m, m/s, kg/m^3, Pa, degC")?;
@@ -40,9 +43,10 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
     writeln!(w, "property uchar phase")?;
     writeln!(w, "property uint id")?;
     writeln!(w, "property float beta")?;
+    writeln!(w, "property int piece")?;
     writeln!(w, "end_header")?;
-    let mut row = Vec::with_capacity(49);
-    for i in 0..p.len() {
+    let mut row = Vec::with_capacity(53);
+    for (i, &piece) in piece.iter().enumerate() {
         row.clear();
         for v in p.x[i]
             .to_array()
@@ -57,6 +61,7 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
         row.push(p.phase[i] as u8);
         row.extend_from_slice(&p.id[i].to_le_bytes());
         row.extend_from_slice(&p.beta[i].to_le_bytes());
+        row.extend_from_slice(&piece.to_le_bytes());
         w.write_all(&row)?;
     }
     Ok(())

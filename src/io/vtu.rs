@@ -7,16 +7,18 @@
 //! Point data: `id` (UInt32), `velocity` (Float32 × 3, m/s), `density`
 //! (kg/m³), `pressure` (Pa), `temperature` (Float64, °C), `latent_fraction`
 //! (Float64, 0–1), `phase` (UInt8: 0 liquid, 1 solid), `beta` (Float32:
-//! the blend weight, 0 moves as solid, 1 as liquid).
+//! the blend weight, 0 moves as solid, 1 as liquid), `piece` (Int32: the
+//! particle's piece of the solid, −1 for none).
 
 use super::{base64, write_atomic};
 use floe_core::Particles;
 use std::io::{self, Write};
 use std::path::Path;
 
-/// Write one frame.
-pub fn write_frame(path: &Path, p: &Particles) -> io::Result<()> {
-    write_atomic(path, |w| write_frame_to(w, p))
+/// Write one frame; `piece` is each particle's piece of the solid (−1:
+/// none, [`floe_core::solid::Solid::piece_labels`]).
+pub fn write_frame(path: &Path, p: &Particles, piece: &[i32]) -> io::Result<()> {
+    write_atomic(path, |w| write_frame_to(w, p, piece))
 }
 
 fn array(
@@ -47,7 +49,7 @@ fn bytes_of<T: Copy, const N: usize>(
 }
 
 /// Write one frame to any writer.
-pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
+pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Result<()> {
     let n = p.len();
     writeln!(w, r#"<?xml version="1.0"?>"#)?;
     writeln!(
@@ -102,6 +104,8 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles) -> io::Result<()> {
     )?;
     let beta = bytes_of(p.beta.iter().copied(), f32::to_le_bytes);
     array(w, "Float32", "beta", 1, &beta)?;
+    let piece = bytes_of(piece.iter().copied(), i32::to_le_bytes);
+    array(w, "Int32", "piece", 1, &piece)?;
     writeln!(w, "      </PointData>")?;
     writeln!(w, "      <Points>")?;
     array(w, "Float32", "Points", 3, &vec3(&p.x))?;

@@ -42,8 +42,10 @@ fn run(scene: &str, threads: usize) -> (Vec<u8>, Vec<u8>) {
             sim.advance(1.0 / 30.0).unwrap();
         }
         let (mut vtu, mut ply) = (Vec::new(), Vec::new());
-        floe::io::vtu::write_frame_to(&mut vtu, &sim.particles).unwrap();
-        floe::io::ply::write_frame_to(&mut ply, &sim.particles).unwrap();
+        let mut piece = Vec::new();
+        sim.solid.piece_labels(sim.particles.len(), &mut piece);
+        floe::io::vtu::write_frame_to(&mut vtu, &sim.particles, &piece).unwrap();
+        floe::io::ply::write_frame_to(&mut ply, &sim.particles, &piece).unwrap();
         (vtu, ply)
     })
 }

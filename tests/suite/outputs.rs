@@ -108,6 +108,10 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
         .chunks(8)
         .all(|c| f64::from_le_bytes(c.try_into().unwrap()) == 35.0));
     assert!(vtu_array(&text, "phase").iter().all(|&p| p == 0));
+    // Liquid only: no particle is in a piece of the solid.
+    assert!(vtu_array(&text, "piece")
+        .chunks(4)
+        .all(|c| i32::from_le_bytes(c.try_into().unwrap()) == -1));
     let vel = vtu_array(&text, "velocity");
     assert_eq!(f32::from_le_bytes(vel[0..4].try_into().unwrap()), 0.5);
 
@@ -121,7 +125,7 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
     let header_end = ply.windows(10).position(|w| w == b"end_header").unwrap() + 11;
     let header = String::from_utf8_lossy(&ply[..header_end]);
     assert!(header.contains(&format!("element vertex {n}")));
-    assert_eq!(ply.len() - header_end, n * (8 * 4 + 8 + 8 + 1 + 4 + 4));
+    assert_eq!(ply.len() - header_end, n * (8 * 4 + 8 + 8 + 1 + 4 + 4 + 4));
 
     // stats.jsonl: one object per frame with every documented key.
     let stats = std::fs::read_to_string(out.join("stats.jsonl")).unwrap();

@@ -229,3 +229,56 @@ temperature = 0.1
         );
     })
 }
+
+#[test]
+fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
+    // scenes/bar_cut_by_heat.toml as shipped: a 24 × 4 × 4 ice bar across a
+    // blade held at 90 °C.
+    with_threads(2, || {
+        let mut sim = shipped("bar_cut_by_heat.toml");
+        let n = sim.particles.len();
+        assert_eq!(n, 384);
+        let frame = 1.0 / 30.0;
+        let mut t = 0.0;
+        let mut cut_at = None;
+        while t < 4.0 {
+            sim.advance(frame).unwrap();
+            t += frame;
+            if cut_at.is_none() && sim.solid_stats().pieces >= 2 {
+                cut_at = Some(t);
+            }
+            if cut_at.is_some_and(|c| t > c + 1.0) {
+                break;
+            }
+        }
+        let cut_at = cut_at.expect("the bar was not cut in 4 s");
+        let mut piece = Vec::new();
+        sim.solid.piece_labels(n, &mut piece);
+        let mut sizes = std::collections::BTreeMap::new();
+        for &l in piece.iter().filter(|&&l| l >= 0) {
+            *sizes.entry(l).or_insert(0usize) += 1;
+        }
+        let mut big: Vec<usize> = sizes.values().copied().filter(|&s| s >= n / 10).collect();
+        big.sort();
+        let melted = sim
+            .particles
+            .phase
+            .iter()
+            .filter(|&&ph| ph == Phase::Liquid)
+            .count();
+        eprintln!("cut at {cut_at:.2} s; pieces {sizes:?}; {melted} of {n} melted");
+        assert_eq!(big.len(), 2, "pieces of at least 10% of the bar: {sizes:?}");
+        for (seed, members) in sim.solid.clusters() {
+            let first = piece[members[0] as usize];
+            assert!(
+                members.iter().all(|&j| piece[j as usize] == first),
+                "the cluster of {seed:?} spans two pieces"
+            );
+        }
+        assert_eq!(
+            sim.solid_stats().pieces,
+            sizes.len(),
+            "pieces and frames disagree"
+        );
+    })
+}

@@ -121,6 +121,18 @@ struct Scratch {
     faces: Vec<([u32; 3], Tet, f64)>,
     taken: Vec<Tet>,
     group: Vec<u32>,
+    split: SplitScratch,
+}
+
+/// The searches of [`Solid::split_off`].
+#[derive(Clone, Debug, Default)]
+struct SplitScratch {
+    /// Per particle: the search that reached it ([`NONE`]: none).
+    region: Vec<u32>,
+    parent: Vec<u32>,
+    visited: Vec<Vec<u32>>,
+    stack: Vec<Vec<u32>>,
+    closed: Vec<u32>,
 }
 
 /// What one change of the solid touched, for the stats and the tests.
@@ -134,6 +146,8 @@ pub struct Change {
     /// Clusters whose weights and rest shape were recomputed (the regrown
     /// ones and those sharing a member whose cluster count changed).
     pub clusters_reweighed: u32,
+    /// Pieces a melt cut off the solid they were part of.
+    pub pieces_split: u32,
 }
 
 /// True when `x` is strictly inside the tet `r` (either orientation).
@@ -622,9 +636,145 @@ impl Solid {
                 change.tets_dissolved += 1;
             }
         }
+        // The corners left with tets: if they no longer hang together, the
+        // pieces that fell off get frames of their own.
+        sc.group.clear();
+        sc.group.extend(
+            sc.touched
+                .iter()
+                .copied()
+                .filter(|&v| !self.incidence.of(v as usize).is_empty()),
+        );
+        dedup(&mut sc.group);
         self.rebuild_around(p, solids, &mut sc, &mut change);
+        // One search per piece (frame) the melts reached.
+        let frame = &self.frame;
+        sc.group.sort_by_key(|&v| (frame[v as usize], v));
+        let mut at = 0;
+        while at < sc.group.len() {
+            let f = self.frame[sc.group[at] as usize];
+            let end = at
+                + sc.group[at..]
+                    .iter()
+                    .take_while(|&&v| self.frame[v as usize] == f)
+                    .count();
+            change.pieces_split += self.split_off(&sc.group[at..end], &mut sc.split);
+            at = end;
+        }
         self.scratch = sc;
         change
+    }
+
+    /// Give every piece that the corners `sources` (particles in tets) no
+    /// longer join to the rest a frame of its own (its references stay as
+    /// they are; only a later join fits a new relation). A search grows
+    /// from every source at once, one particle each in turn, merging where
+    /// two meet; a search that runs out before meeting the last one still
+    /// growing has found a piece that fell off. So the work is bounded by
+    /// the pieces that fell off (times the number of sources), never by
+    /// the piece that stays. Returns how many fell off.
+    fn split_off(&mut self, sources: &[u32], sp: &mut SplitScratch) -> u32 {
+        if sources.len() < 2 {
+            return 0;
+        }
+        let n = self.incidence.len();
+        if sp.region.len() < n {
+            sp.region.resize(n, NONE);
+        }
+        let k = sources.len();
+        sp.parent.clear();
+        sp.parent.extend(0..k as u32);
+        while sp.visited.len() < k {
+            sp.visited.push(Vec::new());
+            sp.stack.push(Vec::new());
+        }
+        // The sources are distinct (sorted, deduplicated).
+        for (r, &v) in sources.iter().enumerate() {
+            sp.visited[r].clear();
+            sp.stack[r].clear();
+            sp.region[v as usize] = r as u32;
+            sp.visited[r].push(v);
+            sp.stack[r].push(v);
+        }
+        let find = |parent: &mut Vec<u32>, mut r: u32| {
+            while parent[r as usize] != r {
+                let up = parent[parent[r as usize] as usize];
+                parent[r as usize] = up;
+                r = up;
+            }
+            r
+        };
+        let mut growing = (0..k).filter(|&r| sp.parent[r] == r as u32).count();
+        let mut fell_off = 0;
+        let mut closed = Vec::new();
+        std::mem::swap(&mut closed, &mut sp.closed);
+        closed.clear();
+        'search: while growing > 1 {
+            for r in 0..k as u32 {
+                if growing <= 1 {
+                    break 'search;
+                }
+                if sp.parent[r as usize] != r || closed.contains(&r) {
+                    continue;
+                }
+                let Some(v) = sp.stack[r as usize].pop() else {
+                    // Ran out: a piece of its own.
+                    closed.push(r);
+                    growing -= 1;
+                    continue;
+                };
+                for &t in self.incidence.of(v as usize) {
+                    for u in self.tets[t as usize] {
+                        let m = sp.region[u as usize];
+                        if m == NONE {
+                            sp.region[u as usize] = r;
+                            sp.visited[r as usize].push(u);
+                            sp.stack[r as usize].push(u);
+                            continue;
+                        }
+                        let other = find(&mut sp.parent, m);
+                        if other != r {
+                            // Two searches met: one piece so far.
+                            let (keep, gone) = if sp.visited[r as usize].len()
+                                >= sp.visited[other as usize].len()
+                            {
+                                (r, other)
+                            } else {
+                                (other, r)
+                            };
+                            sp.parent[gone as usize] = keep;
+                            let mut moved = std::mem::take(&mut sp.visited[gone as usize]);
+                            sp.visited[keep as usize].append(&mut moved);
+                            sp.visited[gone as usize] = moved;
+                            let mut moved = std::mem::take(&mut sp.stack[gone as usize]);
+                            sp.stack[keep as usize].append(&mut moved);
+                            sp.stack[gone as usize] = moved;
+                            growing -= 1;
+                            if gone == r {
+                                continue 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for &r in &closed {
+            let f = self.new_frame();
+            for k2 in 0..sp.visited[r as usize].len() {
+                let v = sp.visited[r as usize][k2];
+                self.leave_frame(v);
+                self.join_frame(v, f);
+            }
+            fell_off += 1;
+        }
+        // Clear the marks of everything visited.
+        for r in 0..k {
+            for &v in &sp.visited[r] {
+                sp.region[v as usize] = NONE;
+            }
+        }
+        sp.closed = closed;
+        fell_off
     }
 
     /// Rebuild the clusters around a change of the tets: `sc.touched` holds
@@ -964,6 +1114,17 @@ impl Solid {
         })
     }
 
+    /// Each particle's piece of the solid (the frame it belongs to) into
+    /// `out`, −1 for a particle in no tet. Labels are small integers,
+    /// stable while the piece exists (a freed one is reused).
+    pub fn piece_labels(&self, particles: usize, out: &mut Vec<i32>) {
+        out.clear();
+        out.extend((0..particles).map(|i| match self.frame.get(i) {
+            Some(&f) if f != NONE && !self.tets_of(i).is_empty() => f as i32,
+            _ => -1,
+        }));
+    }
+
     /// The current outward surface direction of particle `i` (zero inside).
     pub fn surface_normal(&self, i: usize) -> Vec3 {
         let n = self.outward[i];
@@ -1264,7 +1425,7 @@ mod tests {
             let solids = [material];
             let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
             let mut melted = vec![false; p.len()];
-            let mut froze = 0;
+            let (mut froze, mut split) = (0, 0);
             let mut state = 12345u64;
             let mut rand = |n: usize| {
                 state = state
@@ -1296,12 +1457,19 @@ mod tests {
                     solid.remap(&order);
                     melted = order.iter().map(|&o| melted[o as usize]).collect();
                 }
-                let events: Vec<u32> = (0..1 + batch % 3).map(|_| rand(p.len()) as u32).collect();
+                let mut events: Vec<u32> =
+                    (0..1 + batch % 3).map(|_| rand(p.len()) as u32).collect();
+                if batch == 12 {
+                    // Melt through: the plane x = 3 cuts the block in two.
+                    events = (0..p.len() as u32)
+                        .filter(|&i| p.reference[i as usize].x == 3.0)
+                        .collect();
+                }
                 for &i in &events {
                     melted[i as usize] = true;
                     p.phase[i as usize] = Phase::Liquid;
                 }
-                solid.remove(&p, &solids, &events);
+                split += solid.remove(&p, &solids, &events).pieces_split;
                 if batch % 3 == 2 {
                     // Some of the melted freeze again and join.
                     for (gone, phase) in melted.iter_mut().zip(p.phase.iter_mut()) {
@@ -1330,6 +1498,28 @@ mod tests {
                         );
                     }
                 }
+                // The frames are the connected pieces.
+                let mut parent = Vec::new();
+                solid.union(p.len(), |_| true, &mut parent);
+                let in_tets: Vec<usize> = (0..p.len())
+                    .filter(|&i| !solid.tets_of(i).is_empty())
+                    .collect();
+                let mut frame_of_root = std::collections::HashMap::new();
+                let mut root_of_frame = std::collections::HashMap::new();
+                for &i in &in_tets {
+                    let (r, f) = (root(&mut parent, i as u32), solid.frame[i]);
+                    assert_ne!(f, NONE);
+                    assert_eq!(
+                        *frame_of_root.entry(r).or_insert(f),
+                        f,
+                        "a piece in two frames"
+                    );
+                    assert_eq!(
+                        *root_of_frame.entry(f).or_insert(r),
+                        r,
+                        "two pieces in one frame"
+                    );
+                }
                 let live: Vec<Tet> = solid.tets().copied().collect();
                 assert!(live.iter().flatten().all(|&v| !melted[v as usize]));
                 let fresh = Solid::new(&p, live, &solids);
@@ -1351,6 +1541,7 @@ mod tests {
             }
             assert!(solid.cluster_count() > 0, "the test melted everything");
             assert!(froze > 20, "{kind:?}: only {froze} tets made by freezing");
+            assert!(split > 0, "{kind:?}: no melt cut a piece off");
         }
     }
 

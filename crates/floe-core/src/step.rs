@@ -146,8 +146,16 @@ pub fn step(
     );
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
-    let topology_change =
-        topology::apply_events(p, params, solid, &ws.heat.events, &ws.fluid, &mut ws.melted);
+    topology::relax_melt_compression(p, dt);
+    let topology_change = topology::apply_events(
+        p,
+        params,
+        solid,
+        &ws.heat.events,
+        &ws.fluid,
+        &ws.ratio,
+        &mut ws.melted,
+    );
     topology::update_blend(p, params, solid);
     let has_solid = !solid.is_empty();
     if !params.motion {

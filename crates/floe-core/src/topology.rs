@@ -39,8 +39,29 @@ use crate::particles::{Particles, Phase};
 use crate::solid::{Change, Solid};
 use rayon::prelude::*;
 
+/// Time scale (s) over which a particle that melted while compressed (soft
+/// ice under load is, by up to 20%) is brought to rest density. Released at
+/// once, the density solve would push it out within one step: at 0.5 ms
+/// steps the meltwater under an ice bar left at 8–14 m/s.
+pub const MELT_RELAXATION: f64 = 0.1;
+
+/// Fade the compression each melted particle is allowed over a step of
+/// `dt` (s).
+pub fn relax_melt_compression(p: &mut Particles, dt: f32) {
+    let fade = (-(dt as f64) / MELT_RELAXATION).exp() as f32;
+    p.melt_compression.par_iter_mut().for_each(|c| {
+        if *c > 0.0 {
+            *c *= fade;
+            if *c < 1e-6 {
+                *c = 0.0;
+            }
+        }
+    });
+}
+
 /// Apply the melt events of `events` (particle, change) to the solid and
-/// release the melted particles' pins, then join every solid particle in
+/// release the melted particles' pins (a melted particle's compression,
+/// from `ratio`, fades over [`MELT_RELAXATION`]), then join every solid particle in
 /// no tet (frozen this step, or left without tets) to the solid where it
 /// can be; `neighbours` are this step's neighbour lists, `list` scratch.
 pub fn apply_events(
@@ -49,6 +70,7 @@ pub fn apply_events(
     solid: &mut Solid,
     events: &[(u32, PhaseChange)],
     neighbours: &NeighborLists,
+    ratio: &[f32],
     list: &mut Vec<u32>,
 ) -> Change {
     list.clear();
@@ -60,6 +82,7 @@ pub fn apply_events(
     );
     for &i in list.iter() {
         p.pinned[i as usize] = false;
+        p.melt_compression[i as usize] = (ratio[i as usize] - 1.0).max(0.0);
     }
     let mut change = solid.remove(p, &params.solids, list);
     list.clear();

@@ -132,11 +132,17 @@ fn active(pairs: &Pairs) -> usize {
     pairs.rigid.iter().filter(|&&r| !r).count().max(1)
 }
 
-/// Mean compression `max(ρ̂ − 1, 0)` over the particles the solves move; NaN
-/// as soon as one density is NaN (so that the frame loop notices).
-pub fn mean_compression(pairs: Pairs, ratio: &[f32], partials: &mut Vec<f64>) -> f32 {
+/// Mean compression `max(ρ̂ − 1, 0)` over the particles the solves move
+/// (less what a melted particle is allowed, `Particles::melt_compression`);
+/// NaN as soon as one density is NaN (so that the frame loop notices).
+pub fn mean_compression(
+    p: &Particles,
+    pairs: Pairs,
+    ratio: &[f32],
+    partials: &mut Vec<f64>,
+) -> f32 {
     let sum = reduce::sum(ratio.len(), partials, |i| {
-        let e = ratio[i] - 1.0;
+        let e = ratio[i] - 1.0 - p.melt_compression[i];
         if pairs.rigid[i] || e <= 0.0 {
             0.0
         } else {
@@ -277,7 +283,9 @@ fn predicted_error(
                         density_rate(p, pairs, i) * dt
                     }
                 }
-                Solve::Density => ratio[i] + dt * density_rate(p, pairs, i) - 1.0,
+                Solve::Density => {
+                    ratio[i] + dt * density_rate(p, pairs, i) - 1.0 - p.melt_compression[i]
+                }
             };
         });
 }

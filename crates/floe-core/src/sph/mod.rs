@@ -100,7 +100,7 @@ pub fn advance(
                 // will add the same): the density solve must see it.
                 pieces.fall(p, params.gravity, dt);
             }
-            let start_density_error = dfsph::mean_compression(pairs, ratio, &mut s.partials);
+            let start_density_error = dfsph::mean_compression(p, pairs, ratio, &mut s.partials);
             let (pressure_iterations, err) =
                 dfsph::correct_density(p, params, d, pairs, ratio, s, dt);
             SolverReport {
