@@ -274,3 +274,35 @@ fn meshio_opens_vtu_and_ply_frames() {
         String::from_utf8_lossy(&result.stderr)
     );
 }
+
+#[test]
+fn every_shipped_scene_builds_and_says_what_to_look_for() {
+    // `floe check` on every scene of scenes/ and scenes/fine/ (the fine
+    // variants are only checked: they take minutes to run).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut checked = 0;
+    for dir in [root.clone(), root.join("fine")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let path = e.unwrap().path();
+            if path.extension().is_none_or(|x| x != "toml") {
+                continue;
+            }
+            let src = floe::scene::Source::read(&path).unwrap();
+            assert!(
+                src.text.starts_with('#'),
+                "{}: no comment saying what it shows",
+                path.display()
+            );
+            let resolved = src.resolve(16 << 30).unwrap_or_else(|e| panic!("{e}"));
+            let sim =
+                floe::scene::build_with(&resolved, &src, None).unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                !sim.particles.is_empty(),
+                "{}: no particles",
+                path.display()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 12, "only {checked} scenes");
+}
