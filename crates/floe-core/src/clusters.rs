@@ -106,10 +106,16 @@ pub fn grow(
 pub struct Grower {
     tet_seen: Vec<u32>,
     particle_seen: Vec<u32>,
+    /// Particles whose tets were scanned for the next layer.
+    particle_scanned: Vec<u32>,
     stamp: u32,
     frontier: Vec<u32>,
     next: Vec<u32>,
     layer: Vec<u32>,
+    /// Elements read or written so far (tet corners visited, incidence
+    /// entries scanned, members written): the work count the locality
+    /// test compares.
+    pub work: u64,
 }
 
 impl Grower {
@@ -119,6 +125,7 @@ impl Grower {
         if self.stamp == u32::MAX {
             self.tet_seen.fill(u32::MAX);
             self.particle_seen.fill(u32::MAX);
+            self.particle_scanned.fill(u32::MAX);
             self.stamp = 0;
         }
         if self.tet_seen.len() < tets {
@@ -126,6 +133,7 @@ impl Grower {
         }
         if self.particle_seen.len() < particles {
             self.particle_seen.resize(particles, u32::MAX);
+            self.particle_scanned.resize(particles, u32::MAX);
         }
         let s = self.stamp;
         self.stamp += 1;
@@ -150,9 +158,11 @@ impl Grower {
         let Self {
             tet_seen,
             particle_seen,
+            particle_scanned,
             frontier,
             next,
             layer,
+            work,
             ..
         } = self;
         let start = out.len();
@@ -183,6 +193,7 @@ impl Grower {
         loop {
             // The particles this layer's tets bring, nearest first.
             layer.clear();
+            *work += 4 * frontier.len() as u64;
             for &t in frontier.iter() {
                 for &v in &tets[t as usize] {
                     if particle_seen[v as usize] != stamp {
@@ -218,14 +229,21 @@ impl Grower {
                 }
             }
             out.extend(layer.iter().take(take));
+            *work += layer.len() as u64;
             let size = out.len() - start;
             if full || (depth >= limits.depth && size >= limits.min as usize) {
                 break;
             }
-            // The next layer: tets sharing a particle with this one's, not taken yet.
+            // The next layer: tets sharing a particle with this one's, not
+            // taken yet (each particle's tets scanned once).
             next.clear();
             for &t in frontier.iter() {
                 for &v in &tets[t as usize] {
+                    if particle_scanned[v as usize] == stamp {
+                        continue;
+                    }
+                    particle_scanned[v as usize] = stamp;
+                    *work += incidence.of(v as usize).len() as u64;
                     for &u in incidence.of(v as usize) {
                         if tet_seen[u as usize] != stamp {
                             tet_seen[u as usize] = stamp;

@@ -97,6 +97,8 @@ pub struct Solid {
     frame_members: Vec<Vec<u32>>,
     free_frames: Vec<u32>,
     grower: Grower,
+    /// The members of the cluster being grown.
+    grown: Vec<u32>,
     scratch: Scratch,
 }
 
@@ -108,12 +110,14 @@ struct Scratch {
     regrow: Vec<u32>,
     changed: Vec<u32>,
     reweigh: Vec<u32>,
-    grown: Vec<u32>,
     u32s: Vec<u32>,
     vec3s: Vec<Vec3>,
     /// A spare set of rows to permute into.
     rows: Rows,
     seeds: Vec<Seed>,
+    /// Per particle: its cluster count before the change ([`NONE`]: not
+    /// reached).
+    count0: Vec<u32>,
     /// Clusters whose members' references moved to another frame.
     reframed: Vec<u32>,
     /// Freezing: candidate tets (face key, tet, quality), those taken, and
@@ -148,6 +152,25 @@ pub struct Change {
     pub clusters_reweighed: u32,
     /// Pieces a melt cut off the solid they were part of.
     pub pieces_split: u32,
+    /// Elements of the solid's arrays read or written (tet corners and
+    /// incidence entries visited, member entries and owner rows read or
+    /// written, particles the split search visited): what the cost of the
+    /// change is made of, counted.
+    pub work: u64,
+}
+
+impl Change {
+    /// Add `other`'s counts to these.
+    pub fn absorb(&mut self, other: Change) {
+        self.tets_dissolved += other.tets_dissolved;
+        self.tets_added += other.tets_added;
+        self.clusters_removed += other.clusters_removed;
+        self.clusters_added += other.clusters_added;
+        self.clusters_regrown += other.clusters_regrown;
+        self.clusters_reweighed += other.clusters_reweighed;
+        self.pieces_split += other.pieces_split;
+        self.work += other.work;
+    }
 }
 
 /// True when `x` is strictly inside the tet `r` (either orientation).
@@ -216,6 +239,9 @@ impl Solid {
             }
         }
         s.refill_owners(n);
+        // Free lists never need to grow while the solid changes.
+        s.free_tets.reserve(s.tets.len());
+        s.free_clusters.reserve(s.seed.len());
         for c in 0..s.seed.len() {
             s.rest_shape(p, c);
         }
@@ -471,7 +497,7 @@ impl Solid {
             Seed::Tet(t) => self.tets[t as usize][0],
         };
         let limits = solids[p.material[first as usize] as usize].clusters;
-        let mut grown = std::mem::take(&mut self.scratch.grown);
+        let mut grown = std::mem::take(&mut self.grown);
         grown.clear();
         self.grower.grow(
             seed,
@@ -496,6 +522,7 @@ impl Solid {
             self.cap[c] = len as u32;
         }
         self.len[c] = len as u32;
+        self.grower.work += 3 * len as u64;
         let s = self.start[c] as usize;
         for (k, &j) in grown.iter().enumerate() {
             self.members[s + k] = j;
@@ -506,16 +533,32 @@ impl Solid {
             }
         }
         self.cluster_material[c] = p.material[grown[0] as usize];
-        self.scratch.grown = grown;
+        self.grown = grown;
     }
 
-    /// Take cluster slot `c`'s members out of the owner rows, noting them in
-    /// `changed`.
-    fn detach(&mut self, c: usize, changed: &mut Vec<u32>) {
+    /// Take cluster slot `c`'s members out of the owner rows, noting those
+    /// not seen yet in `seen` with their cluster count before (`count0`).
+    fn detach(&mut self, c: usize, seen: &mut Vec<u32>, count0: &mut [u32]) {
         for e in self.entries(c) {
             let j = self.members[e];
+            self.grower.work += 1 + self.owners.of(j as usize).len() as u64;
+            if count0[j as usize] == NONE {
+                count0[j as usize] = self.owners.of(j as usize).len() as u32;
+                seen.push(j);
+            }
             self.owners.remove(j as usize, e as u32);
-            changed.push(j);
+        }
+    }
+
+    /// After cluster slot `c` was grown, note its members not seen yet with
+    /// their cluster count before (this cluster added one entry each).
+    fn note_members(&mut self, c: usize, seen: &mut Vec<u32>, count0: &mut [u32]) {
+        for e in self.entries(c) {
+            let j = self.members[e] as usize;
+            if count0[j] == NONE {
+                count0[j] = self.owners.of(j).len() as u32 - 1;
+                seen.push(j as u32);
+            }
         }
     }
 
@@ -540,6 +583,7 @@ impl Solid {
         if r.is_empty() {
             return;
         }
+        self.grower.work += 3 * r.len() as u64;
         // The rest centre relative to the first member keeps f32 sums small.
         let origin = p.reference[self.members[r.start] as usize];
         let (mut sw, mut sx) = (0.0f32, Vec3::ZERO);
@@ -574,6 +618,7 @@ impl Solid {
     /// Particle `i`'s outward direction from its member entries' offsets.
     fn update_outward(&mut self, i: usize) {
         let owners = self.owners.of(i);
+        self.grower.work += 1 + owners.len() as u64;
         self.outward[i] = Vec3::ZERO;
         self.outward_cluster[i] = NONE;
         let Some(&first) = owners.first() else {
@@ -618,11 +663,13 @@ impl Solid {
         let mut sc = std::mem::take(&mut self.scratch);
         sc.touched.clear();
         sc.kill.clear();
+        self.grower.work = 0;
         for &i in melted {
             self.leave_frame(i);
             while let Some(&t) = self.incidence.of(i as usize).last() {
                 let tet = std::mem::replace(&mut self.tets[t as usize], DEAD);
                 for &v in &tet {
+                    self.grower.work += 1 + self.incidence.of(v as usize).len() as u64;
                     self.incidence.remove(v as usize, t);
                     sc.touched.push(v);
                 }
@@ -661,6 +708,7 @@ impl Solid {
             change.pieces_split += self.split_off(&sc.group[at..end], &mut sc.split);
             at = end;
         }
+        change.work = self.grower.work;
         self.scratch = sc;
         change
     }
@@ -723,6 +771,7 @@ impl Solid {
                     growing -= 1;
                     continue;
                 };
+                self.grower.work += 5 * self.incidence.of(v as usize).len() as u64;
                 for &t in self.incidence.of(v as usize) {
                     for u in self.tets[t as usize] {
                         let m = sp.region[u as usize];
@@ -790,6 +839,7 @@ impl Solid {
         dedup(&mut sc.touched);
         sc.regrow.clear();
         for &v in &sc.touched {
+            self.grower.work += 1 + self.owners.of(v as usize).len() as u64;
             let c = self.particle_cluster[v as usize];
             if c != NONE && self.incidence.of(v as usize).is_empty() {
                 sc.kill.push(c);
@@ -801,16 +851,22 @@ impl Solid {
         dedup(&mut sc.kill);
         dedup(&mut sc.regrow);
         sc.regrow.retain(|c| sc.kill.binary_search(c).is_err());
+        // Every member the change reaches, with its cluster count before
+        // (`count0`), so that only those whose count changed reweigh others.
+        let n = self.incidence.len();
+        if sc.count0.len() < n {
+            sc.count0.resize(n, NONE);
+        }
         sc.changed.clear();
         for &c in sc.kill.iter().chain(&sc.regrow) {
-            self.detach(c as usize, &mut sc.changed);
+            self.detach(c as usize, &mut sc.changed, &mut sc.count0);
         }
         for &c in &sc.kill {
             self.free_cluster(c as usize);
         }
         for &c in &sc.regrow {
             self.grow_cluster(p, solids, c as usize);
-            sc.changed.extend_from_slice(self.members_of(c as usize));
+            self.note_members(c as usize, &mut sc.changed, &mut sc.count0);
         }
         for k in 0..sc.seeds.len() {
             let seed = sc.seeds[k];
@@ -820,8 +876,13 @@ impl Solid {
                 Seed::Tet(t) => self.tet_cluster[t as usize],
             };
             sc.regrow.push(c);
-            sc.changed.extend_from_slice(self.members_of(c as usize));
+            self.note_members(c as usize, &mut sc.changed, &mut sc.count0);
         }
+        let (owners, count0) = (&self.owners, &mut sc.count0);
+        sc.changed.retain(|&j| {
+            let before = std::mem::replace(&mut count0[j as usize], NONE);
+            owners.of(j as usize).len() as u32 != before
+        });
         dedup(&mut sc.changed);
         // Weights m/n_j changed for every cluster holding a member whose
         // count changed: a second ring around the event.
@@ -829,6 +890,7 @@ impl Solid {
         sc.reweigh.extend_from_slice(&sc.regrow);
         sc.reweigh.append(&mut sc.reframed);
         for &j in &sc.changed {
+            self.grower.work += 1 + self.owners.of(j as usize).len() as u64;
             for &e in self.owners.of(j as usize) {
                 sc.reweigh.push(self.member_cluster[e as usize]);
             }
@@ -931,6 +993,7 @@ impl Solid {
         sc.kill.clear();
         sc.seeds.clear();
         sc.reframed.clear();
+        self.grower.work = 0;
         let reach = CONNECTION * spacing;
         for &i in joining {
             let iu = i as usize;
@@ -1089,6 +1152,7 @@ impl Solid {
         if !sc.touched.is_empty() {
             self.rebuild_around(p, solids, &mut sc, &mut change);
         }
+        change.work = self.grower.work;
         self.scratch = sc;
         change
     }
@@ -1186,12 +1250,12 @@ impl Solid {
         let mut rows = std::mem::take(&mut self.scratch.rows);
         rows.permute_from(&self.incidence, order, |t| t);
         std::mem::swap(&mut self.incidence, &mut rows);
-        let mut scratch = std::mem::take(&mut self.scratch.grown);
+        let mut scratch = std::mem::take(&mut self.grown);
         permute_into(&mut self.particle_cluster, order, &mut scratch);
         permute_into(&mut self.outward_cluster, order, &mut scratch);
         permute_into(&mut self.frame, order, &mut scratch);
         permute_into(&mut self.frame_slot, order, &mut scratch);
-        self.scratch.grown = scratch;
+        self.grown = scratch;
         permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
         self.scratch.u32s = new_slot;
         if self.members.len() > self.live_members {
@@ -1542,6 +1606,59 @@ mod tests {
             assert!(solid.cluster_count() > 0, "the test melted everything");
             assert!(froze > 20, "{kind:?}: only {froze} tets made by freezing");
             assert!(split > 0, "{kind:?}: no melt cut a piece off");
+        }
+    }
+
+    /// The work of one melt event does not grow with the solid: a melt at a
+    /// top corner and one at a top face's centre (same lattice parity) cost
+    /// the same in a 16³ and a 46³ solid, counted in elements read or
+    /// written, and allocate nothing once the solid's buffers are warm.
+    #[test]
+    fn one_melt_costs_the_same_in_a_small_and_a_large_solid() {
+        let material = SolidMaterial {
+            clusters: crate::clusters::ClusterLimits {
+                depth: 2,
+                min: 8,
+                max: 64,
+            },
+            ..Default::default()
+        };
+        let mut cost = Vec::new();
+        for n in [16i64, 46] {
+            let pts = block(n, n, n, [0, 0, 0]);
+            let p = particles(&pts);
+            let solids = [material.clone()];
+            let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
+            let at = |q: [i64; 3]| pts.iter().position(|&r| r == q).unwrap() as u32;
+            // Warm up on the bottom face, far from the events measured.
+            for q in [
+                [0, 0, 0],
+                [n / 2, 0, n / 2],
+                [1, 0, 0],
+                [n / 2 + 1, 0, n / 2],
+            ] {
+                solid.remove(&p, &solids, &[at(q)]);
+            }
+            let c = if n == 16 { 8 } else { 22 };
+            for (what, q) in [("corner", [0, n - 1, 0]), ("face centre", [c, n - 1, c])] {
+                let before = crate::counting_alloc::bytes();
+                let change = solid.remove(&p, &solids, &[at(q)]);
+                let bytes = crate::counting_alloc::bytes() - before;
+                eprintln!("{n}³, {what}: {change:?}, {bytes} bytes");
+                cost.push((n, what, change.work, bytes));
+            }
+        }
+        for k in 0..2 {
+            let (small, large) = (cost[k], cost[k + 2]);
+            let ratio = large.2 as f64 / small.2 as f64;
+            assert!(
+                (ratio - 1.0).abs() <= 0.02,
+                "{}: {} elements in 16³, {} in 46³",
+                small.1,
+                small.2,
+                large.2
+            );
+            assert_eq!((small.3, large.3), (0, 0), "{}: bytes allocated", small.1);
         }
     }
 

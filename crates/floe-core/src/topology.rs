@@ -92,11 +92,7 @@ pub fn apply_events(
         }),
     );
     let joined = solid.attach(p, &params.solids, list, neighbours, params.spacing());
-    change.tets_added = joined.tets_added;
-    change.clusters_added += joined.clusters_added;
-    change.clusters_removed += joined.clusters_removed;
-    change.clusters_regrown += joined.clusters_regrown;
-    change.clusters_reweighed += joined.clusters_reweighed;
+    change.absorb(joined);
     change
 }
 
