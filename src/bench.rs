@@ -552,3 +552,190 @@ pub fn solid_table(rows: &[SolidRow], threads: usize) -> String {
     }
     s
 }
+
+/// The paper's experiments (Table 1) as shipped in `scenes/`: name, file
+/// text, and the paper's simulation time per step (ms).
+pub const TABLE1_SCENES: [(&str, &str, f64); 4] = [
+    (
+        "1: melting cube",
+        include_str!("../scenes/melting_cube.toml"),
+        17.8,
+    ),
+    (
+        "2: cube in warm water",
+        include_str!("../scenes/cube_in_warm_water.toml"),
+        47.1,
+    ),
+    (
+        "2: water freezing on cube",
+        include_str!("../scenes/water_freezing_on_cube.toml"),
+        47.1,
+    ),
+    (
+        "3: drop on cube",
+        include_str!("../scenes/drop_on_cube.toml"),
+        18.4,
+    ),
+];
+
+/// One row of the Table-1 table.
+#[derive(Clone, Debug)]
+pub struct Table1Row {
+    pub name: &'static str,
+    pub particles: usize,
+    pub steps: u64,
+    pub ms_per_step: f64,
+    /// Wall time per simulated 1/30 s (ms).
+    pub ms_per_frame: f64,
+    pub paper_ms_per_step: f64,
+}
+
+/// Run each of [`TABLE1_SCENES`] for `duration` simulated seconds from its
+/// start (the whole pipeline, at the scene's own time step).
+pub fn table1(duration: f64, threads: usize) -> Result<Vec<Table1Row>, Error> {
+    let pool = pool(threads)?;
+    let mut rows = Vec::new();
+    for (name, text, paper) in TABLE1_SCENES {
+        let (src, resolved) = resolved(name, text.to_string())?;
+        let row = pool.install(|| -> Result<Table1Row, Error> {
+            let mut sim = scene::build(&resolved, &src)?;
+            let frames = (duration * 30.0).ceil().max(1.0) as usize;
+            let start = Instant::now();
+            let mut steps = 0u64;
+            for _ in 0..frames {
+                steps += sim.advance(1.0 / 30.0)?.steps as u64;
+            }
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            Ok(Table1Row {
+                name,
+                particles: sim.particles.len(),
+                steps,
+                ms_per_step: ms / steps.max(1) as f64,
+                ms_per_frame: ms / frames as f64,
+                paper_ms_per_step: paper,
+            })
+        })?;
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// The Table-1 rows as text.
+pub fn table1_table(rows: &[Table1Row], duration: f64, threads: usize) -> String {
+    let mut s = format!(
+        "the paper's experiments (Table 1), first {duration} simulated s of each shipped scene, whole pipeline, {threads} threads\n"
+    );
+    s.push_str(
+        "experiment                  particles  steps  ms/step  ms per 1/30 s  paper ms/step\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<26}  {:>9}  {:>5}  {:>7.1}  {:>13.1}  {:>13.1}\n",
+            r.name, r.particles, r.steps, r.ms_per_step, r.ms_per_frame, r.paper_ms_per_step
+        ));
+    }
+    s
+}
+
+/// One row of the melt-event table.
+#[derive(Clone, Debug)]
+pub struct MeltRow {
+    pub particles: usize,
+    /// One melt's local update at a top corner and at a top face's centre
+    /// (µs, median), and the elements each touched.
+    pub corner_us: f64,
+    pub face_us: f64,
+    pub corner_work: u64,
+    pub face_work: u64,
+    /// A global pass that relabels every solid particle's piece (union–find
+    /// over all tets, the approach of Uchida et al. 2010), µs, median.
+    pub global_us: f64,
+}
+
+/// The cost of one melt event in an ice cube of about `particles`
+/// particles (default clusters), against a global relabelling pass, median
+/// of `runs` (each event on a fresh copy of the solid).
+pub fn melt_cost(particles: usize, runs: usize) -> Result<MeltRow, Error> {
+    let r = 0.005_f64;
+    let n = (particles as f64).cbrt().round().max(4.0);
+    let a = n * 2.0 * r;
+    let text = format!(
+        "[simulation]\nparticle_radius = {r}\n[container]\nmin = [0.0, 0.0, 0.0]\nmax = [{c}, {c}, {c}]\n[[solid]]\nbox = {{ min = [0.0, 0.0, 0.0], max = [{a}, {a}, {a}] }}\n",
+        c = a + 0.05
+    );
+    let (src, resolved) = resolved("<bench melt>", text)?;
+    let sim = scene::build_with(&resolved, &src, None)?;
+    let p = &sim.particles;
+    let top = p.x.iter().map(|x| x.y).fold(f32::MIN, f32::max);
+    // The particle of the top face nearest `target` still in the solid.
+    let pick = |solid: &floe_core::solid::Solid, target: glam::Vec3| {
+        (0..p.len())
+            .filter(|&i| (p.x[i].y - top).abs() < 1e-6 && !solid.tets_of(i).is_empty())
+            .min_by(|&i, &j| {
+                (p.x[i] - target)
+                    .length()
+                    .total_cmp(&(p.x[j] - target).length())
+            })
+            .unwrap() as u32
+    };
+    // Events far apart on the top face of one copy of the solid (warmed by
+    // a melt at the bottom): the four corners, and four points a quarter
+    // of the way in (face-centre-like: a full neighbourhood on the face).
+    let a = a as f32;
+    let corners = [(0.0, 0.0), (a, 0.0), (0.0, a), (a, a)];
+    let inner = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)];
+    let mut solid = sim.solid.clone();
+    solid.remove(p, &sim.params.solids, &[0]);
+    let mut time = |points: &[(f32, f32)], scale: f32| -> (f64, u64) {
+        let mut samples = Vec::new();
+        let mut work = Vec::new();
+        for _ in 0..runs.max(1).div_ceil(points.len()) {
+            for &(x, z) in points {
+                let i = pick(&solid, glam::Vec3::new(x * scale, top, z * scale));
+                let start = Instant::now();
+                let change = solid.remove(p, &sim.params.solids, &[i]);
+                samples.push(start.elapsed().as_secs_f64() * 1e6);
+                work.push(change.work as f64);
+                // Nothing is put back: the next round melts next to it.
+            }
+        }
+        (median(samples), median(work) as u64)
+    };
+    let (corner_us, corner_work) = time(&corners, 1.0);
+    let (face_us, face_work) = time(&inner, a);
+    let mut samples = Vec::new();
+    for _ in 0..runs.max(1) {
+        let start = Instant::now();
+        std::hint::black_box(sim.solid.pieces(p.len()));
+        samples.push(start.elapsed().as_secs_f64() * 1e6);
+    }
+    Ok(MeltRow {
+        particles: p.len(),
+        corner_us,
+        face_us,
+        corner_work,
+        face_work,
+        global_us: median(samples),
+    })
+}
+
+/// The melt-event rows as text.
+pub fn melt_table(rows: &[MeltRow]) -> String {
+    let mut s = String::from(
+        "one melt event's local update (default clusters: depth 2, 8..64 particles), 1 thread, median of runs\n",
+    );
+    s.push_str("particles  corner µs  (elements)  face centre µs  (elements)  global relabel µs  global / face\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{:>9}  {:>9.0}  {:>10}  {:>14.0}  {:>10}  {:>17.0}  {:>13.1}\n",
+            r.particles,
+            r.corner_us,
+            r.corner_work,
+            r.face_us,
+            r.face_work,
+            r.global_us,
+            r.global_us / r.face_us
+        ));
+    }
+    s
+}

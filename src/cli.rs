@@ -179,6 +179,19 @@ pub fn main() -> i32 {
                     "{}",
                     bench::solid_table(&rows, bench::thread_count(opts.threads))
                 );
+                println!();
+                let rows = bench::table1(a.duration, opts.threads)?;
+                print!(
+                    "{}",
+                    bench::table1_table(&rows, a.duration, bench::thread_count(opts.threads))
+                );
+                println!();
+                let rows = opts
+                    .sizes
+                    .iter()
+                    .map(|&size| bench::melt_cost(size, opts.runs.max(5)))
+                    .collect::<Result<Vec<_>, _>>()?;
+                print!("{}", bench::melt_table(&rows));
                 if a.fine > 0.0 {
                     let radii = [0.71e-3, 0.36e-3, 0.18e-3];
                     let rows = bench::fine_resolution(&radii, a.fine, opts.threads)?;

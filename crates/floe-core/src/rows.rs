@@ -135,6 +135,20 @@ impl Rows {
         true
     }
 
+    /// Remove the value at position `at` of row `k` (the last value takes
+    /// its place); returns that moved value, if one moved.
+    pub fn remove_at(&mut self, k: usize, at: usize) -> Option<u32> {
+        let s = self.start[k] as usize;
+        let last = self.len[k] as usize - 1;
+        self.len[k] -= 1;
+        self.used -= 1;
+        (at != last).then(|| {
+            let v = self.data[s + last];
+            self.data[s + at] = v;
+            v
+        })
+    }
+
     /// Buffer entries not in any row (left behind by moved rows, or spare
     /// room).
     pub fn waste(&self) -> usize {

@@ -80,6 +80,9 @@ pub struct Solid {
     live_members: usize,
     /// Per particle: the member entries that are it.
     owners: Rows,
+    /// Per member entry: its place in its particle's owner row (so that
+    /// leaving a cluster costs O(1), not a scan of the row).
+    owner_pos: Vec<u32>,
     /// Per particle: its outward direction in the rest shape (unit, the
     /// mean of its offsets from the centres of its clusters; zero inside a
     /// solid), and the cluster whose rotation turns it into the current
@@ -486,6 +489,18 @@ impl Solid {
             (s..s + len[c] as usize).map(move |e| (members[e], e as u32))
         });
         self.owners.refill(particles, pairs);
+        self.index_owners();
+    }
+
+    /// `owner_pos` from the owner rows.
+    fn index_owners(&mut self) {
+        self.owner_pos.clear();
+        self.owner_pos.resize(self.members.len(), NONE);
+        for i in 0..self.owners.len() {
+            for (k, &e) in self.owners.of(i).iter().enumerate() {
+                self.owner_pos[e as usize] = k as u32;
+            }
+        }
     }
 
     /// Grow cluster slot `c` from its seed into its entries (the old members
@@ -518,6 +533,7 @@ impl Solid {
             self.rest_offset.resize(end, Vec3::ZERO);
             self.weight.resize(end, 0.0);
             self.member_cluster.resize(end, NONE);
+            self.owner_pos.resize(end, NONE);
             self.start[c] = at as u32;
             self.cap[c] = len as u32;
         }
@@ -529,6 +545,7 @@ impl Solid {
             self.member_cluster[s + k] = c as u32;
             // While the solid is built, the rows are filled at the end.
             if !self.owners.is_empty() {
+                self.owner_pos[s + k] = self.owners.of(j as usize).len() as u32;
                 self.owners.push(j as usize, (s + k) as u32);
             }
         }
@@ -541,12 +558,15 @@ impl Solid {
     fn detach(&mut self, c: usize, seen: &mut Vec<u32>, count0: &mut [u32]) {
         for e in self.entries(c) {
             let j = self.members[e];
-            self.grower.work += 1 + self.owners.of(j as usize).len() as u64;
+            self.grower.work += 2;
             if count0[j as usize] == NONE {
                 count0[j as usize] = self.owners.of(j as usize).len() as u32;
                 seen.push(j);
             }
-            self.owners.remove(j as usize, e as u32);
+            let at = self.owner_pos[e] as usize;
+            if let Some(moved) = self.owners.remove_at(j as usize, at) {
+                self.owner_pos[moved as usize] = at as u32;
+            }
         }
     }
 
@@ -1264,6 +1284,7 @@ impl Solid {
         } else {
             rows.permute_from(&self.owners, order, |e| e);
             std::mem::swap(&mut self.owners, &mut rows);
+            // Rows keep their order: `owner_pos` holds.
         }
         self.scratch.rows = rows;
     }
