@@ -320,6 +320,43 @@ impl MaterialSection {
     }
 
     /// `self` with every unset key taken from `base`.
+    /// The keys a material without a preset must give (a melting point,
+    /// or a solidus and a liquidus, for the phase change).
+    fn missing_keys(&self) -> Vec<&'static str> {
+        let mut missing = Vec::new();
+        let given = [
+            ("density", self.density.is_some()),
+            ("specific_heat_solid", self.specific_heat_solid.is_some()),
+            ("specific_heat_liquid", self.specific_heat_liquid.is_some()),
+            ("conductivity_solid", self.conductivity_solid.is_some()),
+            ("conductivity_liquid", self.conductivity_liquid.is_some()),
+            ("latent_heat", self.latent_heat.is_some()),
+            ("viscosity", self.viscosity.is_some()),
+            ("phase_blend", self.phase_blend.is_some()),
+            ("stiffness", self.stiffness.is_some()),
+            ("cluster_depth", self.cluster_depth.is_some()),
+            ("cluster_min", self.cluster_min.is_some()),
+            ("cluster_max", self.cluster_max.is_some()),
+            ("clusters", self.clusters.is_some()),
+            ("damping", self.damping.is_some()),
+            ("friction", self.friction.is_some()),
+            ("linear_deformation", self.linear_deformation.is_some()),
+            ("plastic_yield", self.plastic_yield.is_some()),
+            ("plastic_creep", self.plastic_creep.is_some()),
+            ("plastic_max", self.plastic_max.is_some()),
+            (
+                "melting_point (or solidus and liquidus)",
+                self.melting_point.is_some() || (self.solidus.is_some() && self.liquidus.is_some()),
+            ),
+        ];
+        for (key, ok) in given {
+            if !ok {
+                missing.push(key);
+            }
+        }
+        missing
+    }
+
     fn over(self, base: Self) -> Self {
         macro_rules! pick {
             ($($f:ident),*) => { Self { preset: None, $($f: self.$f.or(base.$f)),* } };
@@ -885,8 +922,25 @@ pub fn resolve(
     for (name, m) in std::mem::take(&mut scene.materials) {
         let at = [Table("materials"), Table(&name)];
         let preset_name = m.preset.clone().unwrap_or_else(|| name.clone());
-        let Some(base) = MaterialSection::preset(&preset_name) else {
-            return Err(src.error(&at, format!("material \"{name}\" is not a preset: add preset = \"water\" or \"wax\" to its table (known presets: {})", PRESETS.join(", "))));
+        let base = match MaterialSection::preset(&preset_name) {
+            Some(base) => base,
+            // A material of its own: every key given, no preset needed.
+            None if m.preset.is_none() => {
+                let missing = m.missing_keys();
+                if !missing.is_empty() {
+                    return Err(src.error(&at, format!("material \"{name}\" is not a preset, so it needs every key; missing: {}. Give them, or add preset = \"water\" or \"wax\" to its table (known presets: {})", missing.join(", "), PRESETS.join(", "))));
+                }
+                MaterialSection::default()
+            }
+            None => {
+                return Err(src.error(
+                    &[Table("materials"), Table(&name), Field("preset")],
+                    format!(
+                        "unknown preset \"{preset_name}\" (known presets: {})",
+                        PRESETS.join(", ")
+                    ),
+                ));
+            }
         };
         let mut base = base;
         if m.melting_point.is_some() {
@@ -1358,7 +1412,7 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
         ("specific_heat_liquid", m.specific_heat_liquid, true),
         ("conductivity_solid", m.conductivity_solid, false),
         ("conductivity_liquid", m.conductivity_liquid, false),
-        ("latent_heat", m.latent_heat, false),
+        ("latent_heat", m.latent_heat, true),
         ("viscosity", m.viscosity, false),
     ];
     for (key, v, strict) in checks {

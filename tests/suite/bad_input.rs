@@ -477,3 +477,70 @@ velocity = [0.0, -2.0, 0.0]
     let frame = sim.advance(1.0 / 30.0).expect("shorter steps converge");
     assert!(frame.retried > 0 && frame.steps > 0, "{frame:?}");
 }
+
+#[test]
+fn materials_that_make_no_sense_for_phase_change_are_refused() {
+    let with = |keys: &str| {
+        format!("{GOOD}material = \"slab\"\n\n[materials.slab]\npreset = \"water\"\n{keys}\n")
+    };
+    resolve(&with("")).unwrap();
+    check(
+        &with("latent_heat = 0.0"),
+        Some(15),
+        &["latent_heat", "must be positive"],
+    );
+    check(
+        &with("latent_heat = -5.0"),
+        Some(15),
+        &["latent_heat", "must be positive"],
+    );
+    check(
+        &with("solidus = 60.0\nliquidus = 40.0"),
+        Some(16),
+        &["solidus < liquidus"],
+    );
+    check(
+        &with("melting_point = -300.0"),
+        Some(15),
+        &["melting_point", "below absolute zero"],
+    );
+    check(
+        &with("").replace("preset = \"water\"", "preset = \"lava\""),
+        Some(14),
+        &["unknown preset \"lava\"", "water", "wax"],
+    );
+    // A material of its own needs no preset once it gives every key; with
+    // one missing it says which.
+    let every = r#"density = 900.0
+specific_heat_solid = 2000.0
+specific_heat_liquid = 2500.0
+conductivity_solid = 0.3
+conductivity_liquid = 0.2
+melting_point = 40.0
+latent_heat = 150000.0
+viscosity = 1.0e-5
+phase_blend = "binary"
+stiffness = 0.5
+cluster_depth = 2
+cluster_min = 8
+cluster_max = 64
+clusters = "particle"
+damping = 5.0
+friction = 0.5
+linear_deformation = 0.0
+plastic_yield = 0.1
+plastic_creep = 0.0
+plastic_max = 0.5"#;
+    let own = |keys: &str| format!("{GOOD}material = \"slab\"\n\n[materials.slab]\n{keys}\n");
+    resolve(&own(every)).unwrap();
+    let without = every.replace("latent_heat = 150000.0\n", "");
+    check(
+        &own(&without),
+        Some(13),
+        &[
+            "\"slab\" is not a preset",
+            "missing: latent_heat",
+            "preset = \"water\"",
+        ],
+    );
+}
