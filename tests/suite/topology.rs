@@ -241,9 +241,11 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
         let frame = 1.0 / 30.0;
         let mut t = 0.0;
         let mut cut_at = None;
+        let mut fastest = 0.0f32;
         while t < 4.0 {
             sim.advance(frame).unwrap();
             t += frame;
+            fastest = fastest.max(sim.measure().max_speed);
             if cut_at.is_none() && sim.solid_stats().pieces >= 2 {
                 cut_at = Some(t);
             }
@@ -266,7 +268,13 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
             .iter()
             .filter(|&&ph| ph == Phase::Liquid)
             .count();
-        eprintln!("cut at {cut_at:.2} s; pieces {sizes:?}; {melted} of {n} melted");
+        eprintln!("cut at {cut_at:.2} s; pieces {sizes:?}; {melted} of {n} melted; fastest particle {fastest:.2} m/s");
+        // Meltwater is not shot out: a particle that melts compressed
+        // (the bar's soft ice under its own weight on the blade) is brought
+        // to rest density gently. Released at once it left at 8–14 m/s;
+        // the halves' splash on the floor reaches ~4 m/s (free fall from
+        // the bar's height: 1.7 m/s).
+        assert!(fastest < 6.0, "a particle reached {fastest:.2} m/s");
         assert_eq!(big.len(), 2, "pieces of at least 10% of the bar: {sizes:?}");
         for (seed, members) in sim.solid.clusters() {
             let first = piece[members[0] as usize];

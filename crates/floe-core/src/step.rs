@@ -156,7 +156,7 @@ pub fn step(
         &ws.ratio,
         &mut ws.melted,
     );
-    topology::update_blend(p, params, solid);
+    topology::update_blend(p, params, solid, &ws.ratio);
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {
