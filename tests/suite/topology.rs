@@ -290,3 +290,82 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
         );
     })
 }
+
+#[test]
+fn pieces_a_melt_cut_apart_move_independently() {
+    // A 24 × 4 × 4 ice bar in zero gravity whose middle five layers melt
+    // (heat put into them directly; the heat stage flips them and the
+    // topology stage cuts the bar): two halves more than two supports
+    // apart. Kicking the left half outward must leave the right half where
+    // it is in a run without the kick (its centre of mass within 1% of a
+    // spacing): the halves share no cluster and no tet.
+    let text = r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+[air]
+heat_transfer = 0.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.5, 0.3, 0.3]
+[[solid]]
+material = "water"
+box = { min = [0.13, 0.13, 0.13], max = [0.37, 0.17, 0.17] }
+temperature = -5.0
+"#;
+    let run = |kick: bool| {
+        with_threads(2, || {
+            let mut sim = simulation(text);
+            let n = sim.particles.len();
+            let band_end = sim.params.heat[0].state.band_end();
+            // Where each particle (by id) was sampled along the bar.
+            let mut x0 = vec![0.0f32; n];
+            for i in 0..n {
+                x0[sim.particles.id[i] as usize] = sim.particles.x[i].x;
+            }
+            for i in 0..n {
+                if (sim.particles.x[i].x - 0.25).abs() < 0.025 {
+                    sim.particles.enthalpy[i] = band_end + 1000.0;
+                }
+            }
+            sim.advance(0.05).unwrap();
+            assert_eq!(sim.solid_stats().pieces, 2, "the bar was not cut in two");
+            if kick {
+                for i in 0..n {
+                    let id = sim.particles.id[i] as usize;
+                    if x0[id] < 0.2 && sim.particles.phase[i] == Phase::Solid {
+                        sim.particles.v[i].x -= 0.1;
+                    }
+                }
+            }
+            sim.advance(0.5).unwrap();
+            // Centre of mass of the right half (by where it was sampled).
+            let p = &sim.particles;
+            let right: Vec<usize> = (0..n)
+                .filter(|&i| x0[p.id[i] as usize] > 0.3 && p.phase[i] == Phase::Solid)
+                .collect();
+            let left: Vec<usize> = (0..n)
+                .filter(|&i| x0[p.id[i] as usize] < 0.2 && p.phase[i] == Phase::Solid)
+                .collect();
+            let mean = |s: &[usize]| s.iter().map(|&i| p.x[i]).sum::<Vec3>() / s.len() as f32;
+            (mean(&right), mean(&left))
+        })
+    };
+    let (still, left_still) = run(false);
+    let (kicked, left_kicked) = run(true);
+    let d = 0.01f32;
+    eprintln!(
+        "right half moved {:.2e} m by the kick to the left half (which moved {:.3} m)",
+        (kicked - still).length(),
+        (left_kicked - left_still).length()
+    );
+    assert!(
+        (left_kicked - left_still).x < -0.03,
+        "the kick did not move the left half"
+    );
+    assert!(
+        (kicked - still).length() <= 0.01 * d,
+        "the right half moved {} m",
+        (kicked - still).length()
+    );
+}
