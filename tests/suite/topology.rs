@@ -369,3 +369,116 @@ temperature = -5.0
         (kicked - still).length()
     );
 }
+
+/// The best rotation (as a quaternion) taking the reference positions of
+/// particles `set` to their current ones.
+fn fit_rotation(sim: &Simulation, set: &[usize]) -> DQuat {
+    let p = &sim.particles;
+    let n = set.len() as f32;
+    let c = set.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
+    let c0 = set.iter().map(|&i| p.reference[i]).sum::<Vec3>() / n;
+    let mut a = Mat3::ZERO;
+    for &i in set {
+        let (x, d) = (p.x[i] - c, p.reference[i] - c0);
+        a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
+    }
+    let mut q = DQuat::IDENTITY;
+    extract_rotation(&a, &mut q, 50);
+    q
+}
+
+#[test]
+fn halves_turned_apart_and_frozen_together_keep_their_poses() {
+    // A bar in zero gravity melted through its middle, its right half then
+    // turned by 20° about the bar's axis, and the water between them frozen:
+    // the frozen bridge joins two pieces whose rest frames differ by 20°.
+    // With the smaller piece re-expressed in the larger one's frame neither
+    // half turns back; over the next second each turns less than 0.5°
+    // against the same run without the freeze.
+    let text = r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+[air]
+heat_transfer = 0.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.5, 0.3, 0.3]
+[[solid]]
+material = "water"
+box = { min = [0.13, 0.13, 0.13], max = [0.37, 0.17, 0.17] }
+temperature = -5.0
+"#;
+    let run = |freeze: bool| {
+        with_threads(2, || {
+            let mut sim = simulation(text);
+            let n = sim.particles.len();
+            let state = sim.params.heat[0].state.clone();
+            let mut x0 = vec![0.0f32; n];
+            for i in 0..n {
+                x0[sim.particles.id[i] as usize] = sim.particles.x[i].x;
+            }
+            // Melt the middle three layers.
+            for i in 0..n {
+                if (sim.particles.x[i].x - 0.25).abs() < 0.015 {
+                    sim.particles.enthalpy[i] = state.band_end() + 1000.0;
+                }
+            }
+            sim.advance(0.02).unwrap();
+            assert_eq!(sim.solid_stats().pieces, 2);
+            // Turn the right half by 20° about the bar's axis (x), at rest.
+            let turn = glam::Quat::from_rotation_x(20f32.to_radians());
+            let axis = Vec3::new(0.0, 0.15, 0.15);
+            for i in 0..n {
+                sim.particles.v[i] = Vec3::ZERO;
+                if x0[sim.particles.id[i] as usize] > 0.26 && sim.particles.phase[i] == Phase::Solid
+                {
+                    let x = sim.particles.x[i];
+                    sim.particles.x[i] = axis + turn * (x - axis);
+                }
+            }
+            if freeze {
+                for i in 0..n {
+                    if sim.particles.phase[i] == Phase::Liquid {
+                        sim.particles.enthalpy[i] = state.band_start() - 1000.0;
+                    }
+                }
+            }
+            sim.advance(0.1).unwrap();
+            let half = |right: bool| -> Vec<usize> {
+                (0..n)
+                    .filter(|&i| {
+                        let x = x0[sim.particles.id[i] as usize];
+                        (if right { x > 0.29 } else { x < 0.21 })
+                            && !sim.solid.tets_of(i).is_empty()
+                    })
+                    .collect()
+            };
+            let (l, r) = (half(false), half(true));
+            let before = (fit_rotation(&sim, &l), fit_rotation(&sim, &r));
+            let pieces = sim.solid_stats().pieces;
+            sim.advance(1.0).unwrap();
+            let after = (fit_rotation(&sim, &l), fit_rotation(&sim, &r));
+            let angle = |a: DQuat, b: DQuat| (a.inverse() * b).to_axis_angle().1.to_degrees();
+            (pieces, angle(before.0, after.0), angle(before.1, after.1))
+        })
+    };
+    let (pieces_apart, left_apart, right_apart) = run(false);
+    let (pieces_joined, left_joined, right_joined) = run(true);
+    eprintln!(
+        "apart: {pieces_apart} pieces, halves turned {left_apart:.3}° / {right_apart:.3}°; frozen together: {pieces_joined} piece(s), {left_joined:.3}° / {right_joined:.3}°"
+    );
+    assert_eq!(pieces_apart, 2);
+    assert_eq!(
+        pieces_joined, 1,
+        "the frozen bridge did not join the halves"
+    );
+    assert!(
+        (left_joined - left_apart).abs() < 0.5,
+        "the left half turned {left_joined:.2}°"
+    );
+    assert!(
+        (right_joined - right_apart).abs() < 0.5,
+        "the right half turned {right_joined:.2}°"
+    );
+}

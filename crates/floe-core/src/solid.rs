@@ -24,6 +24,8 @@ use glam::{DQuat, Mat3, Vec3};
 
 /// No cluster / no slot.
 const NONE: u32 = u32::MAX;
+/// Particles a frame's pose is fitted over, around the point of a join.
+const POSE_PARTICLES: usize = 32;
 /// The corners of a dissolved tet's slot.
 const DEAD: Tet = [u32::MAX; 4];
 
@@ -363,24 +365,58 @@ impl Solid {
         self.free_frames.push(from);
     }
 
-    /// The current and rest centres and last rotation of the cluster of
-    /// particle `j` (its own, or the first it is in).
+    /// The current and rest centres and the rotation (rest → current) of
+    /// the particles of `j`'s frame around `j`: up to [`POSE_PARTICLES`]
+    /// of them, gathered through tets from `j` (so it works for particles
+    /// joined moments ago, whose clusters are not grown yet). None when
+    /// fewer than four are found.
     fn pose(&self, p: &Particles, j: u32) -> Option<(glam::DVec3, glam::DVec3, glam::DMat3)> {
-        let own = self.particle_cluster[j as usize];
-        let c = if own != NONE {
-            own as usize
-        } else {
-            self.member_cluster[*self.owners.of(j as usize).first()? as usize] as usize
-        };
-        let (mut sw, mut cx, mut c0) = (0.0f64, glam::DVec3::ZERO, glam::DVec3::ZERO);
-        for e in self.entries(c) {
-            let m = self.members[e] as usize;
-            let w = self.weight[e] as f64;
-            sw += w;
-            cx += p.x[m].as_dvec3() * w;
-            c0 += p.reference[m].as_dvec3() * w;
+        let f = self.frame[j as usize];
+        let mut near: Vec<u32> = Vec::with_capacity(POSE_PARTICLES);
+        near.push(j);
+        let mut k = 0;
+        while k < near.len() && near.len() < POSE_PARTICLES {
+            let v = near[k] as usize;
+            k += 1;
+            for &t in self.incidence.of(v) {
+                for u in self.tets[t as usize] {
+                    if near.len() < POSE_PARTICLES
+                        && self.frame[u as usize] == f
+                        && !near.contains(&u)
+                    {
+                        near.push(u);
+                    }
+                }
+            }
         }
-        Some((cx / sw, c0 / sw, glam::DMat3::from_quat(self.rotation[c])))
+        if near.len() < 4 {
+            return None;
+        }
+        let n = near.len() as f64;
+        let cx = near
+            .iter()
+            .map(|&m| p.x[m as usize].as_dvec3())
+            .sum::<glam::DVec3>()
+            / n;
+        let c0 = near
+            .iter()
+            .map(|&m| p.reference[m as usize].as_dvec3())
+            .sum::<glam::DVec3>()
+            / n;
+        let mut a = Mat3::ZERO;
+        for &m in &near {
+            let x = (p.x[m as usize].as_dvec3() - cx).as_vec3();
+            let d = (p.reference[m as usize].as_dvec3() - c0).as_vec3();
+            a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
+        }
+        let own = self.particle_cluster[j as usize];
+        let mut q = if own != NONE {
+            self.rotation[own as usize]
+        } else {
+            DQuat::IDENTITY
+        };
+        crate::shape_matching::extract_rotation(&a, &mut q, 50);
+        Some((cx, c0, glam::DMat3::from_quat(q)))
     }
 
     /// True when particle `i` grows a cluster of its own: its material
@@ -986,8 +1022,8 @@ impl Solid {
     /// `neighbours`) gets a tet on each surface face of theirs that it sees
     /// from outside, best quality first, each above [`QUALITY`] and not
     /// overlapping those taken before. Its reference position is its
-    /// current one in the rest frame of its nearest partner's cluster,
-    /// `c⁰ + Rᵀ(x − c)`, so that the grown solid's rest shape is its current
+    /// current one in the rest frame of its nearest partner's piece,
+    /// `c⁰ + Rᵀ(x − c)` ([`Solid::pose`]), so that the grown solid's rest shape is its current
     /// shape. With no solid near but at least three other such particles
     /// near, they form a new solid together (Delaunay tets; reference =
     /// current positions). Then the clusters around the new tets are
@@ -1177,8 +1213,9 @@ impl Solid {
         change
     }
 
-    /// Where the current position `x` lies in the rest frame of the cluster
-    /// of particle `j`: `c⁰ + Rᵀ(x − c)` ([`Solid::pose`]).
+    /// Where the current position `x` lies in the rest frame of particle
+    /// `j`'s piece, from its pose around `j`: `c⁰ + Rᵀ(x − c)`
+    /// ([`Solid::pose`]).
     fn rest_position(&self, p: &Particles, j: u32, x: Vec3) -> Vec3 {
         match self.pose(p, j) {
             Some((c, c0, r)) => (c0 + r.transpose() * (x.as_dvec3() - c)).as_vec3(),

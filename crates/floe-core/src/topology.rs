@@ -12,7 +12,7 @@
 //! **Freezing.** A solid particle in no tet (frozen this step, or left
 //! without tets by a melt) is joined to the solid near it by new tets on
 //! the surface faces it sees ([`Solid::attach`]), its reference position
-//! taken in the rest frame of its nearest partner's cluster, so the grown
+//! taken in the rest frame of its nearest partner's piece, so the grown
 //! solid's rest shape is its current shape; with no solid near but three
 //! or more such particles, they form a new solid. Otherwise it moves with
 //! the liquid and is offered again next step.
