@@ -20,6 +20,23 @@ fn shipped(name: &str) -> Simulation {
     scene::build(&resolved, &src).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The best rigid fit of the reference positions of particles `set` to
+/// their current ones: current centre, rest centre, rotation.
+fn fit(sim: &Simulation, set: &[usize]) -> (Vec3, Vec3, DQuat) {
+    let p = &sim.particles;
+    let n = set.len() as f32;
+    let c = set.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
+    let c0 = set.iter().map(|&i| p.reference[i]).sum::<Vec3>() / n;
+    let mut a = Mat3::ZERO;
+    for &i in set {
+        let (x, d) = (p.x[i] - c, p.reference[i] - c0);
+        a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
+    }
+    let mut q = DQuat::IDENTITY;
+    extract_rotation(&a, &mut q, 50);
+    (c, c0, q)
+}
+
 /// The rms distance (m) of the solid particles that are still in a tet
 /// from the best rigid fit of their reference positions.
 fn rigid_fit(sim: &Simulation) -> f64 {
@@ -27,22 +44,49 @@ fn rigid_fit(sim: &Simulation) -> f64 {
     let solid: Vec<usize> = (0..p.len())
         .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
         .collect();
-    let n = solid.len() as f32;
-    let c = solid.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
-    let c0 = solid.iter().map(|&i| p.reference[i]).sum::<Vec3>() / n;
-    let mut a = Mat3::ZERO;
-    for &i in &solid {
-        let (x, d) = (p.x[i] - c, p.reference[i] - c0);
-        a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
-    }
-    let mut q = DQuat::IDENTITY;
-    extract_rotation(&a, &mut q, 50);
+    let (c, c0, q) = fit(sim, &solid);
     let r = glam::DMat3::from_quat(q).as_mat3();
     let sum: f64 = solid
         .iter()
         .map(|&i| (c + r * (p.reference[i] - c0) - p.x[i]).length_squared() as f64)
         .sum();
-    (sum / n as f64).sqrt()
+    (sum / solid.len() as f64).sqrt()
+}
+
+/// A 24 × 4 × 4 ice bar in zero gravity whose layers within `half_width`
+/// (m) of its middle melt (heat put into them directly: the heat stage
+/// flips them, the topology stage cuts the bar), after 0.05 s: the
+/// simulation and where each particle (by id) was sampled along the bar.
+fn bar_cut_in_two(half_width: f32) -> (Simulation, Vec<f32>) {
+    let mut sim = simulation(
+        r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+[air]
+heat_transfer = 0.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.5, 0.3, 0.3]
+[[solid]]
+material = "water"
+box = { min = [0.13, 0.13, 0.13], max = [0.37, 0.17, 0.17] }
+temperature = -5.0
+"#,
+    );
+    let n = sim.particles.len();
+    let melted = sim.params.heat[0].state.band_end() + 1000.0;
+    let mut x0 = vec![0.0f32; n];
+    for i in 0..n {
+        let x = sim.particles.x[i].x;
+        x0[sim.particles.id[i] as usize] = x;
+        if (x - 0.25).abs() < half_width {
+            sim.particles.enthalpy[i] = melted;
+        }
+    }
+    sim.advance(0.05).unwrap();
+    assert_eq!(sim.solid_stats().pieces, 2, "the bar was not cut in two");
+    (sim, x0)
 }
 
 #[test]
@@ -271,8 +315,8 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
         eprintln!("cut at {cut_at:.2} s; pieces {sizes:?}; {melted} of {n} melted; fastest particle {fastest:.2} m/s");
         // Meltwater is not shot out: a particle that melts compressed
         // (the bar's soft ice under its own weight on the blade) is brought
-        // to rest density gently. Released at once it left at 8–14 m/s;
-        // the halves' splash on the floor reaches ~4 m/s (free fall from
+        // to rest density gently. Released at once it left at 18 m/s;
+        // the halves' splash on the floor reaches ~3 m/s (free fall from
         // the bar's height: 1.7 m/s).
         assert!(fastest < 6.0, "a particle reached {fastest:.2} m/s");
         assert_eq!(big.len(), 2, "pieces of at least 10% of the bar: {sizes:?}");
@@ -299,37 +343,10 @@ fn pieces_a_melt_cut_apart_move_independently() {
     // apart. Kicking the left half outward must leave the right half where
     // it is in a run without the kick (its centre of mass within 1% of a
     // spacing): the halves share no cluster and no tet.
-    let text = r#"
-[simulation]
-particle_radius = 0.005
-gravity = [0.0, 0.0, 0.0]
-[air]
-heat_transfer = 0.0
-[container]
-min = [0.0, 0.0, 0.0]
-max = [0.5, 0.3, 0.3]
-[[solid]]
-material = "water"
-box = { min = [0.13, 0.13, 0.13], max = [0.37, 0.17, 0.17] }
-temperature = -5.0
-"#;
     let run = |kick: bool| {
         with_threads(2, || {
-            let mut sim = simulation(text);
+            let (mut sim, x0) = bar_cut_in_two(0.025);
             let n = sim.particles.len();
-            let band_end = sim.params.heat[0].state.band_end();
-            // Where each particle (by id) was sampled along the bar.
-            let mut x0 = vec![0.0f32; n];
-            for i in 0..n {
-                x0[sim.particles.id[i] as usize] = sim.particles.x[i].x;
-            }
-            for i in 0..n {
-                if (sim.particles.x[i].x - 0.25).abs() < 0.025 {
-                    sim.particles.enthalpy[i] = band_end + 1000.0;
-                }
-            }
-            sim.advance(0.05).unwrap();
-            assert_eq!(sim.solid_stats().pieces, 2, "the bar was not cut in two");
             if kick {
                 for i in 0..n {
                     let id = sim.particles.id[i] as usize;
@@ -370,23 +387,6 @@ temperature = -5.0
     );
 }
 
-/// The best rotation (as a quaternion) taking the reference positions of
-/// particles `set` to their current ones.
-fn fit_rotation(sim: &Simulation, set: &[usize]) -> DQuat {
-    let p = &sim.particles;
-    let n = set.len() as f32;
-    let c = set.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
-    let c0 = set.iter().map(|&i| p.reference[i]).sum::<Vec3>() / n;
-    let mut a = Mat3::ZERO;
-    for &i in set {
-        let (x, d) = (p.x[i] - c, p.reference[i] - c0);
-        a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
-    }
-    let mut q = DQuat::IDENTITY;
-    extract_rotation(&a, &mut q, 50);
-    q
-}
-
 #[test]
 fn halves_turned_apart_and_frozen_together_keep_their_poses() {
     // A bar in zero gravity melted through its middle, its right half then
@@ -395,37 +395,12 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
     // With the smaller piece re-expressed in the larger one's frame neither
     // half turns back; over the next second each turns less than 0.5°
     // against the same run without the freeze.
-    let text = r#"
-[simulation]
-particle_radius = 0.005
-gravity = [0.0, 0.0, 0.0]
-[air]
-heat_transfer = 0.0
-[container]
-min = [0.0, 0.0, 0.0]
-max = [0.5, 0.3, 0.3]
-[[solid]]
-material = "water"
-box = { min = [0.13, 0.13, 0.13], max = [0.37, 0.17, 0.17] }
-temperature = -5.0
-"#;
     let run = |freeze: bool| {
         with_threads(2, || {
-            let mut sim = simulation(text);
+            // The middle three layers melt.
+            let (mut sim, x0) = bar_cut_in_two(0.015);
             let n = sim.particles.len();
-            let state = sim.params.heat[0].state.clone();
-            let mut x0 = vec![0.0f32; n];
-            for i in 0..n {
-                x0[sim.particles.id[i] as usize] = sim.particles.x[i].x;
-            }
-            // Melt the middle three layers.
-            for i in 0..n {
-                if (sim.particles.x[i].x - 0.25).abs() < 0.015 {
-                    sim.particles.enthalpy[i] = state.band_end() + 1000.0;
-                }
-            }
-            sim.advance(0.02).unwrap();
-            assert_eq!(sim.solid_stats().pieces, 2);
+            let frozen = sim.params.heat[0].state.band_start() - 1000.0;
             // Turn the right half by 20° about the bar's axis (x), at rest.
             let turn = glam::Quat::from_rotation_x(20f32.to_radians());
             let axis = Vec3::new(0.0, 0.15, 0.15);
@@ -440,7 +415,7 @@ temperature = -5.0
             if freeze {
                 for i in 0..n {
                     if sim.particles.phase[i] == Phase::Liquid {
-                        sim.particles.enthalpy[i] = state.band_start() - 1000.0;
+                        sim.particles.enthalpy[i] = frozen;
                     }
                 }
             }
@@ -455,10 +430,10 @@ temperature = -5.0
                     .collect()
             };
             let (l, r) = (half(false), half(true));
-            let before = (fit_rotation(&sim, &l), fit_rotation(&sim, &r));
+            let before = (fit(&sim, &l).2, fit(&sim, &r).2);
             let pieces = sim.solid_stats().pieces;
             sim.advance(1.0).unwrap();
-            let after = (fit_rotation(&sim, &l), fit_rotation(&sim, &r));
+            let after = (fit(&sim, &l).2, fit(&sim, &r).2);
             let angle = |a: DQuat, b: DQuat| (a.inverse() * b).to_axis_angle().1.to_degrees();
             (pieces, angle(before.0, after.0), angle(before.1, after.1))
         })

@@ -16,8 +16,6 @@ pub struct Rows {
     len: Vec<u32>,
     cap: Vec<u32>,
     data: Vec<u32>,
-    /// Σ len over all rows.
-    used: usize,
 }
 
 impl Rows {
@@ -52,7 +50,6 @@ impl Rows {
             *c += 1;
         }
         self.cap.clone_from(&self.len);
-        self.used = at as usize;
     }
 
     /// The rows of each particle's tets: row `i` lists the tets (their
@@ -76,11 +73,6 @@ impl Rows {
     /// True when there are no rows.
     pub fn is_empty(&self) -> bool {
         self.len.is_empty()
-    }
-
-    /// Number of values in all rows.
-    pub fn values(&self) -> usize {
-        self.used
     }
 
     /// Add empty rows up to `keys` rows.
@@ -118,7 +110,6 @@ impl Rows {
         let s = self.start[k] as usize;
         self.data[s + l] = v;
         self.len[k] += 1;
-        self.used += 1;
     }
 
     /// Remove one `v` from row `k` (the last value takes its place); false
@@ -131,7 +122,6 @@ impl Rows {
         };
         self.data[s + at] = self.data[s + l - 1];
         self.len[k] -= 1;
-        self.used -= 1;
         true
     }
 
@@ -141,18 +131,11 @@ impl Rows {
         let s = self.start[k] as usize;
         let last = self.len[k] as usize - 1;
         self.len[k] -= 1;
-        self.used -= 1;
         (at != last).then(|| {
             let v = self.data[s + last];
             self.data[s + at] = v;
             v
         })
-    }
-
-    /// Buffer entries not in any row (left behind by moved rows, or spare
-    /// room).
-    pub fn waste(&self) -> usize {
-        self.data.len() - self.used
     }
 
     /// Make these the rows of `src` with its keys permuted (row `k` becomes
@@ -170,7 +153,6 @@ impl Rows {
             self.cap.push(row.len() as u32);
             self.data.extend(row.iter().map(|&v| map(v)));
         }
-        self.used = src.used;
     }
 }
 
@@ -194,12 +176,11 @@ mod tests {
         assert_eq!(row0, [6, 8]);
         assert_eq!(r.of(1), &(0..10).collect::<Vec<_>>()[..]);
         assert_eq!(r.of(2), &[7]);
-        assert_eq!(r.values(), 13);
-        assert!(r.waste() > 0);
         let mut p = Rows::default();
         p.permute_from(&r, &[2, 0, 1], |v| v + 100);
         assert_eq!(p.of(0), &[107]);
         assert_eq!(p.of(2).len(), 10);
-        assert_eq!((p.values(), p.waste()), (13, 0));
+        // Packed: the rows end to end, nothing between them.
+        assert_eq!(p.data.len(), 13);
     }
 }

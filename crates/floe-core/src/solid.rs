@@ -13,6 +13,15 @@
 //! uses the same weights. With these, averaging each particle's goal over
 //! its clusters changes neither linear nor angular momentum
 //! ([`crate::shape_matching`]).
+//!
+//! The structure changes locally (DESIGN.md §1.5): [`Solid::remove`] takes
+//! melted particles out (their tets dissolve, the clusters that used them
+//! are grown again, a piece cut off gets a rest frame of its own), and
+//! [`Solid::attach`] joins loose solid particles by new tets (their
+//! references taken in the rest frame of the piece they join, two pieces
+//! a bridge joins put in one frame). Neither costs more than the
+//! neighbourhood of the change; ARCHITECTURE.md, "The solid changes
+//! locally" and "Rest frames".
 
 use crate::clusters::{Grower, Seed};
 use crate::neighbors::NeighborLists;
@@ -160,7 +169,8 @@ pub struct Change {
     /// Elements of the solid's arrays read or written (tet corners and
     /// incidence entries visited, member entries and owner rows read or
     /// written, particles the split search visited): what the cost of the
-    /// change is made of, counted.
+    /// change is made of, counted. For `attach`, the rebuild around the new
+    /// tets only, not the search for faces.
     pub work: u64,
 }
 
@@ -469,15 +479,6 @@ impl Solid {
     pub(crate) fn members_of(&self, c: usize) -> &[u32] {
         let s = self.start[c] as usize;
         &self.members[s..s + self.len[c] as usize]
-    }
-
-    /// The cluster of `seed`, if it has one.
-    pub fn cluster_of(&self, seed: Seed) -> Option<&[u32]> {
-        let c = match seed {
-            Seed::Particle(i) => *self.particle_cluster.get(i as usize)?,
-            Seed::Tet(t) => *self.tet_cluster.get(t as usize)?,
-        };
-        (c != NONE).then(|| self.members_of(c as usize))
     }
 
     /// The member entries of cluster slot `c`.
@@ -809,9 +810,7 @@ impl Solid {
             r
         };
         let mut growing = (0..k).filter(|&r| sp.parent[r] == r as u32).count();
-        let mut fell_off = 0;
-        let mut closed = Vec::new();
-        std::mem::swap(&mut closed, &mut sp.closed);
+        let mut closed = std::mem::take(&mut sp.closed);
         closed.clear();
         'search: while growing > 1 {
             for r in 0..k as u32 {
@@ -870,7 +869,6 @@ impl Solid {
                 self.leave_frame(v);
                 self.join_frame(v, f);
             }
-            fell_off += 1;
         }
         // Clear the marks of everything visited.
         for r in 0..k {
@@ -878,6 +876,7 @@ impl Solid {
                 sp.region[v as usize] = NONE;
             }
         }
+        let fell_off = closed.len() as u32;
         sp.closed = closed;
         fell_off
     }

@@ -156,7 +156,7 @@ pub fn step(
         &ws.ratio,
         &mut ws.melted,
     );
-    topology::update_blend(p, params, solid, &ws.ratio);
+    topology::update_blend(p, params, solid);
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {

@@ -96,39 +96,26 @@ pub fn apply_events(
     change
 }
 
-/// Set every particle's β from its state. A particle whose β rises from
-/// 0 (it starts to move with the liquid: wax entering its melting range)
-/// gets the same allowance for its compression (from `ratio`) as one that
-/// melts.
-pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid, ratio: &[f32]) {
+/// Set every particle's β from its state.
+pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid) {
     let Particles {
         beta,
         phase,
         latent_fraction,
         pinned,
         material,
-        melt_compression,
         ..
     } = p;
-    beta.par_iter_mut()
-        .zip(melt_compression.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (b, allowance))| {
-            let before = *b;
-            *b = if pinned[i] {
-                0.0
-            } else if phase[i] == Phase::Liquid || solid.owners(i).is_empty() {
-                1.0
-            } else {
-                match params.solids[material[i] as usize].blend {
-                    PhaseBlend::Binary => 0.0,
-                    PhaseBlend::Continuous => latent_fraction[i].clamp(0.0, 1.0) as f32,
-                }
-            };
-            if before == 0.0 && *b > 0.0 && *b < 1.0 {
-                if let Some(&r) = ratio.get(i) {
-                    *allowance = allowance.max(r - 1.0);
-                }
+    beta.par_iter_mut().enumerate().for_each(|(i, b)| {
+        *b = if pinned[i] {
+            0.0
+        } else if phase[i] == Phase::Liquid || solid.owners(i).is_empty() {
+            1.0
+        } else {
+            match params.solids[material[i] as usize].blend {
+                PhaseBlend::Binary => 0.0,
+                PhaseBlend::Continuous => latent_fraction[i].clamp(0.0, 1.0) as f32,
             }
-        });
+        };
+    });
 }
