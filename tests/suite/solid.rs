@@ -663,7 +663,8 @@ box = { min = [0.0, 0.2, 0.0], max = [0.1, 0.26, 0.1] }
         .find(|&i| sim.particles.x[i].x > 0.2 && sim.particles.x[i].y > 0.04)
         .unwrap();
     sim.particles.latent_fraction[wax] = 0.4;
-    floe_core::topology::update_blend(&mut sim.particles, &sim.params, &sim.solid);
+    let ratio = vec![1.0; sim.particles.len()];
+    floe_core::topology::update_blend(&mut sim.particles, &sim.params, &sim.solid, &ratio);
     let p = &sim.particles;
     for i in 0..p.len() {
         let expected = if p.pinned[i] {

@@ -457,3 +457,64 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
         "the right half turned {right_joined:.2}°"
     );
 }
+
+/// A wax block on a 90 °C plate softens from below: its bottom passes
+/// into its range (0 < β < 1) and stays in its tets, pressed between the
+/// plate and the block above. The density solve must leave the compression
+/// such a particle's solid part holds alone: when it pushed it out, the
+/// solve could not converge, each retried step asked for a faster push,
+/// and the block blew up within 0.3 s (4,000 m/s).
+#[test]
+fn wax_on_a_hot_plate_softens_from_below_without_blowing_up() {
+    let mut sim = simulation(
+        r#"
+[simulation]
+particle_radius = 0.005
+[thermal]
+time_scale = 2000.0
+[air]
+temperature = 20.0
+heat_transfer = 10.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.2, 0.2]
+floor_temperature = 90.0
+[[solid]]
+material = "wax"
+box = { min = [0.05, 0.0, 0.05], max = [0.15, 0.1, 0.15] }
+temperature = 40.0
+"#,
+    );
+    let mut fastest = 0.0f32;
+    for frame in 0..45 {
+        sim.advance(1.0 / 30.0)
+            .unwrap_or_else(|e| panic!("frame {frame}: {e}"));
+        fastest = sim
+            .particles
+            .v
+            .iter()
+            .map(|v| v.length())
+            .fold(fastest, f32::max);
+    }
+    let p = &sim.particles;
+    let softening: Vec<usize> = (0..p.len())
+        .filter(|&i| p.beta[i] > 0.0 && p.beta[i] < 1.0)
+        .collect();
+    let mean_height =
+        softening.iter().map(|&i| p.x[i].y).sum::<f32>() / softening.len().max(1) as f32;
+    println!(
+        "{} of {} in their range at a mean height of {mean_height:.4} m, fastest {fastest:.3} m/s",
+        softening.len(),
+        p.len()
+    );
+    assert!(softening.len() >= 100, "the bottom layer softens");
+    assert!(mean_height < 0.03, "it softens from the plate up");
+    assert!(
+        softening.iter().all(|&i| !sim.solid.tets_of(i).is_empty()),
+        "wax in its range keeps its tets"
+    );
+    assert!(
+        fastest < 0.5,
+        "a block softening in place, not flying apart"
+    );
+}

@@ -51,8 +51,10 @@ pub struct Particles {
     pub kappa_divergence: Vec<f32>,
     /// Compression (density ratio − 1) the density solve leaves alone: that
     /// of a particle when it melted, fading over
-    /// [`crate::topology::MELT_RELAXATION`] (0 for everyone else).
-    pub melt_compression: Vec<f32>,
+    /// [`crate::topology::MELT_RELAXATION`], and that of a particle in its
+    /// melting range (0 < β < 1), which its solid part holds; 0 for everyone
+    /// else. Set by the topology stage.
+    pub held_compression: Vec<f32>,
     /// Blend weight β ∈ [0, 1] of the final motion (paper eqs. (2)(3)): 1
     /// moves with SPH, 0 with shape matching. Set by the topology stage.
     pub beta: Vec<f32>,
@@ -90,7 +92,7 @@ impl Particles {
         self.pressure.reserve(n);
         self.kappa_density.reserve(n);
         self.kappa_divergence.reserve(n);
-        self.melt_compression.reserve(n);
+        self.held_compression.reserve(n);
         self.beta.reserve(n);
         self.reference.reserve(n);
         self.pinned.reserve(n);
@@ -124,7 +126,7 @@ impl Particles {
         self.pressure.push(0.0);
         self.kappa_density.push(0.0);
         self.kappa_divergence.push(0.0);
-        self.melt_compression.push(0.0);
+        self.held_compression.push(0.0);
         self.beta.push(match phase {
             Phase::Liquid => 1.0,
             Phase::Solid => 0.0,
@@ -150,7 +152,7 @@ impl Particles {
         self.pressure.clone_from(&other.pressure);
         self.kappa_density.clone_from(&other.kappa_density);
         self.kappa_divergence.clone_from(&other.kappa_divergence);
-        self.melt_compression.clone_from(&other.melt_compression);
+        self.held_compression.clone_from(&other.held_compression);
         self.beta.clone_from(&other.beta);
         self.reference.clone_from(&other.reference);
         self.pinned.clone_from(&other.pinned);
@@ -173,7 +175,7 @@ impl Particles {
         permute_into(&mut self.pressure, order, &mut scratch.f32s);
         permute_into(&mut self.kappa_density, order, &mut scratch.f32s);
         permute_into(&mut self.kappa_divergence, order, &mut scratch.f32s);
-        permute_into(&mut self.melt_compression, order, &mut scratch.f32s);
+        permute_into(&mut self.held_compression, order, &mut scratch.f32s);
         permute_into(&mut self.beta, order, &mut scratch.f32s);
         permute_into(&mut self.reference, order, &mut scratch.vec3s);
         permute_into(&mut self.pinned, order, &mut scratch.bools);

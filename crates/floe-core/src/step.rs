@@ -146,7 +146,7 @@ pub fn step(
     );
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
-    topology::relax_melt_compression(p, dt);
+    topology::relax_held_compression(p, dt);
     let topology_change = topology::apply_events(
         p,
         params,
@@ -156,7 +156,7 @@ pub fn step(
         &ws.ratio,
         &mut ws.melted,
     );
-    topology::update_blend(p, params, solid);
+    topology::update_blend(p, params, solid, &ws.ratio);
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {

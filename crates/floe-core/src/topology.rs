@@ -29,8 +29,23 @@
 //! liquidus). A solid particle in no cluster moves with SPH (β = 1).
 //! Pinned particles have β = 0.
 //!
+//! **Compression held.** The density solve leaves alone the compression a
+//! particle in its range (0 < β < 1) has at the start of the step, and only
+//! keeps it from growing (`Particles::held_compression`): a soft solid
+//! under its own weight is compressed by a few per cent in its SPH density,
+//! and a particle that both the solve and shape matching move would be
+//! pushed out by one and pulled back by the other every step. Measured on
+//! a 10³ wax block on a 90 °C plate: without the allowance its bottom layer
+//! (β ≈ 0.05–0.08), pressed between the plate and the block, kept the
+//! density solve from converging, each retried step was shorter and asked
+//! for a faster push (5 m/s at Δt = 20 µs), and the block blew up within
+//! 0.3 s; with only the share `1 − β` held it ran, its softened bottom at
+//! up to 1.2–1.7 m/s; holding all of it, 0.2–0.8 m/s. A particle that
+//! passes the liquidus and leaves the solid keeps its compression as a
+//! melted particle does, fading over [`MELT_RELAXATION`].
+//!
 //! Reads: the heat stage's events, phase, latent fraction, pinned, the
-//! solid. Writes: the solid, pinned, β.
+//! solid, densities. Writes: the solid, pinned, β, the compression held.
 
 use crate::enthalpy::PhaseChange;
 use crate::neighbors::NeighborLists;
@@ -47,9 +62,9 @@ pub const MELT_RELAXATION: f64 = 0.1;
 
 /// Fade the compression each melted particle is allowed over a step of
 /// `dt` (s).
-pub fn relax_melt_compression(p: &mut Particles, dt: f32) {
+pub fn relax_held_compression(p: &mut Particles, dt: f32) {
     let fade = (-(dt as f64) / MELT_RELAXATION).exp() as f32;
-    p.melt_compression.par_iter_mut().for_each(|c| {
+    p.held_compression.par_iter_mut().for_each(|c| {
         if *c > 0.0 {
             *c *= fade;
             if *c < 1e-6 {
@@ -82,7 +97,7 @@ pub fn apply_events(
     );
     for &i in list.iter() {
         p.pinned[i as usize] = false;
-        p.melt_compression[i as usize] = (ratio[i as usize] - 1.0).max(0.0);
+        p.held_compression[i as usize] = (ratio[i as usize] - 1.0).max(0.0);
     }
     let mut change = solid.remove(p, &params.solids, list);
     list.clear();
@@ -96,26 +111,37 @@ pub fn apply_events(
     change
 }
 
-/// Set every particle's β from its state.
-pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid) {
+/// Set every particle's β from its state, and let the density solve leave
+/// alone the compression (`ratio`, ρ/ρ₀) of each particle in its melting
+/// range (0 < β < 1): its solid part holds its shape, and a solve that
+/// pushed it out would fight shape matching every step.
+pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid, ratio: &[f32]) {
     let Particles {
         beta,
         phase,
         latent_fraction,
         pinned,
         material,
+        held_compression,
         ..
     } = p;
-    beta.par_iter_mut().enumerate().for_each(|(i, b)| {
-        *b = if pinned[i] {
-            0.0
-        } else if phase[i] == Phase::Liquid || solid.owners(i).is_empty() {
-            1.0
-        } else {
-            match params.solids[material[i] as usize].blend {
-                PhaseBlend::Binary => 0.0,
-                PhaseBlend::Continuous => latent_fraction[i].clamp(0.0, 1.0) as f32,
+    beta.par_iter_mut()
+        .zip(held_compression.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (b, allowed))| {
+            *b = if pinned[i] {
+                0.0
+            } else if phase[i] == Phase::Liquid || solid.owners(i).is_empty() {
+                1.0
+            } else {
+                match params.solids[material[i] as usize].blend {
+                    PhaseBlend::Binary => 0.0,
+                    PhaseBlend::Continuous => latent_fraction[i].clamp(0.0, 1.0) as f32,
+                }
+            };
+            if *b > 0.0 && *b < 1.0 {
+                let held = (ratio[i] - 1.0).max(0.0);
+                *allowed = allowed.max(held);
             }
-        };
-    });
+        });
 }

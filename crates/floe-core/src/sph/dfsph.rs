@@ -133,7 +133,8 @@ fn active(pairs: &Pairs) -> usize {
 }
 
 /// Mean compression `max(ρ̂ − 1, 0)` over the particles the solves move
-/// (less what a melted particle is allowed, `Particles::melt_compression`);
+/// (less what a melted or softening particle is allowed,
+/// `Particles::held_compression`);
 /// NaN as soon as one density is NaN (so that the frame loop notices).
 pub fn mean_compression(
     p: &Particles,
@@ -142,7 +143,7 @@ pub fn mean_compression(
     partials: &mut Vec<f64>,
 ) -> f32 {
     let sum = reduce::sum(ratio.len(), partials, |i| {
-        let e = ratio[i] - 1.0 - p.melt_compression[i];
+        let e = ratio[i] - 1.0 - p.held_compression[i];
         if pairs.rigid[i] || e <= 0.0 {
             0.0
         } else {
@@ -284,7 +285,7 @@ fn predicted_error(
                     }
                 }
                 Solve::Density => {
-                    ratio[i] + dt * density_rate(p, pairs, i) - 1.0 - p.melt_compression[i]
+                    ratio[i] + dt * density_rate(p, pairs, i) - 1.0 - p.held_compression[i]
                 }
             };
         });

@@ -40,11 +40,15 @@ pub fn apply_pressure(
     let c2 = w.speed_of_sound * w.speed_of_sound;
     {
         let Particles {
-            pressure, material, ..
+            pressure,
+            material,
+            held_compression,
+            ..
         } = &mut *p;
         pressure.par_iter_mut().enumerate().for_each(|(i, pi)| {
             let rho0 = params.materials[material[i] as usize].density;
-            *pi = (rho0 * c2 / 7.0 * (ratio[i].powi(7) - 1.0)).max(0.0);
+            let ratio = ratio[i] / (1.0 + held_compression[i]);
+            *pi = (rho0 * c2 / 7.0 * (ratio.powi(7) - 1.0)).max(0.0);
         });
     }
     accel.resize(p.len(), Vec3::ZERO);
