@@ -518,3 +518,138 @@ temperature = 40.0
         "a block softening in place, not flying apart"
     );
 }
+
+/// Linear and angular momentum (about the centre of mass) and mass.
+fn momenta(sim: &Simulation) -> (glam::DVec3, glam::DVec3, f64) {
+    let p = &sim.particles;
+    let m: f64 = p.mass.iter().map(|&m| m as f64).sum();
+    let at = |i: usize| (p.x[i].as_dvec3(), p.v[i].as_dvec3(), p.mass[i] as f64);
+    let c = (0..p.len()).map(|i| at(i).0 * at(i).2).sum::<glam::DVec3>() / m;
+    let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
+    for i in 0..p.len() {
+        let (x, v, mi) = at(i);
+        lin += v * mi;
+        ang += (x - c).cross(v) * mi;
+    }
+    (lin, ang, m)
+}
+
+/// An 8³ ice cube spinning at 2 rad/s in zero gravity melts in 80 °C air
+/// for 0.67 s, then the air turns to −80 °C and the meltwater on it
+/// freezes back onto it: through every melt and freeze, the particles,
+/// their mass, linear and angular momentum and the energy ledger hold.
+/// Linear momentum is off by 0.07% of the cube's at its half width (a
+/// cold cube spinning without events drifts by 0.02% in 1.5 s). With XSPH
+/// off the events alone are measured (0.012% of the angular momentum); at
+/// the defaults XSPH's pull of the meltwater has its reaction on the ice
+/// (without it 2.1% was lost in 1 s of melting), and what is left is XSPH
+/// damping the turning water by itself (0.44%).
+#[test]
+fn a_spinning_cube_keeps_its_momentum_through_melting_and_freezing() {
+    for xsph in ["", "xsph = 0.0"] {
+        let mut sim = simulation(&format!(
+            r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+{xsph}
+[thermal]
+time_scale = 2000.0
+[air]
+temperature = 80.0
+heat_transfer = 25.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.4, 0.4]
+[[solid]]
+material = "water"
+box = {{ min = [0.16, 0.16, 0.16], max = [0.24, 0.24, 0.24] }}
+temperature = -0.5
+angular_velocity = [0.0, 2.0, 0.0]
+"#
+        ));
+        let (p0, l0, m0) = momenta(&sim);
+        let (n0, e0) = (sim.particles.len(), sim.measure().total_energy_j);
+        let (mut melted, mut frozen) = (0, 0);
+        for frame in 0..45 {
+            if frame == 20 {
+                sim.params.air_temperature = -80.0;
+            }
+            let r = sim.advance(1.0 / 30.0).unwrap();
+            melted += r.melted;
+            frozen += r.frozen;
+        }
+        let (p1, l1, m1) = momenta(&sim);
+        let rim = l0.length() / (m0 * 0.04); // momentum at the cube's half width
+        let (dp, dl) = (
+            (p1 - p0).length() / (m0 * rim),
+            (l1 - l0).length() / l0.length(),
+        );
+        let ledger = (sim.measure().total_energy_j - e0 - sim.air_energy_j()).abs() / e0;
+        println!(
+            "{}: {melted} melted, {frozen} frozen, {} pieces; momentum off by {:.4}% (linear), {:.4}% (angular); ledger {ledger:.1e}",
+            if xsph.is_empty() { "defaults" } else { "XSPH off" },
+            sim.solid.pieces(sim.particles.len()),
+            dp * 100.0,
+            dl * 100.0
+        );
+        assert!(melted >= 50 && frozen >= 50, "melt and freeze events");
+        assert_eq!(sim.particles.len(), n0);
+        assert!((m1 - m0).abs() <= 1e-12 * m0);
+        assert!(ledger < 1e-9, "energy ledger off by {ledger:e}");
+        assert!(dp < 0.01 && dl < 0.01, "momentum off: {dp:e}, {dl:e}");
+        if !xsph.is_empty() {
+            assert!(dl < 5e-4, "the events alone change L by {dl:e}");
+        }
+    }
+}
+
+/// Water sliding over a block of ice at rest, in zero gravity: XSPH pulls
+/// the water towards the ice's velocity, and the ice takes the reaction,
+/// so the two together keep their momentum: off by 0.05% after 0.3 s, in
+/// which the water lost 1.7% of its own (without the reaction the ice
+/// gained none, and the total was off by those 1.7%).
+#[test]
+fn water_sliding_over_ice_hands_its_momentum_to_the_ice() {
+    let mut sim = simulation(
+        r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+[air]
+heat_transfer = 0.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.3]
+[[solid]]
+material = "water"
+box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.16, 0.2] }
+temperature = -5.0
+[[liquid]]
+box = { min = [0.1, 0.16, 0.1], max = [0.2, 0.2, 0.2] }
+temperature = 5.0
+velocity = [0.5, 0.0, 0.0]
+"#,
+    );
+    let (p0, _, _) = momenta(&sim);
+    let water = |sim: &Simulation| {
+        let p = &sim.particles;
+        (0..p.len())
+            .filter(|&i| p.phase[i] == Phase::Liquid)
+            .map(|i| p.v[i].x as f64 * p.mass[i] as f64)
+            .sum::<f64>()
+    };
+    for _ in 0..9 {
+        sim.advance(1.0 / 30.0).unwrap();
+    }
+    let (p1, _, _) = momenta(&sim);
+    let off = (p1 - p0).length() / p0.length();
+    let kept = water(&sim) / p0.x;
+    println!(
+        "the water kept {:.1}% of its momentum, the total is off by {:.3}%",
+        kept * 100.0,
+        off * 100.0
+    );
+    assert!(kept < 0.99, "the ice drags the water");
+    assert!(off < 0.005, "momentum off by {off:e}");
+}

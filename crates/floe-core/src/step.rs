@@ -211,7 +211,13 @@ pub fn step(
     let mut shape_matching_s = 0.0;
     if has_solid {
         let liquid = if params.coupling == Coupling::Coupled {
-            sph::solid_forces(p, params, pairs, &mut ws.liquid_force);
+            sph::solid_forces(
+                p,
+                params,
+                pairs,
+                &ws.sph.xsph_reaction,
+                &mut ws.liquid_force,
+            );
             Some(&ws.liquid_force[..])
         } else {
             None

@@ -15,30 +15,50 @@
 //! momentum-conserving, dissipative smoothing. At a particle spacing of
 //! centimetres water's viscosity (10⁻⁶ m²/s) damps nothing, so without it a
 //! column released from a lattice sloshes for ever; ε = 0.02 lets it settle
-//! within a second and slows a dam-break front by under 2%.
+//! within a second and slows a dam-break front by under 2%. The pull of a
+//! solid particle (a moving boundary sample) on the liquid has its reaction
+//! in coupled mode: `−m_i Δv_i` per pair, handed to shape matching with the
+//! pressure force ([`super::solid_forces`]). Without it a spinning ice cube
+//! melting in zero gravity lost 2.1% of its angular momentum in 1 s to the
+//! meltwater it dragged along; with it 1.35%, which is XSPH damping the
+//! turning meltwater by itself: it is not central.
 //!
 //! Reads: positions, velocities, masses, densities, pair gradients.
 //! Writes: velocities (`v += Δt a`, then XSPH).
 
 use super::{rest_density, Pairs};
 use crate::kernel::CubicSpline;
-use crate::params::Params;
+use crate::params::{Coupling, Params};
 use crate::particles::Particles;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// `v += Δt (g + a_viscous)` for every particle. `accel` is scratch.
+/// `v += Δt (g + a_viscous)` for every particle, then XSPH. `accel` is
+/// scratch; `reaction` gets XSPH's force per unit mass (m/s²) on each
+/// moving boundary sample that is not pinned, in coupled mode (zero
+/// otherwise).
 pub fn apply(
     p: &mut Particles,
     params: &Params,
     kernel: &CubicSpline,
     pairs: Pairs,
     accel: &mut Vec<Vec3>,
+    reaction: &mut Vec<Vec3>,
     dt: f32,
 ) {
     viscosity_and_gravity(p, params, pairs, accel, dt);
+    reaction.clear();
+    reaction.resize(p.len(), Vec3::ZERO);
     if params.xsph > 0.0 {
-        xsph(p, params.xsph, kernel, pairs, accel);
+        let react = params.coupling == Coupling::Coupled;
+        xsph(
+            p,
+            params.xsph,
+            kernel,
+            pairs,
+            accel,
+            react.then_some((reaction, dt)),
+        );
     }
     if params.wall_friction > 0.0 {
         wall_friction(p, params.wall_friction, pairs, dt);
@@ -60,10 +80,41 @@ fn wall_friction(p: &mut Particles, k: f32, pairs: Pairs, dt: f32) {
 }
 
 /// `v_i += ε Σ_j (m_j/ρ_j)(v_j − v_i) W_ij`, from the velocities before it.
-fn xsph(p: &mut Particles, eps: f32, kernel: &CubicSpline, pairs: Pairs, delta: &mut Vec<Vec3>) {
+/// With `reaction = (out, Δt)`, each moving boundary sample `j` that is
+/// not pinned gets the reaction of its liquid neighbours' pull,
+/// `out_j = ε Σ_i (m_i/ρ_j)(v_i − v_j) W_ij / Δt` (gathered over its own
+/// row: deterministic).
+fn xsph(
+    p: &mut Particles,
+    eps: f32,
+    kernel: &CubicSpline,
+    pairs: Pairs,
+    delta: &mut Vec<Vec3>,
+    reaction: Option<(&mut Vec<Vec3>, f32)>,
+) {
     delta.resize(p.len(), Vec3::ZERO);
     {
         let pr = &*p;
+        if let Some((out, dt)) = reaction {
+            out.par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(j, a)| {
+                    if !pairs.rigid[j] || pr.pinned[j] {
+                        return;
+                    }
+                    let (xj, vj) = (pr.x[j], pr.v[j]);
+                    let mut sum = Vec3::ZERO;
+                    for &i in pairs.fluid.of(j) {
+                        let i = i as usize;
+                        if !pairs.rigid[i] {
+                            let w = kernel.w((xj - pr.x[i]).length());
+                            sum += (pr.v[i] - vj) * (pr.mass[i] * w);
+                        }
+                    }
+                    *a = sum * (eps / (pr.density[j] * dt));
+                });
+        }
         delta
             .par_iter_mut()
             .enumerate()

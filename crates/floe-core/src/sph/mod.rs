@@ -55,6 +55,8 @@ pub struct Scratch {
     pub partials: Vec<f64>,
     /// The liquid's force on each particle of the solid's pieces.
     pub piece_force: Vec<Vec3>,
+    /// XSPH's force per unit mass on each solid particle (coupled mode).
+    pub xsph_reaction: Vec<Vec3>,
 }
 
 /// What the pressure solver did in one step.
@@ -94,7 +96,15 @@ pub fn advance(
             // step produced), then non-pressure forces, then density.
             dfsph::compute_factors(p, pairs, &mut s.factor);
             let divergence_iterations = dfsph::correct_divergence(p, d, pairs, ratio, s, dt);
-            forces::apply(p, params, kernel, pairs, &mut s.accel, dt);
+            forces::apply(
+                p,
+                params,
+                kernel,
+                pairs,
+                &mut s.accel,
+                &mut s.xsph_reaction,
+                dt,
+            );
             if let Some(pieces) = pairs.pieces {
                 // The solid falls in this step as well (shape matching
                 // will add the same): the density solve must see it.
@@ -119,7 +129,15 @@ pub fn advance(
             }
         }
         PressureSolver::Wcsph(w) => {
-            forces::apply(p, params, kernel, pairs, &mut s.accel, dt);
+            forces::apply(
+                p,
+                params,
+                kernel,
+                pairs,
+                &mut s.accel,
+                &mut s.xsph_reaction,
+                dt,
+            );
             wcsph::apply_pressure(p, params, w, pairs, ratio, &mut s.accel, dt);
             SolverReport {
                 pressure_iterations: 1,
@@ -144,8 +162,15 @@ pub(crate) fn rest_density(p: &Particles, params: &Params, i: usize) -> f32 {
 /// `a_j = −Σ_i k_i (ρ₀_j/ρ₀_i) V_i ∇W_ji` with `k_i` as in
 /// [`boundary_forces`] (so the momentum the liquid loses to a solid is what
 /// the solid gains). Gathered per solid particle over its own neighbour
-/// row, so it is deterministic. Zero for every other particle.
-pub fn solid_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut Vec<Vec3>) {
+/// row, so it is deterministic. Zero for every other particle. Plus the
+/// reaction of XSPH's pull (`xsph`, from [`forces::apply`]).
+pub fn solid_forces(
+    p: &Particles,
+    params: &Params,
+    pairs: Pairs,
+    xsph: &[Vec3],
+    out: &mut Vec<Vec3>,
+) {
     use rayon::prelude::*;
     out.resize(p.len(), Vec3::ZERO);
     out.par_iter_mut().enumerate().for_each(|(j, a)| {
@@ -158,7 +183,7 @@ pub fn solid_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut Vec<
             j,
             |i| stiffness(p, params, i),
             |i| rest_density(p, params, i),
-        );
+        ) + xsph[j];
     });
 }
 
