@@ -653,3 +653,60 @@ velocity = [0.5, 0.0, 0.0]
     assert!(kept < 0.99, "the ice drags the water");
     assert!(off < 0.005, "momentum off by {off:e}");
 }
+
+/// Water under an obstacle held at −40 °C, in zero gravity, freezes into a
+/// plate of ice against it; when gravity is switched on the ice falls
+/// away freely: it rests on a cold wall or obstacle, it does not stick
+/// (the README says so).
+#[test]
+fn ice_frozen_against_a_cold_obstacle_does_not_stick_to_it() {
+    let mut sim = simulation(
+        r#"
+[simulation]
+particle_radius = 0.005
+gravity = [0.0, 0.0, 0.0]
+[thermal]
+time_scale = 2000.0
+[air]
+heat_transfer = 0.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.3, 0.3]
+[[obstacle]]
+box = { min = [0.1, 0.2, 0.1], max = [0.2, 0.25, 0.2] }
+temperature = -40.0
+[[liquid]]
+box = { min = [0.1, 0.17, 0.1], max = [0.2, 0.2, 0.2] }
+temperature = 0.5
+"#,
+    );
+    sim.advance(2.0).unwrap();
+    let p = &sim.particles;
+    let ice: Vec<usize> = (0..p.len())
+        .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .collect();
+    let height = |sim: &Simulation| {
+        ice.iter()
+            .map(|&i| sim.particles.x[i].y as f64)
+            .sum::<f64>()
+            / ice.len() as f64
+    };
+    let before = height(&sim);
+    let top = ice.iter().map(|&i| p.x[i].y).fold(0.0f32, f32::max);
+    assert!(
+        top > 0.2 - 0.015,
+        "the ice formed against the obstacle (top at {top} m)"
+    );
+    sim.params.gravity = Vec3::new(0.0, -9.81, 0.0);
+    let t = 0.15;
+    sim.advance(t).unwrap();
+    let fell = before - height(&sim);
+    let free = 0.5 * 9.81 * t * t;
+    println!(
+        "{} of {} particles froze against the obstacle; they fell {fell:.4} m in {t} s (free fall {free:.4} m)",
+        ice.len(),
+        sim.particles.len()
+    );
+    assert!(ice.len() * 2 >= sim.particles.len(), "the water froze");
+    assert!(fell > 0.9 * free, "the ice stuck to the obstacle");
+}
