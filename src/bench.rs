@@ -641,6 +641,10 @@ pub fn table1_table(rows: &[Table1Row], duration: f64, threads: usize) -> String
 #[derive(Clone, Debug)]
 pub struct MeltRow {
     pub particles: usize,
+    /// The clusters: layers of tets `n`, largest size, mean size.
+    pub depth: u32,
+    pub cluster_max: u32,
+    pub mean_cluster: f64,
     /// One melt's local update at a top corner and at a top face's centre
     /// (µs, median), and the elements each touched.
     pub corner_us: f64,
@@ -653,14 +657,20 @@ pub struct MeltRow {
 }
 
 /// The cost of one melt event in an ice cube of about `particles`
-/// particles (default clusters), against a global relabelling pass, median
-/// of `runs` (each event on a fresh copy of the solid).
-pub fn melt_cost(particles: usize, runs: usize) -> Result<MeltRow, Error> {
+/// particles with clusters of `depth` layers and at most `cluster_max`
+/// particles, against a global relabelling pass, median of `runs` (the
+/// events melt one after another from one copy of the solid).
+pub fn melt_cost(
+    particles: usize,
+    runs: usize,
+    depth: u32,
+    cluster_max: u32,
+) -> Result<MeltRow, Error> {
     let r = 0.005_f64;
     let n = (particles as f64).cbrt().round().max(4.0);
     let a = n * 2.0 * r;
     let text = format!(
-        "[simulation]\nparticle_radius = {r}\n[container]\nmin = [0.0, 0.0, 0.0]\nmax = [{c}, {c}, {c}]\n[[solid]]\nbox = {{ min = [0.0, 0.0, 0.0], max = [{a}, {a}, {a}] }}\n",
+        "[simulation]\nparticle_radius = {r}\n[container]\nmin = [0.0, 0.0, 0.0]\nmax = [{c}, {c}, {c}]\n[materials.water]\ncluster_depth = {depth}\ncluster_max = {cluster_max}\n[[solid]]\nbox = {{ min = [0.0, 0.0, 0.0], max = [{a}, {a}, {a}] }}\n",
         c = a + 0.05
     );
     let (src, resolved) = resolved("<bench melt>", text)?;
@@ -703,32 +713,42 @@ pub fn melt_cost(particles: usize, runs: usize) -> Result<MeltRow, Error> {
     };
     let (corner_us, corner_work) = time(&corners, 1.0);
     let (face_us, face_work) = time(&inner, a);
-    let mut samples = Vec::new();
-    for _ in 0..runs.max(1) {
-        let start = Instant::now();
-        std::hint::black_box(sim.solid.pieces(p.len()));
-        samples.push(start.elapsed().as_secs_f64() * 1e6);
-    }
     Ok(MeltRow {
         particles: p.len(),
+        depth,
+        cluster_max,
+        mean_cluster: sim.solid.mean_cluster_size(),
         corner_us,
         face_us,
         corner_work,
         face_work,
-        global_us: median(samples),
+        global_us: global_relabel_us(&sim, runs),
     })
+}
+
+/// Median µs of a global pass relabelling every solid particle's piece.
+fn global_relabel_us(sim: &Simulation, runs: usize) -> f64 {
+    let mut samples = Vec::new();
+    for _ in 0..runs.max(1) {
+        let start = Instant::now();
+        std::hint::black_box(sim.solid.pieces(sim.particles.len()));
+        samples.push(start.elapsed().as_secs_f64() * 1e6);
+    }
+    median(samples)
 }
 
 /// The melt-event rows as text.
 pub fn melt_table(rows: &[MeltRow]) -> String {
-    let mut s = String::from(
-        "one melt event's local update (default clusters: depth 2, 8..64 particles), 1 thread, median of runs\n",
-    );
-    s.push_str("particles  corner µs  (elements)  face centre µs  (elements)  global relabel µs  global / face\n");
+    let mut s =
+        String::from("one melt event's local update, 1 thread, median of runs (cluster_min 8)\n");
+    s.push_str("particles  n  max  mean size  corner µs  (elements)  face centre µs  (elements)  global relabel µs  global / face\n");
     for r in rows {
         s.push_str(&format!(
-            "{:>9}  {:>9.0}  {:>10}  {:>14.0}  {:>10}  {:>17.0}  {:>13.1}\n",
+            "{:>9}  {}  {:>4}  {:>9.1}  {:>9.0}  {:>10}  {:>14.0}  {:>10}  {:>17.0}  {:>13.1}\n",
             r.particles,
+            r.depth,
+            r.cluster_max,
+            r.mean_cluster,
             r.corner_us,
             r.corner_work,
             r.face_us,
@@ -738,4 +758,61 @@ pub fn melt_table(rows: &[MeltRow]) -> String {
         ));
     }
     s
+}
+
+/// A shipped melting cube's frames against global relabels.
+#[derive(Clone, Debug)]
+pub struct FrameEventsRow {
+    pub particles: usize,
+    /// Frames run, and those in which something melted or froze.
+    pub frames: usize,
+    pub frames_with_events: usize,
+    /// Events (melted + frozen) in the busiest frame.
+    pub most_events: u64,
+    /// Wall time of the solid's changes in a frame with events: median and
+    /// largest (µs).
+    pub median_us: f64,
+    pub max_us: f64,
+    /// One global relabel of the cube's solid at the end (µs, median).
+    pub global_us: f64,
+}
+
+/// Run `scenes/melting_cube.toml` for `duration` simulated seconds on
+/// `threads` threads and time the solid's changes frame by frame.
+pub fn frame_events(duration: f64, threads: usize) -> Result<FrameEventsRow, Error> {
+    let (src, resolved) = resolved(
+        "scenes/melting_cube.toml",
+        include_str!("../scenes/melting_cube.toml").to_string(),
+    )?;
+    pool(threads)?.install(|| {
+        let mut sim = scene::build(&resolved, &src)?;
+        let frames = (duration * 30.0).ceil().max(1.0) as usize;
+        let (mut times, mut most) = (Vec::new(), 0);
+        for _ in 0..frames {
+            let r = sim.advance(1.0 / 30.0)?;
+            if r.melted + r.frozen > 0 {
+                times.push(r.topology_s * 1e6);
+                most = most.max(r.melted + r.frozen);
+            }
+        }
+        let max_us = times.iter().copied().fold(0.0, f64::max);
+        Ok(FrameEventsRow {
+            particles: sim.particles.len(),
+            frames,
+            frames_with_events: times.len(),
+            most_events: most,
+            median_us: if times.is_empty() { 0.0 } else { median(times) },
+            max_us,
+            global_us: global_relabel_us(&sim, 21),
+        })
+    })
+}
+
+/// The frame-events row as text.
+pub fn frame_events_table(r: &FrameEventsRow, threads: usize) -> String {
+    format!(
+        "the melting cube ({} particles, {threads} threads): {} of {} frames melt or freeze something (at most {} events); \
+         the solid's changes take {:.0} µs per such frame (median), {:.0} µs at most; one global relabel {:.0} µs\n",
+        r.particles, r.frames_with_events, r.frames, r.most_events, r.median_us, r.max_us, r.global_us
+    )
 }

@@ -186,12 +186,24 @@ pub fn main() -> i32 {
                     bench::table1_table(&rows, a.duration, bench::thread_count(opts.threads))
                 );
                 println!();
-                let rows = opts
+                // Default clusters at every size; deep ones (n = 1..4, up
+                // to 1000 particles) at the smallest.
+                let mut rows = opts
                     .sizes
                     .iter()
-                    .map(|&size| bench::melt_cost(size, opts.runs.max(5)))
+                    .map(|&size| bench::melt_cost(size, opts.runs.max(5), 2, 64))
                     .collect::<Result<Vec<_>, _>>()?;
+                if let Some(&size) = opts.sizes.iter().min() {
+                    for depth in 1..=4 {
+                        rows.push(bench::melt_cost(size, opts.runs.max(5), depth, 1000)?);
+                    }
+                }
                 print!("{}", bench::melt_table(&rows));
+                let events = bench::frame_events(6.0, opts.threads)?;
+                print!(
+                    "{}",
+                    bench::frame_events_table(&events, bench::thread_count(opts.threads))
+                );
                 if a.fine > 0.0 {
                     let radii = [0.71e-3, 0.36e-3, 0.18e-3];
                     let rows = bench::fine_resolution(&radii, a.fine, opts.threads)?;

@@ -256,6 +256,7 @@ fn frame_loop(
             divergence_iterations: per_step(report.divergence_iterations),
             kinetic_energy: m.kinetic_energy,
             wall_ms,
+            topology_ms: report.topology_s * 1e3,
             dt_min: report.min_dt,
             dt_max: report.max_dt,
             clamped: report.clamped,

@@ -27,6 +27,8 @@ pub struct FrameStats {
     pub kinetic_energy: f64,
     /// Wall time since the previous frame (ms).
     pub wall_ms: f64,
+    /// Of it, the solid's changes by melting and freezing (ms).
+    pub topology_ms: f64,
     /// Shortest and longest time step since the previous frame (s).
     pub dt_min: f32,
     pub dt_max: f32,

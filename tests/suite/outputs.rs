@@ -148,6 +148,7 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
             "solver_iterations",
             "kinetic_energy",
             "wall_ms",
+            "topology_ms",
             "total_energy_j",
             "air_energy_j",
             "wall_energy_j",

@@ -112,6 +112,8 @@ pub struct Grower {
     frontier: Vec<u32>,
     next: Vec<u32>,
     layer: Vec<u32>,
+    /// The layer with its sort keys (distance² from the centre, id).
+    keyed: Vec<(u64, u32)>,
     /// Elements read or written so far (tet corners visited, incidence
     /// entries scanned, members written): the work count the locality
     /// test compares.
@@ -140,6 +142,17 @@ impl Grower {
         s
     }
 
+    /// After [`Grower::grow`]: whether the growth read particle `v`'s tets
+    /// (the seed particle, and every member of a layer before the last).
+    /// Only a change to a tet of such a member can change the cluster: the
+    /// growth never looked at the others.
+    #[inline]
+    pub fn scanned(&self, v: u32) -> bool {
+        self.particle_scanned
+            .get(v as usize)
+            .is_some_and(|&s| s == self.stamp.wrapping_sub(1))
+    }
+
     /// Append the members of the cluster of `seed` to `out` (its centre
     /// particle first for a particle seed). `tets` may hold dead slots that
     /// `incidence` does not list.
@@ -162,6 +175,7 @@ impl Grower {
             frontier,
             next,
             layer,
+            keyed,
             work,
             ..
         } = self;
@@ -173,8 +187,9 @@ impl Grower {
             Seed::Particle(i) => {
                 out.push(i);
                 particle_seen[i as usize] = stamp;
+                // Its tets are the first layer's: scanned.
+                particle_scanned[i as usize] = stamp;
                 frontier.extend_from_slice(incidence.of(i as usize));
-                frontier.sort_unstable();
                 rest[i as usize]
             }
             Seed::Tet(t) => {
@@ -202,13 +217,20 @@ impl Grower {
                     }
                 }
             }
-            layer.sort_by(|&a, &b| {
-                let (da, db) = (
-                    (rest[a as usize] - centre).length_squared(),
-                    (rest[b as usize] - centre).length_squared(),
-                );
-                da.total_cmp(&db).then(id[a as usize].cmp(&id[b as usize]))
-            });
+            // By distance, then id, in one integer key (the bits of a
+            // non-negative f32 order as it does); ids are unique, so the
+            // order is that of a stable sort.
+            keyed.clear();
+            keyed.extend(layer.iter().map(|&v| {
+                let d = (rest[v as usize] - centre).length_squared();
+                (
+                    (u64::from(d.to_bits()) << 32) | u64::from(id[v as usize]),
+                    v,
+                )
+            }));
+            keyed.sort_unstable_by_key(|k| k.0);
+            layer.clear();
+            layer.extend(keyed.iter().map(|k| k.1));
             let room = (limits.max as usize).saturating_sub(out.len() - start);
             let full = layer.len() >= room;
             let mut take = room.min(layer.len());
@@ -218,10 +240,10 @@ impl Grower {
                 // makes a symmetric solid respond lopsidedly. Keep the
                 // shells that fit, unless that leaves a cluster too small
                 // to match (under 4 particles): then cut by id.
-                let dist = |v: u32| (rest[v as usize] - centre).length_squared();
-                let edge = dist(layer[take]);
+                let dist = |k: usize| f32::from_bits((keyed[k].0 >> 32) as u32);
+                let edge = dist(take);
                 let mut shell = take;
-                while shell > 0 && (dist(layer[shell - 1]) - edge).abs() <= 1e-6 * edge {
+                while shell > 0 && (dist(shell - 1) - edge).abs() <= 1e-6 * edge {
                     shell -= 1;
                 }
                 if out.len() - start + shell >= 4 {
@@ -255,7 +277,6 @@ impl Grower {
             if next.is_empty() {
                 break; // the whole connected solid is in the cluster
             }
-            next.sort_unstable();
             std::mem::swap(frontier, next);
             depth += 1;
         }

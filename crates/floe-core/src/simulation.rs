@@ -121,6 +121,9 @@ pub struct FrameReport {
     pub contacts: u64,
     /// Wall time spent in shape matching (s), summed over the steps.
     pub shape_matching_s: f64,
+    /// Wall time of the solid's changes (stage 4, melting and freezing;
+    /// s), summed over the steps, retried ones included (they keep them).
+    pub topology_s: f64,
     /// Phase changes (particles that melted / froze).
     pub melted: u64,
     pub frozen: u64,
@@ -322,6 +325,7 @@ impl Simulation {
             let n = (remaining / stable.min(cap)).ceil().max(1.0);
             let dt = (remaining / n) as f32;
             let r = self.step(dt);
+            report.topology_s += r.topology_s;
             // Non-finite positions show as a NaN density error (the last
             // step's, so the state is not consistent then).
             if r.solver.start_density_error.is_nan() {

@@ -29,7 +29,7 @@ use crate::params::{ClusterKind, SolidMaterial};
 use crate::particles::{permute_into, Particles, Phase};
 use crate::rows::Rows;
 use crate::tetra::{self, Tet, CONNECTION, QUALITY};
-use glam::{DQuat, Mat3, Vec3};
+use glam::{DQuat, DVec3, Mat3, Vec3};
 
 /// No cluster / no slot.
 const NONE: u32 = u32::MAX;
@@ -86,6 +86,10 @@ pub struct Solid {
     pub(crate) weight: Vec<f32>,
     /// Per member entry: its cluster slot.
     pub(crate) member_cluster: Vec<u32>,
+    /// Per member entry: the cluster's growth read this member's tets
+    /// ([`Grower::scanned`]), so a tet of it that dissolves or appears
+    /// changes the cluster; a member of the last layer only was reached.
+    member_scanned: Vec<bool>,
     /// Entries inside clusters' ranges (the rest of `members` is room or
     /// left behind by clusters that moved).
     live_members: usize,
@@ -100,6 +104,10 @@ pub struct Solid {
     /// surface normal the contact stage uses.
     outward: Vec<Vec3>,
     outward_cluster: Vec<u32>,
+    /// Per particle: the sum of its entries' rest offsets, kept up to date
+    /// by differences as clusters change (f64, so that it does not drift),
+    /// from which `outward` follows without reading every entry again.
+    outward_sum: Vec<DVec3>,
     /// The lattice spacing (or a cloud's): the shortest edge of the first tet.
     spacing: f32,
     /// Rest frames. Each particle of the solid has its reference position
@@ -126,6 +134,7 @@ struct Scratch {
     reweigh: Vec<u32>,
     u32s: Vec<u32>,
     vec3s: Vec<Vec3>,
+    dvec3s: Vec<DVec3>,
     /// A spare set of rows to permute into.
     rows: Rows,
     seeds: Vec<Seed>,
@@ -140,6 +149,40 @@ struct Scratch {
     taken: Vec<Tet>,
     group: Vec<u32>,
     split: SplitScratch,
+    /// Generation stamps: per cluster slot and per particle, the last
+    /// generation that listed it (sets without sorting).
+    cluster_mark: Vec<u32>,
+    particle_mark: Vec<u32>,
+    generation: u32,
+}
+
+impl Scratch {
+    /// A new generation for [`first_time`], the marks covering `clusters`
+    /// slots and `particles` particles.
+    fn next_generation(&mut self, clusters: usize, particles: usize) -> u32 {
+        if self.generation == u32::MAX {
+            self.cluster_mark.fill(0);
+            self.particle_mark.fill(0);
+            self.generation = 0;
+        }
+        self.generation += 1;
+        if self.cluster_mark.len() < clusters {
+            self.cluster_mark.resize(clusters, 0);
+        }
+        if self.particle_mark.len() < particles {
+            self.particle_mark.resize(particles, 0);
+        }
+        self.generation
+    }
+}
+
+/// True the first time `i` is marked in generation `g`.
+#[inline]
+fn first_time(marks: &mut [u32], g: u32, i: u32) -> bool {
+    let m = &mut marks[i as usize];
+    let first = *m != g;
+    *m = g;
+    first
 }
 
 /// The searches of [`Solid::split_off`].
@@ -230,6 +273,7 @@ impl Solid {
             particle_cluster: vec![NONE; n],
             outward: vec![Vec3::ZERO; n],
             outward_cluster: vec![NONE; n],
+            outward_sum: vec![DVec3::ZERO; n],
             ..Default::default()
         };
         // The lattice spacing (or a cloud's): the shortest edge of the first tet.
@@ -570,6 +614,7 @@ impl Solid {
             self.rest_offset.resize(end, Vec3::ZERO);
             self.weight.resize(end, 0.0);
             self.member_cluster.resize(end, NONE);
+            self.member_scanned.resize(end, false);
             self.owner_pos.resize(end, NONE);
             self.start[c] = at as u32;
             self.cap[c] = len as u32;
@@ -580,6 +625,9 @@ impl Solid {
         for (k, &j) in grown.iter().enumerate() {
             self.members[s + k] = j;
             self.member_cluster[s + k] = c as u32;
+            // No offset yet (its rest shape follows): nothing in the sums.
+            self.rest_offset[s + k] = Vec3::ZERO;
+            self.member_scanned[s + k] = self.grower.scanned(j);
             // While the solid is built, the rows are filled at the end.
             if !self.owners.is_empty() {
                 self.owner_pos[s + k] = self.owners.of(j as usize).len() as u32;
@@ -596,6 +644,7 @@ impl Solid {
         for e in self.entries(c) {
             let j = self.members[e];
             self.grower.work += 2;
+            self.outward_sum[j as usize] -= self.rest_offset[e].as_dvec3();
             if count0[j as usize] == NONE {
                 count0[j as usize] = self.owners.of(j as usize).len() as u32;
                 seen.push(j);
@@ -654,7 +703,9 @@ impl Solid {
         let centre = sx / sw;
         let mut aqq = Mat3::ZERO;
         for e in r {
-            let d = p.reference[self.members[e] as usize] - origin - centre;
+            let j = self.members[e] as usize;
+            let d = p.reference[j] - origin - centre;
+            self.outward_sum[j] += (d - self.rest_offset[e]).as_dvec3();
             self.rest_offset[e] = d;
             let wd = d * self.weight[e];
             aqq += Mat3::from_cols(wd * d.x, wd * d.y, wd * d.z);
@@ -675,19 +726,16 @@ impl Solid {
     /// Particle `i`'s outward direction from its member entries' offsets.
     fn update_outward(&mut self, i: usize) {
         let owners = self.owners.of(i);
-        self.grower.work += 1 + owners.len() as u64;
+        self.grower.work += 3;
         self.outward[i] = Vec3::ZERO;
         self.outward_cluster[i] = NONE;
         let Some(&first) = owners.first() else {
+            self.outward_sum[i] = DVec3::ZERO;
             return;
         };
         // The mean offset from the centres of the clusters it is in:
         // about zero inside a solid, outward at its surface.
-        let mean = owners
-            .iter()
-            .map(|&e| self.rest_offset[e as usize])
-            .sum::<Vec3>()
-            / owners.len() as f32;
+        let mean = (self.outward_sum[i] / owners.len() as f64).as_vec3();
         if mean.length() > 0.25 * self.spacing {
             self.outward[i] = mean.normalize();
         }
@@ -899,8 +947,12 @@ impl Solid {
             if c != NONE && self.incidence.of(v as usize).is_empty() {
                 sc.kill.push(c);
             }
+            // Only the clusters that read this corner's tets; the others
+            // only reached it (the last layer) and grow as they did.
             for &e in self.owners.of(v as usize) {
-                sc.regrow.push(self.member_cluster[e as usize]);
+                if self.member_scanned[e as usize] {
+                    sc.regrow.push(self.member_cluster[e as usize]);
+                }
             }
         }
         dedup(&mut sc.kill);
@@ -933,32 +985,48 @@ impl Solid {
             sc.regrow.push(c);
             self.note_members(c as usize, &mut sc.changed, &mut sc.count0);
         }
+        // (Each particle is listed once in `changed`; the order of the
+        // lists below does not matter: each cluster's rest shape and each
+        // particle's outward direction is computed on its own.)
         let (owners, count0) = (&self.owners, &mut sc.count0);
         sc.changed.retain(|&j| {
             let before = std::mem::replace(&mut count0[j as usize], NONE);
             owners.of(j as usize).len() as u32 != before
         });
-        dedup(&mut sc.changed);
         // Weights m/n_j changed for every cluster holding a member whose
         // count changed: a second ring around the event.
+        let g = sc.next_generation(self.seed.len(), n);
         sc.reweigh.clear();
-        sc.reweigh.extend_from_slice(&sc.regrow);
-        sc.reweigh.append(&mut sc.reframed);
+        for &c in sc.regrow.iter().chain(&sc.reframed) {
+            if first_time(&mut sc.cluster_mark, g, c) {
+                sc.reweigh.push(c);
+            }
+        }
+        sc.reframed.clear();
         for &j in &sc.changed {
             self.grower.work += 1 + self.owners.of(j as usize).len() as u64;
             for &e in self.owners.of(j as usize) {
-                sc.reweigh.push(self.member_cluster[e as usize]);
+                let c = self.member_cluster[e as usize];
+                if first_time(&mut sc.cluster_mark, g, c) {
+                    sc.reweigh.push(c);
+                }
             }
         }
-        dedup(&mut sc.reweigh);
         for &c in &sc.reweigh {
             self.rest_shape(p, c as usize);
         }
-        // Outward directions follow the offsets of every member of those.
-        for &c in &sc.reweigh {
-            sc.changed.extend_from_slice(self.members_of(c as usize));
+        // Outward directions follow the offsets of every member of those,
+        // and of the particles whose count changed (to none, too).
+        for &j in &sc.changed {
+            sc.particle_mark[j as usize] = g;
         }
-        dedup(&mut sc.changed);
+        for &c in &sc.reweigh {
+            for &j in self.members_of(c as usize) {
+                if first_time(&mut sc.particle_mark, g, j) {
+                    sc.changed.push(j);
+                }
+            }
+        }
         for &j in &sc.changed {
             self.update_outward(j as usize);
         }
@@ -977,6 +1045,7 @@ impl Solid {
         self.particle_cluster.resize(n, NONE);
         self.outward.resize(n, Vec3::ZERO);
         self.outward_cluster.resize(n, NONE);
+        self.outward_sum.resize(n, DVec3::ZERO);
         self.frame.resize(n, NONE);
         self.frame_slot.resize(n, NONE);
     }
@@ -1313,6 +1382,7 @@ impl Solid {
         permute_into(&mut self.frame_slot, order, &mut scratch);
         self.grown = scratch;
         permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
+        permute_into(&mut self.outward_sum, order, &mut self.scratch.dvec3s);
         self.scratch.u32s = new_slot;
         if self.members.len() > self.live_members {
             self.pack_members();
@@ -1341,6 +1411,7 @@ impl Solid {
             self.rest_offset.copy_within(r.clone(), at);
             self.weight.copy_within(r.clone(), at);
             self.member_cluster.copy_within(r.clone(), at);
+            self.member_scanned.copy_within(r.clone(), at);
             self.start[c] = at as u32;
             self.cap[c] = self.len[c];
             at += r.len();
@@ -1356,6 +1427,7 @@ impl Solid {
         self.rest_offset.truncate(at);
         self.weight.truncate(at);
         self.member_cluster.truncate(at);
+        self.member_scanned.truncate(at);
         self.scratch.kill = by_start;
     }
 

@@ -91,6 +91,8 @@ pub struct StepReport {
     pub contacts: u32,
     /// Wall time of stage 6, shape matching with its sub-steps' contacts (s).
     pub shape_matching_s: f64,
+    /// Wall time of stage 4's changes to the solid (s).
+    pub topology_s: f64,
     /// What stage 4 changed in the solid.
     pub topology: crate::solid::Change,
     /// True when the step stopped after stage 5 because the density solve
@@ -147,6 +149,7 @@ pub fn step(
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
     topology::relax_held_compression(p, dt);
+    let start = std::time::Instant::now();
     let topology_change = topology::apply_events(
         p,
         params,
@@ -156,6 +159,7 @@ pub fn step(
         &ws.ratio,
         &mut ws.melted,
     );
+    let topology_s = start.elapsed().as_secs_f64();
     topology::update_blend(p, params, solid, &ws.ratio);
     let has_solid = !solid.is_empty();
     if !params.motion {
@@ -163,6 +167,7 @@ pub fn step(
             dt,
             heat,
             topology: topology_change,
+            topology_s,
             ..Default::default()
         };
     }
@@ -200,6 +205,7 @@ pub fn step(
             solver,
             heat,
             topology: topology_change,
+            topology_s,
             rejected: true,
             ..Default::default()
         };
@@ -260,6 +266,7 @@ pub fn step(
         contacts,
         shape_matching_s,
         topology: topology_change,
+        topology_s,
         rejected: false,
     }
 }
