@@ -426,23 +426,26 @@ impl Solid {
     /// fewer than four are found.
     fn pose(&self, p: &Particles, j: u32) -> Option<(glam::DVec3, glam::DVec3, glam::DMat3)> {
         let f = self.frame[j as usize];
-        let mut near: Vec<u32> = Vec::with_capacity(POSE_PARTICLES);
-        near.push(j);
-        let mut k = 0;
-        while k < near.len() && near.len() < POSE_PARTICLES {
-            let v = near[k] as usize;
+        // On the stack: a freeze allocates nothing.
+        let mut buf = [0u32; POSE_PARTICLES];
+        buf[0] = j;
+        let (mut len, mut k) = (1, 0);
+        while k < len && len < POSE_PARTICLES {
+            let v = buf[k] as usize;
             k += 1;
             for &t in self.incidence.of(v) {
                 for u in self.tets[t as usize] {
-                    if near.len() < POSE_PARTICLES
+                    if len < POSE_PARTICLES
                         && self.frame[u as usize] == f
-                        && !near.contains(&u)
+                        && !buf[..len].contains(&u)
                     {
-                        near.push(u);
+                        buf[len] = u;
+                        len += 1;
                     }
                 }
             }
         }
+        let near = &buf[..len];
         if near.len() < 4 {
             return None;
         }
@@ -458,7 +461,7 @@ impl Solid {
             .sum::<glam::DVec3>()
             / n;
         let mut a = Mat3::ZERO;
-        for &m in &near {
+        for &m in near {
             let x = (p.x[m as usize].as_dvec3() - cx).as_vec3();
             let d = (p.reference[m as usize].as_dvec3() - c0).as_vec3();
             a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
