@@ -512,7 +512,7 @@ fn one_dimensional_front(st_l: f64, ice_at: f64, real_ice: bool, n: usize, t_end
         }
         for i in 0..n {
             h[i] += dt * power[i] / (rho * D);
-            phase[i] = m.next_phase(h[i], phase[i]).0;
+            phase[i] = m.next_phase(h[i], phase[i], false).0;
         }
     }
     let f: Vec<f64> = h.iter().map(|&h| m.latent_fraction(h)).collect();

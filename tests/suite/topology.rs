@@ -710,3 +710,74 @@ temperature = 0.5
     assert!(ice.len() * 2 >= sim.particles.len(), "the water froze");
     assert!(fell > 0.9 * free, "the ice stuck to the obstacle");
 }
+
+/// Liquid wax poured on a 10 °C plate stiffens the way it softened: a
+/// particle that cools below the liquidus becomes solid and joins tets
+/// with β its latent fraction (still moving mostly as the liquid), and
+/// once below the solidus it moves as a solid (β = 0). (When a liquid
+/// froze only at the solidus, as ice does, this wax moved as a liquid
+/// through its whole range and had no tets after 3 s: its bottom layer
+/// had set alone, flat, and a flat layer makes no tets.)
+#[test]
+fn wax_cooling_on_a_cold_plate_stiffens_across_its_range() {
+    let mut sim = simulation(
+        r#"
+[simulation]
+particle_radius = 0.005
+[thermal]
+time_scale = 2000.0
+[air]
+temperature = 10.0
+heat_transfer = 10.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+floor_temperature = 10.0
+[[liquid]]
+material = "wax"
+box = { min = [0.0, 0.0, 0.0], max = [0.1, 0.03, 0.1] }
+temperature = 64.0
+"#,
+    );
+    let n = sim.particles.len();
+    let mut in_range_seen = 0;
+    let mut fastest = 0.0f32;
+    for frame in 0..90 {
+        sim.advance(1.0 / 30.0)
+            .unwrap_or_else(|e| panic!("frame {frame}: {e}"));
+        let p = &sim.particles;
+        fastest = p.v.iter().map(|v| v.length()).fold(fastest, f32::max);
+        for i in 0..n {
+            if p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty() {
+                let f = p.latent_fraction[i].clamp(0.0, 1.0) as f32;
+                assert_eq!(
+                    p.beta[i], f,
+                    "frame {frame}: β of {i} is not its latent fraction"
+                );
+                if f > 0.0 && f < 1.0 {
+                    in_range_seen += 1;
+                }
+            }
+        }
+    }
+    let p = &sim.particles;
+    let solid = (0..n)
+        .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .count();
+    // The layer on the plate has given up all its latent heat.
+    let bottom: Vec<usize> = (0..n).filter(|&i| p.x[i].y < 0.01).collect();
+    let stiff = bottom.iter().filter(|&&i| p.beta[i] == 0.0).count();
+    println!(
+        "{solid} of {n} solid in tets after 3 s, {stiff} of the {} on the plate stiff ({in_range_seen} particle-frames in the range), fastest {fastest:.3} m/s, {} tets, {} pieces",
+        bottom.len(),
+        sim.solid.tet_count(),
+        sim.solid.pieces(n)
+    );
+    assert!(
+        in_range_seen > n,
+        "the wax passes through its range in tets"
+    );
+    assert_eq!(solid, n, "all of the wax is in the solid");
+    assert!(stiff * 10 >= bottom.len() * 9, "the bottom set: {stiff}");
+    assert!(fastest < 0.5);
+}

@@ -22,6 +22,14 @@
 //! holds the whole latent heat); if it loses heat on the way, `h` falls back
 //! below `h_s` and it is a sensible solid again, never having been liquid.
 //! A liquid in the band is freezing and becomes solid only at `h ≤ h_s`.
+//!
+//! A material that softens across its range (`continuous`, wax: its blend
+//! weight follows the latent fraction) stiffens across it the same way: a
+//! liquid becomes solid as soon as it enters the band from above
+//! (`h < h_l`), and then gives up its latent heat as a solid, stiffening
+//! as the fraction falls (issue 9). Otherwise liquid wax cooling on a cold
+//! plate moved as a liquid through its whole range and set at once at the
+//! solidus.
 
 use crate::particles::Phase;
 
@@ -105,11 +113,23 @@ impl ThermalMaterial {
     }
 
     /// The phase after a particle of `phase` reached enthalpy `h`, and the
-    /// change if there was one (only at the band's ends: the hysteresis).
-    pub fn next_phase(&self, h: f64, phase: Phase) -> (Phase, Option<PhaseChange>) {
+    /// change if there was one: a solid melts at the band's end; a liquid
+    /// freezes at its start (the hysteresis), or, for a `continuous`
+    /// material, as soon as it is inside the band.
+    pub fn next_phase(
+        &self,
+        h: f64,
+        phase: Phase,
+        continuous: bool,
+    ) -> (Phase, Option<PhaseChange>) {
+        let freezes = if continuous {
+            h < self.band_end()
+        } else {
+            h <= self.band_start()
+        };
         match phase {
             Phase::Solid if h >= self.band_end() => (Phase::Liquid, Some(PhaseChange::Melt)),
-            Phase::Liquid if h <= self.band_start() => (Phase::Solid, Some(PhaseChange::Freeze)),
+            Phase::Liquid if freezes => (Phase::Solid, Some(PhaseChange::Freeze)),
             p => (p, None),
         }
     }
@@ -170,6 +190,35 @@ mod tests {
     }
 
     #[test]
+    fn a_continuous_material_freezes_as_it_enters_its_band_and_melts_as_it_leaves_it() {
+        let m = wax();
+        let h_l = m.band_end();
+        // Liquid just above the band: a binary material stays liquid down to
+        // the band's start, a continuous one freezes at once inside it.
+        let h = h_l - 1.0;
+        assert_eq!(m.next_phase(h, Phase::Liquid, false), (Phase::Liquid, None));
+        assert_eq!(
+            m.next_phase(h, Phase::Liquid, true),
+            (Phase::Solid, Some(PhaseChange::Freeze))
+        );
+        assert_eq!(
+            m.next_phase(h_l + 1.0, Phase::Liquid, true),
+            (Phase::Liquid, None)
+        );
+        // Melting is the same for both: at the band's end.
+        for continuous in [false, true] {
+            assert_eq!(
+                m.next_phase(h, Phase::Solid, continuous),
+                (Phase::Solid, None)
+            );
+            assert_eq!(
+                m.next_phase(h_l, Phase::Solid, continuous),
+                (Phase::Liquid, Some(PhaseChange::Melt))
+            );
+        }
+    }
+
+    #[test]
     fn a_solid_melts_only_after_absorbing_all_the_latent_heat() {
         let m = water();
         let mut h = m.enthalpy(-5.0, Phase::Solid);
@@ -179,7 +228,7 @@ mod tests {
         loop {
             h += step;
             absorbed += step;
-            let (p, change) = m.next_phase(h, phase);
+            let (p, change) = m.next_phase(h, phase, false);
             phase = p;
             if change == Some(PhaseChange::Melt) {
                 break;
@@ -202,13 +251,13 @@ mod tests {
         let steps = [7_000.0; 20]; // 140 kJ/kg in: 6.3 kJ/kg sensible, the rest latent
         for q in steps {
             h += q;
-            phase = m.next_phase(h, phase).0;
+            phase = m.next_phase(h, phase, false).0;
         }
         assert_eq!(phase, Phase::Solid);
         assert!(m.latent_fraction(h) > 0.3 && m.latent_fraction(h) < 0.5);
         for q in steps {
             h -= q;
-            let (p, change) = m.next_phase(h, phase);
+            let (p, change) = m.next_phase(h, phase, false);
             assert_eq!(change, None, "a phase change while cooling back");
             phase = p;
         }
@@ -227,7 +276,7 @@ mod tests {
         while phase == Phase::Liquid {
             h -= 1000.0;
             released += 1000.0;
-            phase = m.next_phase(h, phase).0;
+            phase = m.next_phase(h, phase, false).0;
             if phase == Phase::Liquid {
                 assert!(m.temperature(h) >= 0.0);
             }
@@ -241,7 +290,7 @@ mod tests {
         let mut phase = Phase::Liquid;
         for q in [-50_000.0, -50_000.0, 50_000.0, 50_000.0] {
             h += q;
-            let (p, change) = m.next_phase(h, phase);
+            let (p, change) = m.next_phase(h, phase, false);
             assert_eq!((p, change), (Phase::Liquid, None));
             phase = p;
         }

@@ -83,7 +83,7 @@ use crate::boundary::Boundary;
 use crate::density::EXPOSURE_RADIUS;
 use crate::enthalpy::PhaseChange;
 use crate::neighbors::NeighborLists;
-use crate::params::Params;
+use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
 use crate::reduce;
 use rayon::prelude::*;
@@ -396,7 +396,8 @@ pub fn conduct(
             *h += dt * power[i] / mass[i] as f64;
             *t = m.temperature(*h);
             *f = m.latent_fraction(*h);
-            let (next, c) = m.next_phase(*h, *ph);
+            let continuous = params.solids[material[i] as usize].blend == PhaseBlend::Continuous;
+            let (next, c) = m.next_phase(*h, *ph, continuous);
             *ph = next;
             *change = c;
         });
