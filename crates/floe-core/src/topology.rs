@@ -15,7 +15,9 @@
 //! taken in the rest frame of its nearest partner's piece, so the grown
 //! solid's rest shape is its current shape; with no solid near but three
 //! or more such particles, they form a new solid. Otherwise it moves with
-//! the liquid and is offered again next step.
+//! the liquid and is offered again next step. A liquid of a continuous
+//! material freezes as it enters its range (`enthalpy`), so wax stiffens
+//! across its range as it softened.
 //!
 //! A step the frame loop takes again shorter (its density solve failed)
 //! keeps the solid's changes of the rejected attempt: a particle that then
@@ -60,8 +62,8 @@ use rayon::prelude::*;
 /// steps the meltwater under an ice bar left at 8–14 m/s.
 pub const MELT_RELAXATION: f64 = 0.1;
 
-/// Fade the compression each melted particle is allowed over a step of
-/// `dt` (s).
+/// Fade the compression each particle is allowed (a melted one's, and a
+/// softening one's from the step before) over a step of `dt` (s).
 pub fn relax_held_compression(p: &mut Particles, dt: f32) {
     let fade = (-(dt as f64) / MELT_RELAXATION).exp() as f32;
     p.held_compression.par_iter_mut().for_each(|c| {

@@ -26,39 +26,33 @@
 //! Reads: positions, velocities, masses, densities, pair gradients.
 //! Writes: velocities (`v += Δt a`, then XSPH).
 
-use super::{rest_density, Pairs};
+use super::{rest_density, Pairs, Scratch};
 use crate::kernel::CubicSpline;
 use crate::params::{Coupling, Params};
 use crate::particles::Particles;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// `v += Δt (g + a_viscous)` for every particle, then XSPH. `accel` is
-/// scratch; `reaction` gets XSPH's force per unit mass (m/s²) on each
-/// moving boundary sample that is not pinned, in coupled mode (zero
+/// `v += Δt (g + a_viscous)` for every particle, then XSPH; `s.accel` is
+/// scratch, `s.xsph_reaction` gets XSPH's force per unit mass (m/s²) on
+/// each moving boundary sample that is not pinned, in coupled mode (zero
 /// otherwise).
 pub fn apply(
     p: &mut Particles,
     params: &Params,
     kernel: &CubicSpline,
     pairs: Pairs,
-    accel: &mut Vec<Vec3>,
-    reaction: &mut Vec<Vec3>,
+    s: &mut Scratch,
     dt: f32,
 ) {
+    let (accel, reaction) = (&mut s.accel, &mut s.xsph_reaction);
     viscosity_and_gravity(p, params, pairs, accel, dt);
     reaction.clear();
     reaction.resize(p.len(), Vec3::ZERO);
     if params.xsph > 0.0 {
         let react = params.coupling == Coupling::Coupled;
-        xsph(
-            p,
-            params.xsph,
-            kernel,
-            pairs,
-            accel,
-            react.then_some((reaction, dt)),
-        );
+        let reaction = react.then_some((reaction, dt));
+        xsph(p, params.xsph, kernel, pairs, accel, reaction);
     }
     if params.wall_friction > 0.0 {
         wall_friction(p, params.wall_friction, pairs, dt);

@@ -96,15 +96,7 @@ pub fn advance(
             // step produced), then non-pressure forces, then density.
             dfsph::compute_factors(p, pairs, &mut s.factor);
             let divergence_iterations = dfsph::correct_divergence(p, d, pairs, ratio, s, dt);
-            forces::apply(
-                p,
-                params,
-                kernel,
-                pairs,
-                &mut s.accel,
-                &mut s.xsph_reaction,
-                dt,
-            );
+            forces::apply(p, params, kernel, pairs, s, dt);
             if let Some(pieces) = pairs.pieces {
                 // The solid falls in this step as well (shape matching
                 // will add the same): the density solve must see it.
@@ -129,15 +121,7 @@ pub fn advance(
             }
         }
         PressureSolver::Wcsph(w) => {
-            forces::apply(
-                p,
-                params,
-                kernel,
-                pairs,
-                &mut s.accel,
-                &mut s.xsph_reaction,
-                dt,
-            );
+            forces::apply(p, params, kernel, pairs, s, dt);
             wcsph::apply_pressure(p, params, w, pairs, ratio, &mut s.accel, dt);
             SolverReport {
                 pressure_iterations: 1,
