@@ -46,6 +46,18 @@ struct RunArgs {
     /// Frame formats, comma-separated: vtu, ply (overrides the scene).
     #[arg(long, value_delimiter = ',')]
     format: Option<Vec<String>>,
+    /// Write a checkpoint every N frames (to OUT/checkpoints/, the last
+    /// two kept); Ctrl-C always writes one.
+    #[arg(long, value_name = "N")]
+    checkpoint_every: Option<u32>,
+    /// Go on with the stopped run in OUT_DIR from its newest checkpoint
+    /// (no scene file: the run's own is used; --frames may extend it).
+    #[arg(long, value_name = "OUT_DIR", conflicts_with_all = ["scene", "out"])]
+    resume: Option<PathBuf>,
+    /// Write into an output folder that holds files floe did not write
+    /// (they stay; floe's own outputs there are replaced).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -92,9 +104,22 @@ fn parse_size(s: &str) -> Result<usize, run::Error> {
         })
 }
 
+/// `floe SCENE …` is `floe run SCENE …`: insert `run` when the first
+/// argument is neither a command nor an option.
+fn with_run_implied(mut args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    let first = args.get(1).map(|a| a.to_string_lossy().into_owned());
+    if let Some(first) = first {
+        let command = ["run", "check", "bench", "help"].contains(&first.as_str());
+        if !command && !first.starts_with('-') {
+            args.insert(1, "run".into());
+        }
+    }
+    args
+}
+
 /// Parse the arguments and run; returns the process exit code.
 pub fn main() -> i32 {
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(with_run_implied(std::env::args_os().collect()));
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => {
             let opts = RunOptions {
@@ -103,6 +128,9 @@ pub fn main() -> i32 {
                 frames: a.frames,
                 threads: a.threads,
                 formats: a.format,
+                checkpoint_every: a.checkpoint_every,
+                resume: a.resume,
+                force: a.force,
                 quiet: false,
             };
             run::run(&opts).map(|s| {
@@ -221,7 +249,11 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("error: {e}");
-            1
+            if run::interrupt::requested() {
+                130
+            } else {
+                1
+            }
         }
     }
 }

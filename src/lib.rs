@@ -17,6 +17,7 @@
 //! ```
 
 pub mod bench;
+pub mod checkpoint;
 pub mod cli;
 pub mod io;
 pub mod mesh;

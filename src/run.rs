@@ -1,12 +1,13 @@
 //! `floe run`: the frame loop around the engine — overrides, output folder,
 //! frames, series file, stats and progress.
 
+use crate::checkpoint;
 use crate::io::{self, stats::FrameStats};
 use crate::scene::{self, SceneError, Source};
 use floe_core::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -44,6 +45,15 @@ pub struct RunOptions {
     pub frames: Option<u32>,
     pub threads: Option<usize>,
     pub formats: Option<Vec<String>>,
+    /// Write a checkpoint every this many frames (`None` or 0: only when
+    /// interrupted).
+    pub checkpoint_every: Option<u32>,
+    /// Go on from the newest checkpoint in this output folder (the scene
+    /// is the one saved there; `frames`, `threads` and `formats` may
+    /// still override it).
+    pub resume: Option<PathBuf>,
+    /// Write into an output folder that holds files floe did not write.
+    pub force: bool,
     /// No progress output at all (tests).
     pub quiet: bool,
 }
@@ -77,6 +87,11 @@ pub fn resolve_scene(opts: &RunOptions) -> Result<(Source, scene::SceneFile), Er
         Some(p) => Source::read(p)?,
         None => Source::default_scene(),
     };
+    resolve_source(src, opts)
+}
+
+/// Resolve `src` with the overrides of `opts`.
+fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::SceneFile), Error> {
     let mut parsed = scene::parse(&src.text, &src.file)?;
     if let Some(f) = opts.frames {
         parsed.simulation.frames = f;
@@ -101,13 +116,21 @@ fn io_error(what: &str, path: &Path, e: std::io::Error) -> Error {
     ))
 }
 
-/// Run a scene to the end, writing every frame.
+/// Run a scene to the end, writing every frame (or go on with a stopped
+/// one, `opts.resume`).
 pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
+    interrupt::install();
+    if let Some(dir) = &opts.resume {
+        return resume(opts, dir);
+    }
     let (src, resolved) = resolve_scene(opts)?;
     let out = opts
         .out
         .clone()
         .unwrap_or_else(|| scene::default_out_dir(opts.scene.as_deref()));
+    if !opts.force {
+        check_out_dir(&out, opts.scene.as_deref())?;
+    }
     let frames_dir = out.join("frames");
     std::fs::create_dir_all(&frames_dir)
         .map_err(|e| io_error("the output folder", &frames_dir, e))?;
@@ -117,12 +140,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
     io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
         .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
 
-    let threads = resolved.simulation.threads;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error(format!("cannot start {threads} worker threads: {e}")))?;
-    pool.install(|| {
+    pool(&resolved)?.install(|| {
         let settle = scene::settle_time(&resolved);
         if settle > 0.0 && !opts.quiet {
             eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
@@ -139,13 +157,265 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
             }
         };
         let mut sim = scene::build_with(&resolved, &src, Some(&mut progress))?;
-        frame_loop(&mut sim, &resolved, &out, opts.quiet)
+        let ctx = Context {
+            out: &out,
+            scene: &resolved,
+            scene_file: &src.file,
+            scene_text: &text,
+            checkpoint_every: opts.checkpoint_every.unwrap_or(0),
+            quiet: opts.quiet,
+        };
+        frame_loop(&mut sim, &ctx, 0, Vec::new())
     })
 }
 
-/// Remove frames and stats of an earlier run in the same folder, so that a
-/// shorter run does not leave stale frames behind.
+/// The worker threads the scene asks for.
+fn pool(resolved: &scene::SceneFile) -> Result<rayon::ThreadPool, Error> {
+    let threads = resolved.simulation.threads;
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error(format!("cannot start {threads} worker threads: {e}")))
+}
+
+/// `floe run --resume OUT`: the newest usable checkpoint of `out`, its
+/// scene (with the overrides of `opts`), stats and series cut back to its
+/// frame, frames after it removed; then the frame loop from there.
+fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
+    if opts.scene.is_some() {
+        return Err(Error(
+            "--resume takes the scene saved with the checkpoint: give no scene file".into(),
+        ));
+    }
+    let (frame, loaded) = checkpoint::latest(out, opts.quiet)?;
+    let copy = out.join("scene.toml");
+    if let Ok(text) = std::fs::read_to_string(&copy) {
+        if !same_scene(&text, &loaded.scene) {
+            return Err(Error(format!(
+                "--resume: the checkpoint of frame {frame} in {} belongs to another scene than {} (copied from another run?): resume that run's own folder, or start this scene again",
+                checkpoint::dir(out).display(),
+                copy.display()
+            )));
+        }
+    }
+    remove_temporaries(out);
+    let src = Source {
+        file: loaded.scene_file.clone(),
+        text: loaded.scene.clone(),
+    };
+    let (src, resolved) = resolve_source(src, opts)?;
+    let frames = resolved.simulation.frames;
+    if frame >= frames {
+        return Err(Error(format!(
+            "--resume: the checkpoint is at frame {frame} and the run has {frames} frames: nothing to do (give more with --frames)"
+        )));
+    }
+    let text = scene::to_toml(&resolved);
+    let scene_copy = out.join("scene.toml");
+    io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
+        .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
+    let series = cut_back(out, &resolved, frame)?;
+    pool(&resolved)?.install(|| {
+        let mut sim = scene::build_with(&resolved, &src, None)?;
+        sim.restore(loaded.state).map_err(|e| {
+            Error(format!(
+                "--resume: the checkpoint of frame {frame} does not belong to its scene: {e}"
+            ))
+        })?;
+        if !opts.quiet {
+            eprintln!(
+                "resuming {} at frame {frame} (t = {:.3} s)",
+                src.file,
+                sim.time()
+            );
+        }
+        let ctx = Context {
+            out,
+            scene: &resolved,
+            scene_file: &src.file,
+            scene_text: &loaded.scene,
+            checkpoint_every: opts.checkpoint_every.unwrap_or(loaded.checkpoint_every),
+            quiet: opts.quiet,
+        };
+        frame_loop(&mut sim, &ctx, frame + 1, series)
+    })
+}
+
+/// True when two resolved scenes are the same run: equal but for what
+/// `floe run` may override (frames, threads, formats).
+fn same_scene(a: &str, b: &str) -> bool {
+    let strip = |text: &str| {
+        let mut v: toml::Table = text.parse().ok()?;
+        if let Some(s) = v.get_mut("simulation").and_then(|s| s.as_table_mut()) {
+            s.remove("frames");
+            s.remove("threads");
+        }
+        if let Some(o) = v.get_mut("output").and_then(|s| s.as_table_mut()) {
+            o.remove("format");
+        }
+        Some(v)
+    };
+    match (strip(a), strip(b)) {
+        (Some(a), Some(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Cut a stopped run's outputs back to frame `frame`: stats lines and
+/// series entries after it dropped, frame files after it removed. Returns
+/// the series up to it.
+fn cut_back(
+    out: &Path,
+    resolved: &scene::SceneFile,
+    frame: u32,
+) -> Result<Vec<(f64, String)>, Error> {
+    let stats = out.join("stats.jsonl");
+    let kept: String = std::fs::read_to_string(&stats)
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| {
+            serde_json::from_str::<serde_json::Value>(l)
+                .ok()
+                .and_then(|v| v.get("frame")?.as_u64())
+                .is_some_and(|f| f <= frame as u64)
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    io::write_atomic(&stats, |w| w.write_all(kept.as_bytes()))
+        .map_err(|e| io_error("stats", &stats, e))?;
+    if let Ok(entries) = std::fs::read_dir(out.join("frames")) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let later = name
+                .strip_prefix("frame_")
+                .and_then(|n| n.split('.').next())
+                .and_then(|n| n.parse::<u32>().ok())
+                .is_some_and(|f| f > frame);
+            if later {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    let rate = resolved.simulation.frame_rate;
+    let vtu = resolved.output.format.iter().any(|f| f == "vtu");
+    let series: Vec<(f64, String)> = if vtu {
+        (0..=frame)
+            .map(|f| (f as f64 / rate, format!("frames/frame_{f:05}.vtu")))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    if vtu {
+        let pvd = out.join("frames.pvd");
+        io::vtu::write_pvd(&pvd, &series).map_err(|e| io_error("the series file", &pvd, e))?;
+    }
+    Ok(series)
+}
+
+/// Ctrl-C: the first stops the run at the end of the frame (with a
+/// checkpoint), a second stops it at once.
+pub mod interrupt {
+    use std::sync::atomic::{AtomicU32, Ordering};
+
+    static COUNT: AtomicU32 = AtomicU32::new(0);
+
+    /// Install the handler (once per process; later calls do nothing).
+    pub fn install() {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            let _ = ctrlc::set_handler(|| {
+                if COUNT.fetch_add(1, Ordering::SeqCst) >= 1 {
+                    eprintln!("\ninterrupted again: stopping now");
+                    std::process::exit(130);
+                }
+                eprintln!(
+                    "\ninterrupted: stopping at the end of this frame (Ctrl-C again to stop now)"
+                );
+            });
+        });
+    }
+
+    /// True once Ctrl-C was pressed.
+    pub fn requested() -> bool {
+        COUNT.load(Ordering::SeqCst) > 0
+    }
+}
+
+/// Names floe writes in an output folder (and in its `frames/` and
+/// `checkpoints/`): anything else there is the user's.
+fn ours(name: &str, folder: &str) -> bool {
+    let tmp = name.starts_with('.') && name.contains(".tmp");
+    tmp || match folder {
+        "" => [
+            "frames",
+            "checkpoints",
+            "frames.pvd",
+            "stats.jsonl",
+            "scene.toml",
+        ]
+        .contains(&name),
+        "frames" => {
+            name.starts_with("frame_") && (name.ends_with(".vtu") || name.ends_with(".ply"))
+        }
+        _ => name.starts_with("checkpoint_") && name.ends_with(".bin"),
+    }
+}
+
+/// Refuse an output folder that holds files floe did not write, or the
+/// scene being run: a run overwrites and removes what is there.
+fn check_out_dir(out: &Path, scene: Option<&Path>) -> Result<(), Error> {
+    if let Some(scene) = scene.and_then(|s| s.canonicalize().ok()) {
+        let copy = out.join("scene.toml").canonicalize().ok();
+        if copy.as_deref() == Some(scene.as_path()) {
+            return Err(Error(format!(
+                "--out {}: the run would overwrite its own scene file {} with the resolved scene: choose another output folder",
+                out.display(),
+                scene.display()
+            )));
+        }
+    }
+    for folder in ["", "frames", "checkpoints"] {
+        let Ok(entries) = std::fs::read_dir(out.join(folder)) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if !ours(&name, folder) {
+                return Err(Error(format!(
+                    "--out {}: it holds {} which floe did not write, and a run replaces what is there: choose an empty or new folder, or pass --force to write there anyway",
+                    out.display(),
+                    e.path().display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Remove temporary files a killed run left in `out`.
+fn remove_temporaries(out: &Path) {
+    for folder in ["", "frames", "checkpoints"] {
+        for e in std::fs::read_dir(out.join(folder))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') && name.contains(".tmp") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// Remove frames, stats, checkpoints and temporary files of an earlier
+/// run in the same folder, so that a shorter run does not leave stale
+/// frames behind.
 fn remove_stale_outputs(out: &Path) {
+    remove_temporaries(out);
+    for (_, file) in checkpoint::list(out) {
+        let _ = std::fs::remove_file(file);
+    }
     if let Ok(entries) = std::fs::read_dir(out.join("frames")) {
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
@@ -158,12 +428,24 @@ fn remove_stale_outputs(out: &Path) {
     let _ = std::fs::remove_file(out.join("frames.pvd"));
 }
 
+/// What the frame loop needs to know of the run.
+pub(crate) struct Context<'a> {
+    out: &'a Path,
+    scene: &'a scene::SceneFile,
+    /// The scene file and the resolved scene, for checkpoints.
+    pub(crate) scene_file: &'a str,
+    pub(crate) scene_text: &'a str,
+    pub(crate) checkpoint_every: u32,
+    quiet: bool,
+}
+
 struct Writer<'a> {
     out: &'a Path,
     vtu: bool,
     ply: bool,
     series: Vec<(f64, String)>,
-    stats: String,
+    /// stats.jsonl, appended to a line per frame.
+    stats: std::fs::File,
     /// Each particle's piece of the solid, for the frame being written.
     piece: Vec<i32>,
 }
@@ -191,36 +473,46 @@ impl Writer<'_> {
             let path = self.out.join(format!("frames/frame_{frame:05}.ply"));
             io::ply::write_frame(&path, p, &self.piece).map_err(|e| io_error("frame", &path, e))?;
         }
-        self.stats.push_str(&stats.to_line());
-        self.stats.push('\n');
-        let path = self.out.join("stats.jsonl");
-        io::write_atomic(&path, |w| w.write_all(self.stats.as_bytes()))
-            .map_err(|e| io_error("stats", &path, e))
+        let line = format!("{}\n", stats.to_line());
+        self.stats
+            .write_all(line.as_bytes())
+            .and_then(|_| self.stats.flush())
+            .map_err(|e| io_error("stats", &self.out.join("stats.jsonl"), e))
     }
 }
 
+/// Compute and write frames `first..=frames` (frame 0 is the initial
+/// state), appending to `series` and stats.jsonl; checkpoints as asked,
+/// and on Ctrl-C.
 fn frame_loop(
     sim: &mut Simulation,
-    scene: &scene::SceneFile,
-    out: &Path,
-    quiet: bool,
+    ctx: &Context,
+    first: u32,
+    series: Vec<(f64, String)>,
 ) -> Result<RunSummary, Error> {
+    let (out, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
     let frames = scene.simulation.frames;
     let rate = scene.simulation.frame_rate;
     let formats = &scene.output.format;
+    let stats_path = out.join("stats.jsonl");
+    let stats = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&stats_path)
+        .map_err(|e| io_error("stats", &stats_path, e))?;
     let mut w = Writer {
         out,
         vtu: formats.iter().any(|f| f == "vtu"),
         ply: formats.iter().any(|f| f == "ply"),
-        series: Vec::new(),
-        stats: String::new(),
+        series,
+        stats,
         piece: Vec::new(),
     };
     let progress = Progress::new(frames, quiet);
     let start = Instant::now();
     let mut last = Instant::now();
     let mut report = floe_core::FrameReport::default();
-    for frame in 0..=frames {
+    for frame in first..=frames {
         if frame > 0 {
             report = sim.advance(1.0 / rate).map_err(|e| {
                 Error(format!(
@@ -279,13 +571,26 @@ fn frame_loop(
             time,
             wall_ms,
             report.steps,
-            start.elapsed().as_secs_f64(),
+            start.elapsed().as_secs_f64() / (frame - first + 1) as f64 * frame.max(1) as f64,
         );
+        let every = ctx.checkpoint_every;
+        let stop = interrupt::requested() && frame < frames;
+        if stop || (every > 0 && frame > 0 && frame % every == 0 && frame < frames) {
+            let file = checkpoint::write(out, frame, sim, ctx)?;
+            if stop {
+                progress.finish();
+                return Err(Error(format!(
+                    "interrupted after frame {frame} of {frames}: every file is complete, and {} holds the state; go on with `floe run --resume {}`",
+                    file.display(),
+                    out.display()
+                )));
+            }
+        }
     }
     progress.finish();
     Ok(RunSummary {
         out: out.to_path_buf(),
-        frames_written: frames + 1,
+        frames_written: frames + 1 - first,
         particles: sim.particles.len(),
         steps: sim.steps(),
         wall_s: start.elapsed().as_secs_f64(),

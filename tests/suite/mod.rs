@@ -1,4 +1,5 @@
 mod bad_input;
+mod checkpoint;
 mod dam_break;
 mod determinism;
 mod docs;

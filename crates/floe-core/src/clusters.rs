@@ -54,7 +54,7 @@ impl Clusters {
 }
 
 /// Where a cluster starts growing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Seed {
     /// The cluster of a particle: it and the tets that contain it.
     Particle(u32),

@@ -104,7 +104,9 @@ pub use params::{
     PressureSolver, SolidMaterial, WcsphParams,
 };
 pub use particles::{Particles, Phase};
-pub use simulation::{FrameReport, Measures, Simulation, SolidStats, Unstable, UnstableReason};
+pub use simulation::{
+    FrameReport, Measures, Simulation, SolidStats, State, StateRef, Unstable, UnstableReason,
+};
 
 /// Test builds count the bytes each thread allocates, for the tests that
 /// a warm step or a solid's local change allocates nothing.

@@ -10,7 +10,7 @@ use crate::enthalpy::ThermalMaterial;
 use glam::Vec3;
 
 /// Phase of a particle. Stored as a byte; `0` liquid, `1` solid in outputs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[repr(u8)]
 pub enum Phase {
     Liquid = 0,
@@ -18,7 +18,7 @@ pub enum Phase {
 }
 
 /// All simulated (non-boundary) particles.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Stable particle id, assigned at creation, never reused.
     pub id: Vec<u32>,

@@ -10,7 +10,7 @@
 //! solid costs the size of the rows it touches, never a pass over all rows.
 
 /// Rows of `u32`, one per key `0..len()`.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Rows {
     start: Vec<u32>,
     len: Vec<u32>,

@@ -164,7 +164,86 @@ pub struct Measures {
     pub mean_temperature: f64,
 }
 
+/// The part of a simulation that changes as it runs, for a checkpoint:
+/// particles, the solid's whole dynamic structure, the clock and the
+/// energy ledgers. What the scene fixes (parameters, boundary, kernel) is
+/// not in it: a resumed run builds those from its scene again. Borrowed
+/// for writing ([`Simulation::state`]); [`State`] is the same, owned.
+#[derive(serde::Serialize)]
+pub struct StateRef<'a> {
+    pub particles: &'a Particles,
+    pub solid: &'a Solid,
+    pub time: f64,
+    pub steps: u64,
+    pub air_energy_j: f64,
+    pub wall_energy_j: f64,
+    pub last_step: Option<(f32, f32)>,
+}
+
+/// [`StateRef`], owned: what a checkpoint reads back.
+#[derive(serde::Deserialize)]
+pub struct State {
+    pub particles: Particles,
+    pub solid: Solid,
+    pub time: f64,
+    pub steps: u64,
+    pub air_energy_j: f64,
+    pub wall_energy_j: f64,
+    pub last_step: Option<(f32, f32)>,
+}
+
 impl Simulation {
+    /// The state a checkpoint saves.
+    pub fn state(&self) -> StateRef<'_> {
+        StateRef {
+            particles: &self.particles,
+            solid: &self.solid,
+            time: self.time,
+            steps: self.steps,
+            air_energy_j: self.air_energy_j,
+            wall_energy_j: self.wall_energy_j,
+            last_step: self.last_step,
+        }
+    }
+
+    /// Continue from `state`, saved from a simulation of the same scene:
+    /// the run goes on exactly as the saved one would have (the next
+    /// steps' neighbours and densities are found again from the positions,
+    /// which gives the same values). Refused, unchanged, when the state
+    /// does not fit this simulation's particles and materials.
+    pub fn restore(&mut self, state: State) -> Result<(), String> {
+        let (n, expected) = (state.particles.len(), self.particles.len());
+        if n != expected {
+            return Err(format!(
+                "it holds {n} particles where the scene makes {expected}"
+            ));
+        }
+        let materials = self.params.materials.len();
+        if let Some(&m) = state
+            .particles
+            .material
+            .iter()
+            .find(|&&m| m as usize >= materials)
+        {
+            return Err(format!(
+                "a particle of material {m} where the scene has {materials}"
+            ));
+        }
+        if !state.solid.fits(n) {
+            return Err("its solid does not fit its particles".into());
+        }
+        self.particles = state.particles;
+        self.solid = state.solid;
+        self.time = state.time;
+        self.steps = state.steps;
+        self.air_energy_j = state.air_energy_j;
+        self.wall_energy_j = state.wall_energy_j;
+        self.last_step = state.last_step;
+        self.ws.positions_fixed = false;
+        self.impulse.fill(Vec3::ZERO);
+        Ok(())
+    }
+
     /// Set up a simulation; computes the initial densities.
     pub fn new(
         params: Params,

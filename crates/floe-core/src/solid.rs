@@ -46,7 +46,9 @@ const DEAD: Tet = [u32::MAX; 4];
 /// one buffer (the member entries), each cluster a range of it sized to
 /// what it holds. Shape matching reads the per-cluster and per-entry
 /// arrays directly (`pub(crate)`); everything else goes through methods.
-#[derive(Clone, Debug, Default)]
+/// Everything but the scratch (growth stamps, event lists) is state: a
+/// checkpoint saves it as it is, slots, free lists and frames included.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Solid {
     /// Per tet slot: four particle slots, positively oriented ([`DEAD`]
     /// for a free slot).
@@ -118,9 +120,12 @@ pub struct Solid {
     frame_slot: Vec<u32>,
     frame_members: Vec<Vec<u32>>,
     free_frames: Vec<u32>,
+    #[serde(skip)]
     grower: Grower,
     /// The members of the cluster being grown.
+    #[serde(skip)]
     grown: Vec<u32>,
+    #[serde(skip)]
     scratch: Scratch,
 }
 
@@ -487,6 +492,55 @@ impl Solid {
     fn seeds_at_tet(&self, p: &Particles, solids: &[SolidMaterial], t: u32) -> bool {
         let tet = self.tets[t as usize];
         tet != DEAD && solids[p.material[tet[0] as usize] as usize].cluster_kind == ClusterKind::Tet
+    }
+
+    /// True when this solid can belong to `n` particles: its per-particle
+    /// rows cover them (or it was never made) and every tet corner and
+    /// cluster member is one of them. A check of a solid read back from a
+    /// checkpoint, O(size).
+    pub fn fits(&self, n: usize) -> bool {
+        let rows = self.incidence.len();
+        let per_particle = [
+            self.owners.len(),
+            self.particle_cluster.len(),
+            self.outward.len(),
+            self.outward_cluster.len(),
+            self.outward_sum.len(),
+            self.frame.len(),
+            self.frame_slot.len(),
+        ];
+        let slots = self.seed.len();
+        let per_cluster = [
+            self.start.len(),
+            self.len.len(),
+            self.cap.len(),
+            self.total_weight.len(),
+            self.rotation.len(),
+            self.cluster_material.len(),
+            self.rest_moment_inv.len(),
+            self.plastic.len(),
+        ];
+        let entries = self.members.len();
+        let per_entry = [
+            self.rest_offset.len(),
+            self.weight.len(),
+            self.member_cluster.len(),
+            self.member_scanned.len(),
+        ];
+        (rows == 0 || rows == n)
+            && per_particle.iter().all(|&l| l == rows)
+            && per_cluster.iter().all(|&l| l == slots)
+            && per_entry.iter().all(|&l| l == entries)
+            && self.tet_cluster.len() == self.tets.len()
+            && self
+                .tets
+                .iter()
+                .all(|t| *t == DEAD || t.iter().all(|&v| (v as usize) < rows))
+            && (0..slots).all(|c| {
+                self.len[c] <= self.cap[c]
+                    && self.start[c] as u64 + self.cap[c] as u64 <= entries as u64
+            })
+            && self.members.iter().all(|&j| (j as usize) < rows.max(1))
     }
 
     /// True when there is no tet.
