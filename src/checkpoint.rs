@@ -12,7 +12,7 @@
 //! | 4 | the frame |
 //! | 8 | the payload's length |
 //! | 8 | the payload's FNV-1a checksum |
-//! | … | the payload: the scene file's path, the resolved scene (TOML, every default filled in) and the simulation's [`floe_core::StateRef`], in bincode |
+//! | … | the payload: the scene file's path, the resolved scene (TOML, every default filled in), the checkpoint interval and the simulation's [`floe_core::StateRef`], in postcard (serde's compact binary format) |
 //!
 //! The scene travels with the state: a resumed run builds its parameters,
 //! boundary and kernel from the same resolved scene, then takes particles,
@@ -83,7 +83,7 @@ pub(crate) fn write(
             folder.display()
         ))
     })?;
-    let payload = bincode::serialize(&Saved {
+    let payload = postcard::to_stdvec(&Saved {
         scene_file: ctx.scene_file,
         scene: ctx.scene_text,
         checkpoint_every: ctx.checkpoint_every,
@@ -181,7 +181,7 @@ pub fn read(file: &Path) -> Result<(u32, Loaded), String> {
         return Err("is damaged: its checksum does not match".into());
     }
     let loaded: Loaded =
-        bincode::deserialize(payload).map_err(|e| format!("cannot be decoded: {e}"))?;
+        postcard::from_bytes(payload).map_err(|e| format!("cannot be decoded: {e}"))?;
     Ok((frame, loaded))
 }
 
