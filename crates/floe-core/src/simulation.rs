@@ -322,7 +322,7 @@ impl Simulation {
     pub fn step(&mut self, dt: f32) -> StepReport {
         let params = &self.params;
         let interval = params.reorder_interval as u64;
-        if params.motion && interval > 0 && self.steps % interval == 0 {
+        if params.motion && interval > 0 && self.steps.is_multiple_of(interval) {
             step::reorder(&mut self.particles, &mut self.solid, &mut self.ws);
         }
         // Only a density solve can reject a step; snapshot for it.
