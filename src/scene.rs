@@ -1793,6 +1793,11 @@ pub fn build_with(
         cmax + margin,
     );
     let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
+    // The core's rules for what may change while running (the same a
+    // running simulation's controls must pass): the step must stay possible.
+    if let Err(e) = sim.set_controls(sim.controls()) {
+        return Err(src.error(&control_key(scene, &e.key), e.reason));
+    }
     sim.set_tets(tets);
     let duration = settle_time(scene);
     if let Some(progress) = settle.filter(|_| duration > 0.0) {
@@ -1804,6 +1809,28 @@ pub fn build_with(
         })?;
     }
     Ok(sim)
+}
+
+/// The scene key path of a control's key (`air.temperature`,
+/// `obstacle[2].temperature`, `materials[0].stiffness`).
+fn control_key<'a>(scene: &'a SceneFile, key: &'a str) -> Vec<Key<'a>> {
+    let (head, field) = key.split_once('.').unwrap_or((key, ""));
+    let indexed = head
+        .strip_suffix(']')
+        .and_then(|h| h.split_once('['))
+        .and_then(|(name, k)| Some((name, k.parse::<usize>().ok()?)));
+    let mut at = match indexed {
+        Some(("materials", k)) => match scene.materials.keys().nth(k) {
+            Some(name) => vec![Key::Table("materials"), Key::Table(name)],
+            None => vec![Key::Table("materials")],
+        },
+        Some((name, k)) => vec![Key::Element(name, k.saturating_sub(1))],
+        None => vec![Key::Table(head)],
+    };
+    if !field.is_empty() {
+        at.push(Key::Field(field));
+    }
+    at
 }
 
 /// The resolved scene as TOML (every default filled in).

@@ -414,22 +414,44 @@ max = [0.2, 0.4, 0.2]
 [[liquid]]
 box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }
 "#;
-    for (gravity, viscosity, says) in [
-        ("gravity = [0.0, -4.0e9, 0.0]", "", "particle_radius"),
-        ("", "viscosity = 1.0e6", "viscosity"),
+    // Both are refused before the run, at the key's line (what `floe check`
+    // accepts, `floe run` can run).
+    for (gravity, viscosity, says, line) in [
+        ("gravity = [0.0, -4.0e9, 0.0]", "", "gravity", 4),
+        ("", "viscosity = 1.0e6", "viscosity", 6),
     ] {
         let text = base
             .replace("GRAVITY", gravity)
             .replace("VISCOSITY", viscosity);
-        let mut sim = super::simulation(&text);
-        let err = sim.advance(1.0 / 30.0).expect_err("must refuse to run on");
-        let msg = err.to_string();
-        assert!(msg.contains("dt_min") && msg.contains(says), "{msg}");
+        let src = floe::scene::Source {
+            file: "s.toml".into(),
+            text,
+        };
+        let resolved = src.resolve(16 << 30).unwrap();
+        let msg = match floe::scene::build(&resolved, &src) {
+            Ok(_) => panic!("{says}: a scene that cannot take a step was built"),
+            Err(e) => e.to_string(),
+        };
         assert!(
-            sim.particles.x.iter().all(|x| x.is_finite()),
-            "the state must stay finite"
+            msg.starts_with(&format!("s.toml:{line}:"))
+                && msg.contains("dt_min")
+                && msg.contains(says),
+            "{msg}"
         );
     }
+    // Speed that comes later (here a particle flung at 10⁶ m/s) stops the
+    // frame loop at a consistent state, naming the bound.
+    let mut sim = super::simulation(&base.replace("GRAVITY", "").replace("VISCOSITY", ""));
+    sim.particles.v[0] = floe_core::Vec3::new(1.0e6, 0.0, 0.0);
+    let msg = sim
+        .advance(1.0 / 30.0)
+        .expect_err("must refuse to run on")
+        .to_string();
+    assert!(msg.contains("dt_min"), "{msg}");
+    assert!(
+        sim.particles.x.iter().all(|x| x.is_finite()),
+        "the state must stay finite"
+    );
 }
 
 #[test]

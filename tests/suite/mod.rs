@@ -1,5 +1,6 @@
 mod bad_input;
 mod checkpoint;
+mod controls;
 mod dam_break;
 mod determinism;
 mod docs;

@@ -75,6 +75,7 @@
 pub mod boundary;
 pub mod clusters;
 pub mod contact;
+pub mod controls;
 pub mod density;
 pub mod enthalpy;
 pub mod heat;
@@ -96,6 +97,7 @@ pub mod timestep;
 pub mod topology;
 
 pub use boundary::{BodyKind, Boundary, ContainerShape, Side};
+pub use controls::{ControlError, Controls, MaterialControls};
 pub use enthalpy::ThermalMaterial;
 pub use glam::Vec3;
 pub use kernel::CubicSpline;

@@ -2,6 +2,7 @@
 //! and frames, and measures what the outputs report.
 
 use crate::boundary::Boundary;
+use crate::controls::{ControlError, Controls};
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
@@ -173,6 +174,8 @@ pub struct Measures {
 pub struct StateRef<'a> {
     pub particles: &'a Particles,
     pub solid: &'a Solid,
+    /// The controls in effect.
+    pub controls: Controls,
     pub time: f64,
     pub steps: u64,
     pub air_energy_j: f64,
@@ -185,6 +188,7 @@ pub struct StateRef<'a> {
 pub struct State {
     pub particles: Particles,
     pub solid: Solid,
+    pub controls: Controls,
     pub time: f64,
     pub steps: u64,
     pub air_energy_j: f64,
@@ -193,11 +197,25 @@ pub struct State {
 }
 
 impl Simulation {
+    /// The controls in effect ([`crate::controls`]).
+    pub fn controls(&self) -> Controls {
+        Controls::of(&self.params)
+    }
+
+    /// Change what may change during a run, from the next step on; refused
+    /// (and nothing changed) when [`Controls::check`] refuses it.
+    pub fn set_controls(&mut self, controls: Controls) -> Result<(), ControlError> {
+        controls.check(&self.params, &self.boundary.bodies, &self.ws.heat_kernel)?;
+        controls.apply_to(&mut self.params);
+        Ok(())
+    }
+
     /// The state a checkpoint saves.
     pub fn state(&self) -> StateRef<'_> {
         StateRef {
             particles: &self.particles,
             solid: &self.solid,
+            controls: self.controls(),
             time: self.time,
             steps: self.steps,
             air_energy_j: self.air_energy_j,
@@ -232,6 +250,11 @@ impl Simulation {
         if !state.solid.fits(n) {
             return Err("its solid does not fit its particles".into());
         }
+        state
+            .controls
+            .check(&self.params, &self.boundary.bodies, &self.ws.heat_kernel)
+            .map_err(|e| format!("its controls do not fit the scene: {e}"))?;
+        state.controls.apply_to(&mut self.params);
         self.particles = state.particles;
         self.solid = state.solid;
         self.time = state.time;

@@ -64,8 +64,20 @@ pub enum Limit {
 /// bound that set it. Not clamped to `dt_min`: the caller decides what a
 /// step below it means.
 pub fn stable_dt(p: &Particles, params: &Params, heat: &crate::heat::HeatKernel) -> (f32, Limit) {
-    let d = params.spacing();
     let v_max = reduce::max(p.len(), |i| p.v[i].length());
+    bounds(v_max, params, heat)
+}
+
+/// The time step (s) of particles at rest, and the bound that set it: what
+/// `params` allow before anything moves. Below `dt_min` no step is
+/// possible.
+pub fn rest_dt(params: &Params, heat: &crate::heat::HeatKernel) -> (f32, Limit) {
+    bounds(0.0, params, heat)
+}
+
+/// [`stable_dt`] at the fastest speed `v_max` (m/s).
+fn bounds(v_max: f32, params: &Params, heat: &crate::heat::HeatKernel) -> (f32, Limit) {
+    let d = params.spacing();
     let mut dt = params.dt_max;
     let mut limit = Limit::Max;
     let mut bound = |value: f32, why: Limit| {
