@@ -461,8 +461,63 @@ fn non_finite_values_stop_the_run_instead_of_being_written() {
     let mut sim = super::simulation(GOOD);
     sim.particles.v[0] = floe_core::Vec3::splat(f32::NAN);
     let err = sim.advance(1.0 / 30.0).expect_err("must not go on");
-    assert_eq!(err.reason, floe_core::UnstableReason::NonFinite, "{err}");
+    assert_eq!(
+        err.reason,
+        floe_core::UnstableReason::NonFinite { stage: None },
+        "it was there before the step: {err}"
+    );
     assert!(err.to_string().contains("non-finite"), "{err}");
+}
+
+#[test]
+fn the_stage_that_first_makes_values_non_finite_is_named_with_what_to_try() {
+    // An ice block beside water; a parameter poisoned behind the controls'
+    // back (they refuse NaN) makes one stage produce NaN.
+    use floe_core::step::Stage;
+    let scene = r#"
+[simulation]
+particle_radius = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.2, 0.2]
+[[solid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.06, 0.06, 0.06] }
+[[liquid]]
+box = { min = [0.1, 0.0, 0.0], max = [0.2, 0.06, 0.1] }
+"#;
+    type Poison = fn(&mut floe_core::Params);
+    let cases: [(Poison, Stage, &str); 2] = [
+        (
+            |p| p.air_heat_transfer = f64::NAN,
+            Stage::Heat,
+            "time_scale",
+        ),
+        (
+            |p| p.solids[0].damping = f32::NAN,
+            Stage::ShapeMatching,
+            "stiffness",
+        ),
+    ];
+    for (poison, stage, advice) in cases {
+        let mut sim = super::simulation(scene);
+        sim.advance(1.0 / 30.0).unwrap();
+        poison(&mut sim.params);
+        let err = sim.advance(1.0 / 30.0).expect_err("must not go on");
+        assert_eq!(
+            err.reason,
+            floe_core::UnstableReason::NonFinite { stage: Some(stage) },
+            "{err}"
+        );
+        let msg = err.to_string();
+        assert!(
+            msg.contains(stage.describe().0) && msg.contains(advice),
+            "{msg}"
+        );
+        assert!(
+            floe_core::step::all_finite(&sim.particles),
+            "the state is back at the step's start"
+        );
+    }
 }
 
 #[test]

@@ -78,8 +78,10 @@ pub enum UnstableReason {
         error: f32,
         tolerance: f32,
     },
-    /// Velocities or positions stopped being finite numbers.
-    NonFinite,
+    /// Positions, velocities or enthalpies stopped being finite numbers;
+    /// `stage` is the stage of the step that first made one, when it could
+    /// be found (DFSPH keeps the step's start to take it again).
+    NonFinite { stage: Option<step::Stage> },
 }
 
 impl std::fmt::Display for Unstable {
@@ -100,9 +102,16 @@ impl std::fmt::Display for Unstable {
                 f,
                 "the simulation cannot go on at t = {t:.4} s: the density solve stopped at {error:.2e} mean compression after {iterations} iterations (tolerance {tolerance:.1e}) even at dt_min; raise max_iterations or density_tolerance, or lower the speeds in the scene"
             ),
-            UnstableReason::NonFinite => write!(
+            UnstableReason::NonFinite { stage: Some(stage) } => {
+                let (name, fix) = stage.describe();
+                write!(
+                    f,
+                    "the simulation became unstable at t = {t:.4} s: the {name} stage made positions, velocities or temperatures non-finite; {fix}"
+                )
+            }
+            UnstableReason::NonFinite { stage: None } => write!(
                 f,
-                "the simulation became unstable at t = {t:.4} s (non-finite velocities or positions): lower cfl or dt_max, or raise particle_radius"
+                "the simulation became unstable at t = {t:.4} s (non-finite positions, velocities or temperatures): lower cfl or dt_max, or raise particle_radius"
             ),
         }
     }
@@ -353,7 +362,7 @@ impl Simulation {
         if can_reject {
             self.snapshot.copy_from(&self.particles);
         }
-        let r = step::step(
+        let mut r = step::step(
             &mut self.particles,
             &mut self.solid,
             &self.boundary,
@@ -361,7 +370,29 @@ impl Simulation {
             &self.kernel,
             &mut self.ws,
             dt,
+            false,
         );
+        if !r.rejected && !step::all_finite(&self.particles) {
+            r.non_finite = true;
+            // Find the stage: the step again from its start, checked after
+            // every stage; then back to the start, which is finite.
+            if can_reject {
+                self.particles.copy_from(&self.snapshot);
+                let again = step::step(
+                    &mut self.particles,
+                    &mut self.solid,
+                    &self.boundary,
+                    &self.params,
+                    &self.kernel,
+                    &mut self.ws,
+                    dt,
+                    true,
+                );
+                r.non_finite_stage = again.non_finite_stage;
+                std::mem::swap(&mut self.particles, &mut self.snapshot);
+            }
+            return r;
+        }
         if r.rejected {
             std::mem::swap(&mut self.particles, &mut self.snapshot);
             return r;
@@ -428,10 +459,10 @@ impl Simulation {
             let dt = (remaining / n) as f32;
             let r = self.step(dt);
             report.topology_s += r.topology_s;
-            // Non-finite positions show as a NaN density error (the last
-            // step's, so the state is not consistent then).
-            if r.solver.start_density_error.is_nan() {
-                break Err(UnstableReason::NonFinite);
+            if r.non_finite {
+                break Err(UnstableReason::NonFinite {
+                    stage: r.non_finite_stage,
+                });
             }
             if r.rejected {
                 report.retried += 1;
@@ -480,7 +511,7 @@ impl Simulation {
             if finite {
                 Ok(())
             } else {
-                Err(UnstableReason::NonFinite)
+                Err(UnstableReason::NonFinite { stage: None })
             }
         });
         result.map(|()| report).map_err(|reason| Unstable {

@@ -77,6 +77,73 @@ impl Workspace {
     }
 }
 
+/// The stages of a step (DESIGN.md §2), to say which one went wrong.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// 1–2: neighbours and densities.
+    Density,
+    /// 3: conduction, air, phase changes.
+    Heat,
+    /// 4: melting and freezing change the solid.
+    Topology,
+    /// 5: SPH forces and the pressure solve.
+    Sph,
+    /// 6: shape matching.
+    ShapeMatching,
+    /// 7: blending, integration and the container guard.
+    Integrate,
+    /// 7: the solid's contacts.
+    Contacts,
+}
+
+impl Stage {
+    /// The stage's name and what to try when it makes values non-finite.
+    pub fn describe(self) -> (&'static str, &'static str) {
+        match self {
+            Stage::Density => (
+                "density",
+                "raise particle_radius or lower the initial velocities",
+            ),
+            Stage::Heat => (
+                "heat",
+                "lower [thermal] time_scale, the conductivities or the air's heat_transfer",
+            ),
+            Stage::Topology => (
+                "melting and freezing",
+                "report it: the solid's update should never do this",
+            ),
+            Stage::Sph => (
+                "SPH pressure",
+                "lower cfl or dt_max, or raise max_iterations",
+            ),
+            Stage::ShapeMatching => (
+                "shape matching",
+                "lower the materials' stiffness or damping, or solid_substep",
+            ),
+            Stage::Integrate => ("integration", "lower cfl or dt_max"),
+            Stage::Contacts => ("solid contact", "lower the materials' friction, or cfl"),
+        }
+    }
+}
+
+impl StepReport {
+    fn without_stage(self) -> Self {
+        Self {
+            non_finite_stage: None,
+            ..self
+        }
+    }
+}
+
+/// True when every position, velocity and enthalpy is a finite number.
+pub fn all_finite(p: &Particles) -> bool {
+    use rayon::prelude::*;
+    (0..p.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .all(|i| p.x[i].is_finite() && p.v[i].is_finite() && p.enthalpy[i].is_finite())
+}
+
 /// What one step did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepReport {
@@ -102,9 +169,18 @@ pub struct StepReport {
     /// restored ([`crate::Simulation::step`] does, and the frame loop takes
     /// the step again, shorter).
     pub rejected: bool,
+    /// The step left a position, velocity or enthalpy non-finite.
+    pub non_finite: bool,
+    /// Then, when it could be found (the step taken again from its start,
+    /// checking after every stage): the stage that first made one.
+    pub non_finite_stage: Option<Stage>,
 }
 
-/// One time step of length `dt` (s). ARCHITECTURE.md, "The step".
+/// One time step of length `dt` (s). ARCHITECTURE.md, "The step". With
+/// `checked`, every stage's results are checked for non-finite values and
+/// the step stops at the first stage that made one
+/// (`StepReport::non_finite_stage`): a diagnosis, not the normal path.
+#[allow(clippy::too_many_arguments)]
 pub fn step(
     p: &mut Particles,
     solid: &mut Solid,
@@ -113,7 +189,29 @@ pub fn step(
     kernel: &CubicSpline,
     ws: &mut Workspace,
     dt: f32,
+    checked: bool,
 ) -> StepReport {
+    let failed = |stage: Stage| StepReport {
+        dt,
+        non_finite: true,
+        non_finite_stage: Some(stage),
+        ..Default::default()
+    };
+    macro_rules! check {
+        ($stage:expr, $ok:expr) => {
+            if checked && !$ok {
+                return failed($stage);
+            }
+        };
+    }
+    if checked && !all_finite(p) {
+        // Non-finite before the step: no stage made it.
+        return StepReport {
+            non_finite: true,
+            ..failed(Stage::Density)
+        }
+        .without_stage();
+    }
     // 1. Neighbour search, and 2. density, boundary contributions included.
     // In thermal-only mode nothing moves: what the first step found stays
     // valid.
@@ -132,6 +230,7 @@ pub fn step(
         );
         ws.positions_fixed = !params.motion;
     }
+    check!(Stage::Density, p.density.iter().all(|d| d.is_finite()));
     // 3. Heat: conduction, air, thermal state, phase changes.
     let heat = heat::conduct(
         p,
@@ -146,6 +245,7 @@ pub fn step(
         &mut ws.heat,
         &mut ws.sph.partials,
     );
+    check!(Stage::Heat, all_finite(p));
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
     topology::relax_held_compression(p, dt);
@@ -161,6 +261,7 @@ pub fn step(
     );
     let topology_s = start.elapsed().as_secs_f64();
     topology::update_blend(p, params, solid, &ws.ratio);
+    check!(Stage::Topology, p.reference.iter().all(|x| x.is_finite()));
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {
@@ -199,6 +300,7 @@ pub fn step(
         pieces: (coupled && !ws.pieces.is_empty()).then_some(&ws.pieces),
     };
     let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
+    check!(Stage::Sph, all_finite(p));
     if !solver.converged {
         return StepReport {
             dt,
@@ -236,11 +338,16 @@ pub fn step(
         let start = std::time::Instant::now();
         shape_matching::solve(p, solid, params, &ws.v_start, liquid, contact, sm, dt);
         shape_matching_s = start.elapsed().as_secs_f64();
+        check!(
+            Stage::ShapeMatching,
+            sm.x.iter().chain(&sm.v).all(|x| x.is_finite())
+        );
     }
     // 7. Blend the two motions and integrate, guard the container; then the
     // solid's contacts.
     let clamped =
         integrate::advance_positions(p, params, has_solid.then_some((&sm.x[..], &sm.v[..])), dt);
+    check!(Stage::Integrate, all_finite(p));
     let contacts = if has_solid {
         let (mut x, mut v) = (std::mem::take(&mut p.x), std::mem::take(&mut p.v));
         let n = contact::resolve(
@@ -258,6 +365,7 @@ pub fn step(
     } else {
         0
     };
+    check!(Stage::Contacts, all_finite(p));
     StepReport {
         dt,
         solver,
@@ -268,6 +376,8 @@ pub fn step(
         topology: topology_change,
         topology_s,
         rejected: false,
+        non_finite: false,
+        non_finite_stage: None,
     }
 }
 
