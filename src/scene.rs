@@ -855,10 +855,7 @@ pub fn resolve(
     if scene.air.temperature < ABSOLUTE_ZERO || !scene.air.temperature.is_finite() {
         return Err(src.error(
             &[Table("air"), Field("temperature")],
-            format!(
-                "air temperature {} °C is below absolute zero (−273.15 °C)",
-                scene.air.temperature
-            ),
+            not_a_temperature("air temperature", scene.air.temperature),
         ));
     }
     if !(scene.air.heat_transfer >= 0.0 && scene.air.heat_transfer.is_finite()) {
@@ -894,10 +891,7 @@ pub fn resolve(
     for (key, t) in faces {
         if let Some(t) = t {
             if t < ABSOLUTE_ZERO || !t.is_finite() {
-                return Err(src.error(
-                    &[Table("container"), Field(key)],
-                    format!("{key} {t} °C is below absolute zero (−273.15 °C)"),
-                ));
+                return Err(src.error(&[Table("container"), Field(key)], not_a_temperature(key, t)));
             }
         }
     }
@@ -1014,10 +1008,7 @@ pub fn resolve(
         if b.temperature < ABSOLUTE_ZERO || !b.temperature.is_finite() {
             return Err(src.error(
                 &at("temperature"),
-                format!(
-                    "temperature {} °C is below absolute zero (−273.15 °C)",
-                    b.temperature
-                ),
+                not_a_temperature("temperature", b.temperature),
             ));
         }
         if b.velocity.iter().any(|v| !v.is_finite()) {
@@ -1084,10 +1075,7 @@ pub fn resolve(
         let at = |f| [Element("solid", k), Field(f)];
         let t = *b.temperature.get_or_insert(solidus - 10.0);
         if t < ABSOLUTE_ZERO || !t.is_finite() {
-            return Err(src.error(
-                &at("temperature"),
-                format!("temperature {t} °C is below absolute zero (−273.15 °C)"),
-            ));
+            return Err(src.error(&at("temperature"), not_a_temperature("temperature", t)));
         }
         if t > solidus {
             return Err(src.error(&at("temperature"), format!("a solid block starts at or below its material's melting point ({solidus} °C), got {t} °C: lower the temperature, or make it a [[liquid]] block")));
@@ -1173,11 +1161,24 @@ pub fn resolve(
                 ),
             ));
         }
+        let (cmin, cmax) = (
+            Vec3::from(scene.container.min),
+            Vec3::from(scene.container.max),
+        );
+        if !(lo.cmplt(cmax).all() && hi.cmpgt(cmin).all()) {
+            return Err(src.error(
+                &[Element("obstacle", k), Field("box")],
+                format!(
+                    "the obstacle lies outside the container (min {:?}, max {:?}): move it inside, where the liquid can meet it",
+                    scene.container.min, scene.container.max
+                ),
+            ));
+        }
         if let Some(t) = o.temperature {
             if t < ABSOLUTE_ZERO || !t.is_finite() {
                 return Err(src.error(
                     &[Element("obstacle", k), Field("temperature")],
-                    format!("temperature {t} °C is below absolute zero (−273.15 °C)"),
+                    not_a_temperature("temperature", t),
                 ));
             }
         }
@@ -1436,10 +1437,7 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
     ] {
         if let Some(t) = v {
             if t < ABSOLUTE_ZERO || !t.is_finite() {
-                return Err(src.error(
-                    &at(key),
-                    format!("{key} {t} °C is below absolute zero (−273.15 °C)"),
-                ));
+                return Err(src.error(&at(key), not_a_temperature(key, t)));
             }
         }
     }
@@ -1831,6 +1829,17 @@ fn control_key<'a>(scene: &'a SceneFile, key: &'a str) -> Vec<Key<'a>> {
         at.push(Key::Field(field));
     }
     at
+}
+
+/// Why `t` (°C) given for `what` is not a temperature.
+fn not_a_temperature(what: &str, t: f64) -> String {
+    if t.is_nan() {
+        format!("{what} must be a number in °C, got nan")
+    } else if t.is_infinite() {
+        format!("{what} must be finite, got {t}")
+    } else {
+        format!("{what} {t} °C is below absolute zero (−273.15 °C)")
+    }
 }
 
 /// The resolved scene as TOML (every default filled in).

@@ -621,3 +621,26 @@ plastic_max = 0.5"#;
         ],
     );
 }
+
+#[test]
+fn nan_is_not_below_absolute_zero_and_an_obstacle_outside_the_container_is_refused() {
+    check(
+        &format!("{GOOD}[air]\ntemperature = nan\n"),
+        Some(12),
+        &["air temperature must be a number", "nan"],
+    );
+    let err = resolve(&format!("{GOOD}[air]\ntemperature = nan\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(!err.contains("below"), "{err}");
+    check(
+        &format!("{GOOD}[air]\ntemperature = -inf\n"),
+        Some(12),
+        &["must be finite"],
+    );
+    check(
+        &format!("{GOOD}[[obstacle]]\nbox = {{ min = [1.0, 0.0, 0.0], max = [1.2, 0.2, 0.2] }}\n"),
+        Some(12),
+        &["outside the container", "move it inside"],
+    );
+}
