@@ -23,5 +23,6 @@ pub mod io;
 pub mod mesh;
 pub mod run;
 pub mod scene;
+pub mod sink;
 
 pub use floe_core;

@@ -1,13 +1,13 @@
 //! `floe run`: the frame loop around the engine — overrides, output folder,
 //! frames, series file, stats and progress.
 
-use crate::checkpoint;
 use crate::io::{self, stats::FrameStats};
 use crate::scene::{self, SceneError, Source};
+use crate::{checkpoint, sink};
 use floe_core::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -439,48 +439,6 @@ pub(crate) struct Context<'a> {
     quiet: bool,
 }
 
-struct Writer<'a> {
-    out: &'a Path,
-    vtu: bool,
-    ply: bool,
-    series: Vec<(f64, String)>,
-    /// stats.jsonl, appended to a line per frame.
-    stats: std::fs::File,
-    /// Each particle's piece of the solid, for the frame being written.
-    piece: Vec<i32>,
-}
-
-impl Writer<'_> {
-    fn frame(
-        &mut self,
-        sim: &mut Simulation,
-        frame: u32,
-        time: f64,
-        stats: FrameStats,
-    ) -> Result<(), Error> {
-        let p = &sim.particles;
-        sim.solid.piece_labels(p.len(), &mut self.piece);
-        if self.vtu {
-            let rel = format!("frames/frame_{frame:05}.vtu");
-            let path = self.out.join(&rel);
-            io::vtu::write_frame(&path, p, &self.piece).map_err(|e| io_error("frame", &path, e))?;
-            self.series.push((time, rel));
-            let pvd = self.out.join("frames.pvd");
-            io::vtu::write_pvd(&pvd, &self.series)
-                .map_err(|e| io_error("the series file", &pvd, e))?;
-        }
-        if self.ply {
-            let path = self.out.join(format!("frames/frame_{frame:05}.ply"));
-            io::ply::write_frame(&path, p, &self.piece).map_err(|e| io_error("frame", &path, e))?;
-        }
-        let line = format!("{}\n", stats.to_line());
-        self.stats
-            .write_all(line.as_bytes())
-            .and_then(|_| self.stats.flush())
-            .map_err(|e| io_error("stats", &self.out.join("stats.jsonl"), e))
-    }
-}
-
 /// Compute and write frames `first..=frames` (frame 0 is the initial
 /// state), appending to `series` and stats.jsonl; checkpoints as asked,
 /// and on Ctrl-C.
@@ -494,20 +452,16 @@ fn frame_loop(
     let frames = scene.simulation.frames;
     let rate = scene.simulation.frame_rate;
     let formats = &scene.output.format;
-    let stats_path = out.join("stats.jsonl");
-    let stats = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&stats_path)
-        .map_err(|e| io_error("stats", &stats_path, e))?;
-    let mut w = Writer {
-        out,
-        vtu: formats.iter().any(|f| f == "vtu"),
-        ply: formats.iter().any(|f| f == "ply"),
-        series,
-        stats,
-        piece: Vec::new(),
-    };
+    let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
+    let mut sinks: Vec<Box<dyn sink::Sink>> = Vec::new();
+    if formats.iter().any(|f| f == "vtu") {
+        sinks.push(Box::new(sink::Vtu::new(out, series)));
+    }
+    if formats.iter().any(|f| f == "ply") {
+        sinks.push(Box::new(sink::Ply::new(out)));
+    }
+    sinks.push(Box::new(sink::Stats::open(out).map_err(failed)?));
+    let mut piece = Vec::new();
     let progress = Progress::new(frames, quiet);
     let start = Instant::now();
     let mut last = Instant::now();
@@ -565,7 +519,17 @@ fn frame_loop(
             contacts: report.contacts,
             retried_steps: report.retried,
         };
-        w.frame(sim, frame, time, stats)?;
+        sim.solid.piece_labels(sim.particles.len(), &mut piece);
+        let f = sink::Frame {
+            index: frame,
+            time,
+            particles: &sim.particles,
+            piece: &piece,
+            stats: &stats,
+        };
+        for s in &mut sinks {
+            s.frame(&f).map_err(failed)?;
+        }
         progress.frame(
             frame,
             time,
