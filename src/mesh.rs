@@ -98,8 +98,11 @@ impl Mesh {
         let d = lattice.spacing;
         let o = lattice.origin;
         let row = |v: f32, a: usize| ((v - o[a]) / d).floor() as i64;
-        let (j0, j1) = (row(lo.y, 1).max(0), row(hi.y, 1) + 1);
-        let (k0, k1) = (row(lo.z, 2).max(0), row(hi.z, 2) + 1);
+        // Rows of the lattice only: a mesh reaching far outside the
+        // container costs no more than one that fits it.
+        let (jn, kn) = (row(lattice.max.y, 1) + 1, row(lattice.max.z, 2) + 1);
+        let (j0, j1) = (row(lo.y, 1).max(0), (row(hi.y, 1) + 1).min(jn));
+        let (k0, k1) = (row(lo.z, 2).max(0), (row(hi.z, 2) + 1).min(kn));
         if j1 < j0 || k1 < k0 {
             return Vec::new();
         }
@@ -325,7 +328,9 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
                     }
                     Property::List(c, t, pname) => {
                         let n = scalar(c)? as usize;
-                        let mut idx = Vec::with_capacity(n);
+                        // A count is not trusted with memory: the file
+                        // runs out first if it lies.
+                        let mut idx = Vec::with_capacity(n.min(64));
                         for _ in 0..n {
                             idx.push(scalar(t)? as u32);
                         }
@@ -360,6 +365,27 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Hostile files are refused, never allocated for or looped over on
+    /// their word: a binary PLY face claiming four billion vertices, and a
+    /// mesh reaching 10⁷ m out of a 1 m container (10¹⁶ rays without a bound).
+    #[test]
+    fn hostile_files_are_refused_without_allocating_what_they_claim() {
+        let mut ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uint uint vertex_indices\nend_header\n".to_vec();
+        for v in [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+            ply.extend_from_slice(&v.to_le_bytes());
+        }
+        ply.extend_from_slice(&u32::MAX.to_le_bytes());
+        ply.extend_from_slice(&[0, 0, 0, 0, 1, 0, 0, 0]);
+        let err = parse_ply(&ply).unwrap_err();
+        assert!(err.contains("ends before"), "{err}");
+        let far = format!("{CUBE_OBJ}v 1e7 1e7 1e7\nv -1e7 -1e7 -1e7\nv 1e7 -1e7 1e7\nf 9 10 11\n");
+        let mesh = parse_obj(&far).unwrap();
+        let lattice = Lattice::new(Vec3::ZERO, Vec3::ONE, 0.05);
+        let start = std::time::Instant::now();
+        let _ = mesh.lattice_points(&lattice);
+        assert!(start.elapsed().as_secs_f64() < 5.0);
+    }
 
     /// A closed cube `[0, 1]³` as OBJ text.
     pub(crate) const CUBE_OBJ: &str =
