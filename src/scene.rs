@@ -1017,6 +1017,9 @@ pub fn resolve(
                 "velocity must be three finite numbers in m/s",
             ));
         }
+        if let Some(m) = too_fast(Vec3::from(b.velocity).length() as f64, &scene.simulation) {
+            return Err(src.error(&at("velocity"), m));
+        }
         if !(b.settle >= 0.0 && b.settle <= MAX_SETTLE) {
             return Err(src.error(
                 &at("settle"),
@@ -1089,6 +1092,14 @@ pub fn resolve(
                 &at("velocity"),
                 "velocity (m/s) and angular_velocity (rad/s) must be three finite numbers each",
             ));
+        }
+        // The fastest point of a turning block is at most the container's
+        // diagonal from its centre.
+        let reach = (Vec3::from(scene.container.max) - Vec3::from(scene.container.min)).length();
+        let speed =
+            Vec3::from(b.velocity).length() + Vec3::from(b.angular_velocity).length() * reach;
+        if let Some(m) = too_fast(speed as f64, &scene.simulation) {
+            return Err(src.error(&at("velocity"), m));
         }
         if let Some(p) = &b.pinned_region {
             if !Vec3::from(p.min).cmplt(Vec3::from(p.max)).all() {
@@ -1829,6 +1840,18 @@ fn control_key<'a>(scene: &'a SceneFile, key: &'a str) -> Vec<Key<'a>> {
         at.push(Key::Field(field));
     }
     at
+}
+
+/// Why a block starting at `speed` (m/s) cannot run: the first step would
+/// have to be shorter than `dt_min` (`Δt ≤ cfl · spacing / speed`).
+fn too_fast(speed: f64, s: &SimulationSection) -> Option<String> {
+    let limit = s.cfl as f64 * 2.0 * s.particle_radius as f64 / s.dt_min as f64;
+    (speed > limit).then(|| {
+        format!(
+            "a block starting at {speed:.3e} m/s needs time steps below dt_min = {:.1e} s: at this spacing it may start at up to {limit:.3e} m/s (cfl · spacing / dt_min); lower the velocity, or lower dt_min",
+            s.dt_min
+        )
+    })
 }
 
 /// Why `t` (°C) given for `what` is not a temperature.

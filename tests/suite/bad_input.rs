@@ -638,6 +638,16 @@ fn nan_is_not_below_absolute_zero_and_an_obstacle_outside_the_container_is_refus
         Some(12),
         &["must be finite"],
     );
+    // A block so fast that its first step would be below dt_min (the fuzz
+    // test found it: 10³⁰ m/s ran, and the guard caught the block).
+    check(
+        &GOOD.replace(
+            "max = [0.2, 0.3, 0.4] }",
+            "max = [0.2, 0.3, 0.4] }\nvelocity = [1e30, 0.0, 0.0]",
+        ),
+        Some(11),
+        &["velocity", "below dt_min", "lower the velocity"],
+    );
     check(
         &format!("{GOOD}[[obstacle]]\nbox = {{ min = [1.0, 0.0, 0.0], max = [1.2, 0.2, 0.2] }}\n"),
         Some(12),

@@ -4,6 +4,7 @@ mod controls;
 mod dam_break;
 mod determinism;
 mod docs;
+mod fuzz;
 mod heat;
 mod hydrostatic;
 mod obstacles;
