@@ -8,28 +8,9 @@ use super::scratch_dir;
 use floe::run::{run, RunOptions};
 use std::path::{Path, PathBuf};
 
-/// A scene that melts and freezes at frames 3, 4, 5 and 10 (ice on a hot
-/// floor under a cold drop, in −40 °C air).
-const MELT_AND_FREEZE: &str = r#"
-[simulation]
-particle_radius = 0.01
-frames = 10
-[thermal]
-time_scale = 10000.0
-[air]
-temperature = -40.0
-heat_transfer = 100.0
-[container]
-min = [0.0, 0.0, 0.0]
-max = [0.3, 0.4, 0.3]
-floor_temperature = 90.0
-[[solid]]
-box = { min = [0.1, 0.0, 0.1], max = [0.2, 0.1, 0.2] }
-temperature = -40.0
-[[liquid]]
-sphere = { center = [0.15, 0.14, 0.15], radius = 0.035 }
-temperature = 0.5
-"#;
+// Ice on a 90 °C floor under a 0.5 °C drop in −40 °C air: it melts and
+// freezes at frames 3, 4, 5 and 10.
+use super::determinism::MELT_AND_FREEZE;
 
 fn scene_in(dir: &Path) -> PathBuf {
     let scene = dir.join("scene_in.toml");
@@ -67,7 +48,11 @@ fn a_resumed_run_writes_the_frames_of_an_uninterrupted_one() {
     let dir = scratch_dir("checkpoint_resume");
     let scene = scene_in(&dir);
     let (full, part) = (dir.join("full"), dir.join("part"));
-    run(&opts(Some(scene.clone()), &full)).unwrap();
+    run(&RunOptions {
+        frames: Some(10),
+        ..opts(Some(scene.clone()), &full)
+    })
+    .unwrap();
     // Stopped after frame 4, the last checkpoint at frame 3.
     run(&RunOptions {
         frames: Some(4),

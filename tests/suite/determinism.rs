@@ -40,7 +40,7 @@ angular_velocity = [1.0, 0.0, 2.0]
 /// Melting and freezing at once: a cold cube on a hot plate under a drop
 /// of near-freezing water (the topology stage's melts, cuts, freezes and
 /// frame merges all in play).
-const MELT_AND_FREEZE: &str = r#"
+pub(super) const MELT_AND_FREEZE: &str = r#"
 [simulation]
 particle_radius = 0.01
 [thermal]

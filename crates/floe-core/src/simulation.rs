@@ -362,33 +362,14 @@ impl Simulation {
         if can_reject {
             self.snapshot.copy_from(&self.particles);
         }
-        let mut r = step::step(
-            &mut self.particles,
-            &mut self.solid,
-            &self.boundary,
-            &self.params,
-            &self.kernel,
-            &mut self.ws,
-            dt,
-            false,
-        );
+        let mut r = self.step_once(dt, false);
         if !r.rejected && !step::all_finite(&self.particles) {
             r.non_finite = true;
             // Find the stage: the step again from its start, checked after
             // every stage; then back to the start, which is finite.
             if can_reject {
                 self.particles.copy_from(&self.snapshot);
-                let again = step::step(
-                    &mut self.particles,
-                    &mut self.solid,
-                    &self.boundary,
-                    &self.params,
-                    &self.kernel,
-                    &mut self.ws,
-                    dt,
-                    true,
-                );
-                r.non_finite_stage = again.non_finite_stage;
+                r.non_finite_stage = self.step_once(dt, true).non_finite_stage;
                 std::mem::swap(&mut self.particles, &mut self.snapshot);
             }
             return r;
@@ -402,6 +383,20 @@ impl Simulation {
         self.air_energy_j += r.heat.air_energy_j;
         self.wall_energy_j += r.heat.wall_energy_j;
         r
+    }
+
+    /// [`step::step`] on this simulation's state.
+    fn step_once(&mut self, dt: f32, checked: bool) -> StepReport {
+        step::step(
+            &mut self.particles,
+            &mut self.solid,
+            &self.boundary,
+            &self.params,
+            &self.kernel,
+            &mut self.ws,
+            dt,
+            checked,
+        )
     }
 
     /// Advance by `duration` (s) in equal sub-steps no longer than the stable
