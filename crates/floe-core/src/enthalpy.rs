@@ -31,10 +31,17 @@
 //! plate moved as a liquid through its whole range and set at once at the
 //! solidus.
 
-use crate::particles::Phase;
-
 /// Absolute zero in °C.
 pub const ABSOLUTE_ZERO: f64 = -273.15;
+
+/// Phase of a particle (the thermal state's other half; `Particles`
+/// stores one per particle). Stored as a byte; `0` liquid, `1` solid in outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[repr(u8)]
+pub enum Phase {
+    Liquid = 0,
+    Solid = 1,
+}
 
 /// Thermal properties of one material (SI, temperatures in °C).
 #[derive(Clone, Debug, PartialEq)]

@@ -6,16 +6,9 @@
 //! carry it, and anything that must refer to a particle across steps either
 //! stores the id or is remapped in [`Particles::permute`].
 
+pub use crate::enthalpy::Phase;
 use crate::enthalpy::ThermalMaterial;
 use glam::Vec3;
-
-/// Phase of a particle. Stored as a byte; `0` liquid, `1` solid in outputs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[repr(u8)]
-pub enum Phase {
-    Liquid = 0,
-    Solid = 1,
-}
 
 /// All simulated (non-boundary) particles.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
