@@ -693,3 +693,113 @@ impl Simulation {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::sampling::Lattice;
+    use crate::*;
+
+    /// A falling block of water beside a block of ice in warm air, on one
+    /// worker thread (the allocation count is per thread).
+    fn water_and_ice() -> Simulation {
+        let r = 0.02;
+        let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
+        let water = ThermalMaterial {
+            specific_heat_solid: 2100.0,
+            specific_heat_liquid: 4186.0,
+            solidus: 0.0,
+            liquidus: 0.0,
+            latent_heat: 334_000.0,
+        };
+        let params = Params {
+            particle_radius: r,
+            gravity: Vec3::new(0.0, -9.81, 0.0),
+            solver: PressureSolver::Dfsph(DfsphParams::default()),
+            materials: vec![FluidMaterial {
+                density: 1000.0,
+                viscosity: 0.001,
+            }],
+            heat: vec![HeatMaterial {
+                state: water.clone(),
+                conductivity_solid: 2.2,
+                conductivity_liquid: 0.6,
+            }],
+            thermal_time_scale: 100.0,
+            air_temperature: 25.0,
+            air_heat_transfer: 25.0,
+            solids: vec![SolidMaterial::default()],
+            coupling: Coupling::Coupled,
+            solid_substep: 0.002,
+            body_temperature: vec![None; 6],
+            cfl: 0.4,
+            dt_min: 1e-6,
+            dt_max: 0.005,
+            reorder_interval: 16,
+            container_min: min,
+            container_max: max,
+            container_lid: true,
+            motion: true,
+            xsph: 0.02,
+            wall_friction: 0.0,
+        };
+        let lattice = Lattice::new(min, max, r);
+        let mut particles = Particles::default();
+        let mass = 1000.0 * (2.0 * r).powi(3);
+        let mut keys = Vec::new();
+        lattice.box_points(Vec3::ZERO, Vec3::new(0.16, 0.16, 0.16), |x| {
+            keys.push(
+                ((x - Vec3::splat(r)) / (2.0 * r))
+                    .round()
+                    .as_i64vec3()
+                    .to_array(),
+            );
+            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, -5.0, Phase::Solid)
+        });
+        lattice.box_points(Vec3::new(0.24, 0.1, 0.1), Vec3::new(0.4, 0.26, 0.26), |x| {
+            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, 20.0, Phase::Liquid)
+        });
+        let kernel = CubicSpline::new(params.support());
+        let shape = ContainerShape {
+            min,
+            max,
+            closed_top: true,
+        };
+        let margin = Vec3::splat(2.0 * params.support());
+        let boundary = Boundary::sample(
+            &shape,
+            &[],
+            params.spacing(),
+            &kernel,
+            min - margin,
+            max + margin,
+        );
+        let mut sim = Simulation::new(params, particles, boundary, min - margin, max + margin);
+        sim.set_tets(crate::tetra::lattice_tetrahedra(&keys));
+        sim
+    }
+
+    /// Once its buffers are sized, a step of the whole pipeline (liquid,
+    /// heat, a solid with contacts, reordering) allocates nothing.
+    #[test]
+    fn a_warm_step_allocates_nothing() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let start = crate::counting_alloc::bytes();
+            let mut sim = water_and_ice();
+            assert!(!sim.solid.is_empty());
+            for _ in 0..40 {
+                sim.step(0.002);
+            }
+            let before = crate::counting_alloc::bytes();
+            assert!(before > start, "the count sees this thread's allocations");
+            for _ in 0..24 {
+                sim.step(0.002);
+            }
+            let bytes = crate::counting_alloc::bytes() - before;
+            assert_eq!(bytes, 0, "24 warm steps allocated {bytes} bytes");
+        });
+    }
+}
