@@ -15,7 +15,7 @@
 //! Started on the lattice, the column does not come to rest within 1 s:
 //! the lattice's top layer, which no density constraint holds, slides into
 //! the hollows of the layer below (7.5 mm down, 18 mm sideways) and the
-//! layers under it follow over seconds (ARCHITECTURE.md, "Why a column
+//! layers under it follow over seconds (DECISIONS.md, "Why a column
 //! does not rest"). Settled first (`[[liquid]] settle`), it rests
 //! (`a_settled_column_rests`); its interior pressure then reads 3–5% high
 //! (`a_settled_column_has_hydrostatic_pressure`, ignored).

@@ -531,7 +531,7 @@ impl Simulation {
     /// Its top layer, which no density constraint holds, slides into the
     /// hollows of the layer below, and the layers under it follow over
     /// seconds; undamped, the energy that frees keeps a resting column
-    /// moving at cm/s (ARCHITECTURE.md, "Why a column does not rest").
+    /// moving at cm/s (DECISIONS.md, "Why a column does not rest").
     /// Call before the first step. `progress` hears the settled time (s)
     /// after every few steps.
     pub fn settle(

@@ -20,7 +20,7 @@
 //! [`Solid::attach`] joins loose solid particles by new tets (their
 //! references taken in the rest frame of the piece they join, two pieces
 //! a bridge joins put in one frame). Neither costs more than the
-//! neighbourhood of the change; ARCHITECTURE.md, "The solid changes
+//! neighbourhood of the change; DECISIONS.md, "The solid changes
 //! locally" and "Rest frames".
 
 use crate::clusters::{Grower, Seed};

@@ -38,7 +38,7 @@ pub struct Pairs<'a> {
     /// sample (a β = 0 solid particle in blend mode, or a pinned one): it
     /// counts in its neighbours' density and pushes them with their own
     /// pressure mirrored, as a boundary particle does, but its velocity is
-    /// left as it is (DESIGN.md §1.6; ARCHITECTURE.md, "Solid and liquid").
+    /// left as it is (DESIGN.md §1.6; DECISIONS.md, "Solid and liquid").
     pub rigid: &'a [bool],
     /// Coupled mode: the solid's free pieces, which answer the DFSPH
     /// solves' pressure as rigid bodies ([`pieces`]); `None` otherwise.
