@@ -135,6 +135,34 @@ fn scene(rng: &mut Rng) -> String {
     s
 }
 
+/// Resolve `src` with a 64 MiB budget and, when accepted, take two steps:
+/// whether it ran (`false`: refused, saying why), or what went wrong.
+fn resolve_and_step(src: &Source) -> Result<bool, String> {
+    let resolved = match src.resolve(64 << 20) {
+        Ok(r) => r,
+        Err(e) if e.message.is_empty() => return Err("refused without a message".into()),
+        Err(_) => return Ok(false),
+    };
+    let Ok(mut sim) = scene::build_with(&resolved, src, None) else {
+        return Ok(false);
+    };
+    for _ in 0..2 {
+        let (dt, _) =
+            floe_core::timestep::stable_dt(&sim.particles, &sim.params, sim.heat_kernel());
+        let r = sim.step(dt.clamp(sim.params.dt_min, sim.params.dt_max));
+        if r.clamped > 0 {
+            return Err(format!(
+                "{} particles caught by the container guard",
+                r.clamped
+            ));
+        }
+    }
+    if !floe_core::step::all_finite(&sim.particles) {
+        return Err("non-finite values after two steps".into());
+    }
+    Ok(true)
+}
+
 /// What went wrong with case `k` (its scene text included), if anything;
 /// `ran` counts the cases that were accepted and stepped.
 fn case(seed: u64, k: usize, ran: &mut usize) -> Option<String> {
@@ -144,32 +172,7 @@ fn case(seed: u64, k: usize, ran: &mut usize) -> Option<String> {
         file: format!("fuzz_{k}.toml"),
         text: text.clone(),
     };
-    let outcome = std::panic::catch_unwind(|| -> Result<bool, String> {
-        let resolved = match src.resolve(64 << 20) {
-            Ok(r) => r,
-            Err(e) if e.message.is_empty() => return Err("refused without a message".into()),
-            Err(_) => return Ok(false), // refused, saying why: fine
-        };
-        let Ok(mut sim) = scene::build_with(&resolved, &src, None) else {
-            return Ok(false);
-        };
-        for _ in 0..2 {
-            let (dt, _) =
-                floe_core::timestep::stable_dt(&sim.particles, &sim.params, sim.heat_kernel());
-            let dt = dt.clamp(sim.params.dt_min, sim.params.dt_max);
-            let r = sim.step(dt);
-            if r.clamped > 0 {
-                return Err(format!(
-                    "{} particles caught by the container guard",
-                    r.clamped
-                ));
-            }
-        }
-        if !floe_core::step::all_finite(&sim.particles) {
-            return Err("non-finite values after two steps".into());
-        }
-        Ok(true)
-    });
+    let outcome = std::panic::catch_unwind(|| resolve_and_step(&src));
     match outcome {
         Ok(Ok(stepped)) => {
             *ran += stepped as usize;
@@ -286,27 +289,7 @@ fn mesh_case(seed: u64, k: usize, dir: &std::path::Path, ran: &mut usize) -> Opt
             .into_owned(),
         text,
     };
-    let outcome = std::panic::catch_unwind(|| -> Result<bool, String> {
-        let Ok(resolved) = src.resolve(64 << 20) else {
-            return Ok(false);
-        };
-        let Ok(mut sim) = scene::build_with(&resolved, &src, None) else {
-            return Ok(false);
-        };
-        for _ in 0..2 {
-            let r = sim.step(0.002);
-            if r.clamped > 0 {
-                return Err(format!(
-                    "{} particles caught by the container guard",
-                    r.clamped
-                ));
-            }
-        }
-        if !floe_core::step::all_finite(&sim.particles) {
-            return Err("non-finite values after two steps".into());
-        }
-        Ok(true)
-    });
+    let outcome = std::panic::catch_unwind(|| resolve_and_step(&src));
     match outcome {
         Ok(Ok(stepped)) => {
             *ran += stepped as usize;
