@@ -12,7 +12,7 @@
 //! | 4 | the frame |
 //! | 8 | the payload's length |
 //! | 8 | the payload's FNV-1a checksum |
-//! | … | the payload: the scene file's path, the resolved scene (TOML, every default filled in), the checkpoint interval and the simulation's [`floe_core::StateRef`], in postcard (serde's compact binary format) |
+//! | … | the payload: the scene file's path, the resolved scene (TOML, every default filled in), the checkpoint interval and the simulation's [`floe_core::State`], in postcard (serde's compact binary format) |
 //!
 //! The scene travels with the state: a resumed run builds its parameters,
 //! boundary and kernel from the same resolved scene, then takes particles,
@@ -22,7 +22,7 @@
 
 use crate::io;
 use crate::run::{Context, Error};
-use floe_core::{Simulation, State, StateRef};
+use floe_core::{Simulation, State};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"FLOECKPT";
@@ -45,7 +45,7 @@ struct Saved<'a> {
     scene_file: &'a str,
     scene: &'a str,
     checkpoint_every: u32,
-    state: StateRef<'a>,
+    state: State<'a>,
 }
 
 /// What a checkpoint gives back.
@@ -58,7 +58,7 @@ pub struct Loaded {
     pub scene: String,
     /// The run's `--checkpoint-every` (0: none), which a resume keeps.
     pub checkpoint_every: u32,
-    pub state: State,
+    pub state: State<'static>,
 }
 
 /// 64-bit FNV-1a.

@@ -142,19 +142,22 @@ impl ThermalMaterial {
     }
 }
 
+/// Water's thermal properties, for the core's tests (the scene layer's
+/// `water` preset is the one users get).
+#[cfg(test)]
+pub(crate) fn water() -> ThermalMaterial {
+    ThermalMaterial {
+        specific_heat_solid: 2100.0,
+        specific_heat_liquid: 4186.0,
+        solidus: 0.0,
+        liquidus: 0.0,
+        latent_heat: 334_000.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn water() -> ThermalMaterial {
-        ThermalMaterial {
-            specific_heat_solid: 2100.0,
-            specific_heat_liquid: 4186.0,
-            solidus: 0.0,
-            liquidus: 0.0,
-            latent_heat: 334_000.0,
-        }
-    }
 
     fn wax() -> ThermalMaterial {
         ThermalMaterial {

@@ -107,7 +107,7 @@ pub use params::{
 };
 pub use particles::{Particles, Phase};
 pub use simulation::{
-    FrameReport, Measures, Simulation, SolidStats, State, StateRef, Unstable, UnstableReason,
+    FrameReport, Measures, Simulation, SolidStats, State, Unstable, UnstableReason,
 };
 
 /// Test builds count the bytes each thread allocates, for the tests that

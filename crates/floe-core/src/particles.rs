@@ -201,13 +201,7 @@ mod tests {
     #[test]
     fn permute_and_copy_keep_every_field_with_its_id() {
         let mut p = Particles::default();
-        let water = ThermalMaterial {
-            specific_heat_solid: 2100.0,
-            specific_heat_liquid: 4186.0,
-            solidus: 0.0,
-            liquidus: 0.0,
-            latent_heat: 334_000.0,
-        };
+        let water = crate::enthalpy::water();
         for i in 0..5 {
             let f = i as f32;
             p.push(

@@ -34,8 +34,8 @@
 //! steps). `k_d = 1 − e^{−ζ δ}` turns the material's damping rate `ζ` (1/s)
 //! into the same damping per second at any `δ`.
 //!
-//! `a` is gravity, plus in coupled mode the liquid's pressure force
-//! ([`crate::sph::solid_forces`]) taken by each cluster as a rigid body
+//! `a` is gravity, plus in coupled mode the liquid's force (its pressure,
+//! and the reaction of XSPH's pull: [`crate::sph::solid_forces`]) taken by each cluster as a rigid body
 //! (force and torque over its weights and inertia) and averaged like the
 //! goals: the force the liquid puts on a few surface particles (large where
 //! water is squeezed under a sinking cube) moves whole clusters instead of

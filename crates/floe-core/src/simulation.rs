@@ -12,6 +12,7 @@ use crate::tetra::Tet;
 use crate::timestep::{self, Limit};
 use crate::{density, reduce};
 use glam::Vec3;
+use std::borrow::Cow;
 
 /// A running simulation: particles, static boundaries, parameters, scratch.
 pub struct Simulation {
@@ -56,8 +57,9 @@ pub const SETTLE_DAMPING: f32 = 1.0;
 pub struct Unstable {
     /// Simulated time (s) the simulation stopped at. For a time step or a
     /// density solve the state is that of this time, consistent, never
-    /// half-stepped; non-finite positions are found at the end of the frame
-    /// or at the start of the step after the one that made them.
+    /// half-stepped; non-finite values are found after the step that made
+    /// them, whose start the state is back at (DFSPH; WCSPH keeps no copy of
+    /// the step's start, so its state is the non-finite one).
     pub time: f64,
     pub reason: UnstableReason,
 }
@@ -175,28 +177,15 @@ pub struct Measures {
 }
 
 /// The part of a simulation that changes as it runs, for a checkpoint:
-/// particles, the solid's whole dynamic structure, the clock and the
-/// energy ledgers. What the scene fixes (parameters, boundary, kernel) is
-/// not in it: a resumed run builds those from its scene again. Borrowed
-/// for writing ([`Simulation::state`]); [`State`] is the same, owned.
-#[derive(serde::Serialize)]
-pub struct StateRef<'a> {
-    pub particles: &'a Particles,
-    pub solid: &'a Solid,
-    /// The controls in effect.
-    pub controls: Controls,
-    pub time: f64,
-    pub steps: u64,
-    pub air_energy_j: f64,
-    pub wall_energy_j: f64,
-    pub last_step: Option<(f32, f32)>,
-}
-
-/// [`StateRef`], owned: what a checkpoint reads back.
-#[derive(serde::Deserialize)]
-pub struct State {
-    pub particles: Particles,
-    pub solid: Solid,
+/// particles, the solid's whole dynamic structure, the controls in effect,
+/// the clock and the energy ledgers. What the scene fixes (the rest of the
+/// parameters, boundary, kernel) is not in it: a resumed run builds those
+/// from its scene again. [`Simulation::state`] lends the big parts for
+/// writing; what a checkpoint reads back owns them.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct State<'a> {
+    pub particles: Cow<'a, Particles>,
+    pub solid: Cow<'a, Solid>,
     pub controls: Controls,
     pub time: f64,
     pub steps: u64,
@@ -220,10 +209,10 @@ impl Simulation {
     }
 
     /// The state a checkpoint saves.
-    pub fn state(&self) -> StateRef<'_> {
-        StateRef {
-            particles: &self.particles,
-            solid: &self.solid,
+    pub fn state(&self) -> State<'_> {
+        State {
+            particles: Cow::Borrowed(&self.particles),
+            solid: Cow::Borrowed(&self.solid),
             controls: self.controls(),
             time: self.time,
             steps: self.steps,
@@ -264,8 +253,8 @@ impl Simulation {
             .check(&self.params, &self.boundary.bodies, &self.ws.heat_kernel)
             .map_err(|e| format!("its controls do not fit the scene: {e}"))?;
         state.controls.apply_to(&mut self.params);
-        self.particles = state.particles;
-        self.solid = state.solid;
+        self.particles = state.particles.into_owned();
+        self.solid = state.solid.into_owned();
         self.time = state.time;
         self.steps = state.steps;
         self.air_energy_j = state.air_energy_j;
@@ -495,20 +484,7 @@ impl Simulation {
         }
         self.last_step = last;
         self.refresh_density();
-        // A step of this frame made non-finite positions or velocities:
-        // stop before anyone writes them.
-        let result = result.and_then(|()| {
-            let p = &self.particles;
-            let bad = reduce::sum(p.len(), &mut self.ws.sph.partials, |i| {
-                (!(p.x[i].is_finite() && p.v[i].is_finite())) as u32 as f64
-            });
-            let finite = bad == 0.0;
-            if finite {
-                Ok(())
-            } else {
-                Err(UnstableReason::NonFinite { stage: None })
-            }
-        });
+        // (Every step checked its own values: `Simulation::step`.)
         result.map(|()| report).map_err(|reason| Unstable {
             time: self.time,
             reason,
@@ -704,13 +680,7 @@ mod tests {
     fn water_and_ice() -> Simulation {
         let r = 0.02;
         let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
-        let water = ThermalMaterial {
-            specific_heat_solid: 2100.0,
-            specific_heat_liquid: 4186.0,
-            solidus: 0.0,
-            liquidus: 0.0,
-            latent_heat: 334_000.0,
-        };
+        let water = crate::enthalpy::water();
         let params = Params {
             particle_radius: r,
             gravity: Vec3::new(0.0, -9.81, 0.0),

@@ -1548,13 +1548,7 @@ mod tests {
     use crate::tetra::{lattice_tetrahedra, tests::block};
 
     pub(crate) fn ice() -> ThermalMaterial {
-        ThermalMaterial {
-            specific_heat_solid: 2100.0,
-            specific_heat_liquid: 4186.0,
-            solidus: 0.0,
-            liquidus: 0.0,
-            latent_heat: 334_000.0,
-        }
+        crate::enthalpy::water()
     }
 
     /// Solid particles at the lattice points `points` (spacing 1 m).
