@@ -133,6 +133,7 @@ pub fn main() -> i32 {
                 force: a.force,
                 quiet: false,
             };
+            run::interrupt::install();
             run::run(&opts).map(|s| {
                 let out = s.out.display();
                 println!(

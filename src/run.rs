@@ -119,7 +119,6 @@ fn io_error(what: &str, path: &Path, e: std::io::Error) -> Error {
 /// Run a scene to the end, writing every frame (or go on with a stopped
 /// one, `opts.resume`).
 pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
-    interrupt::install();
     if let Some(dir) = &opts.resume {
         return resume(opts, dir);
     }
@@ -313,7 +312,8 @@ fn cut_back(
 }
 
 /// Ctrl-C: the first stops the run at the end of the frame (with a
-/// checkpoint), a second stops it at once.
+/// checkpoint), a second stops it at once. The `floe` program installs the
+/// handler; a program embedding [`run`] may, or leave Ctrl-C to itself.
 pub mod interrupt {
     use std::sync::atomic::{AtomicU32, Ordering};
 
