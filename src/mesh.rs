@@ -1,172 +1,47 @@
-//! Closed triangle meshes (OBJ, PLY) for `[[solid]]` blocks: reading,
-//! checking that they are closed, and filling them with lattice particles.
-//!
-//! A lattice point is inside when a ray from it along +x crosses the surface
-//! an odd number of times. The rays of one lattice row share their
-//! crossings, so a mesh of `T` triangles costs `O(T)` plus the points. Rays
-//! run a small fraction of a spacing off the lattice rows so that they do not
-//! graze the edges and vertices of meshes built on the same grid.
-//!
-//! A point cloud (`[[solid]] points = { file }`) is read the same way; its
-//! vertices become the particles.
+//! Reading triangle meshes and point clouds (OBJ, PLY) for `[[solid]]`
+//! blocks into the core's [`TriMesh`] (which fills a closed mesh with
+//! lattice particles, `floe_core::sampling`).
 //!
 //! Readers: OBJ (`v` and `f` lines; `f a/b/c …` index forms; negative
 //! indices; polygons fanned into triangles) and PLY (ASCII and binary,
 //! either byte order; a `vertex` element with `x y z` and a `face` element
-//! with a `vertex_indices` or `vertex_index` list).
+//! with a `vertex_indices` or `vertex_index` list). Counts a file claims
+//! are checked against its size before anything is allocated for them.
 
-use floe_core::sampling::Lattice;
+pub use floe_core::sampling::TriMesh as Mesh;
 use floe_core::Vec3;
-use std::collections::HashMap;
 use std::path::Path;
 
-/// A triangle mesh.
-#[derive(Clone, Debug, Default)]
-pub struct Mesh {
-    pub vertices: Vec<Vec3>,
-    pub triangles: Vec<[u32; 3]>,
+/// Read an `.obj` or `.ply` file with at least one face.
+pub fn load(path: &Path) -> Result<Mesh, String> {
+    let mesh = read(path)?;
+    if mesh.triangles.is_empty() {
+        return Err(format!("{}: the mesh has no faces", path.display()));
+    }
+    Ok(mesh)
 }
 
-impl Mesh {
-    /// Read an `.obj` or `.ply` file with at least one face.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let mesh = Self::read(path)?;
-        if mesh.triangles.is_empty() {
-            return Err(format!("{}: the mesh has no faces", path.display()));
-        }
-        Ok(mesh)
+/// Read the vertices (and faces, if any) of an `.obj` or `.ply` file:
+/// a point cloud needs no faces.
+pub fn read(path: &Path) -> Result<Mesh, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let mesh = match ext.as_str() {
+        "obj" => parse_obj(&String::from_utf8_lossy(&bytes)),
+        "ply" => parse_ply(&bytes),
+        _ => Err(format!(
+            "unknown mesh format \".{ext}\": use an .obj or .ply file"
+        )),
     }
-
-    /// Read the vertices (and faces, if any) of an `.obj` or `.ply` file:
-    /// a point cloud needs no faces.
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let bytes =
-            std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
-        let mesh = match ext.as_str() {
-            "obj" => parse_obj(&String::from_utf8_lossy(&bytes)),
-            "ply" => parse_ply(&bytes),
-            _ => Err(format!(
-                "unknown mesh format \".{ext}\": use an .obj or .ply file"
-            )),
-        }
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-        if mesh.vertices.is_empty() {
-            return Err(format!("{}: the file has no vertices", path.display()));
-        }
-        Ok(mesh)
+    .map_err(|e| format!("{}: {e}", path.display()))?;
+    if mesh.vertices.is_empty() {
+        return Err(format!("{}: the file has no vertices", path.display()));
     }
-
-    /// Edges that do not belong to exactly two triangles (0 for a closed
-    /// surface).
-    pub fn open_edges(&self) -> usize {
-        let mut count: HashMap<(u32, u32), u32> = HashMap::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                *count.entry((a.min(b), a.max(b))).or_default() += 1;
-            }
-        }
-        count.values().filter(|&&c| c != 2).count()
-    }
-
-    /// Scale then translate every vertex.
-    pub fn transform(&mut self, scale: f32, offset: Vec3) {
-        for v in &mut self.vertices {
-            *v = *v * scale + offset;
-        }
-    }
-
-    /// Bounding box.
-    pub fn bounds(&self) -> (Vec3, Vec3) {
-        let mut lo = Vec3::splat(f32::INFINITY);
-        let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        for v in &self.vertices {
-            lo = lo.min(*v);
-            hi = hi.max(*v);
-        }
-        (lo, hi)
-    }
-
-    /// The lattice points inside the (closed) mesh, in lattice order.
-    pub fn lattice_points(&self, lattice: &Lattice) -> Vec<Vec3> {
-        let (lo, hi) = self.bounds();
-        let d = lattice.spacing;
-        let o = lattice.origin;
-        let row = |v: f32, a: usize| ((v - o[a]) / d).floor() as i64;
-        // Rows of the lattice only: a mesh reaching far outside the
-        // container costs no more than one that fits it.
-        let (jn, kn) = (row(lattice.max.y, 1) + 1, row(lattice.max.z, 2) + 1);
-        let (j0, j1) = (row(lo.y, 1).max(0), (row(hi.y, 1) + 1).min(jn));
-        let (k0, k1) = (row(lo.z, 2).max(0), (row(hi.z, 2) + 1).min(kn));
-        if j1 < j0 || k1 < k0 {
-            return Vec::new();
-        }
-        let nk = (k1 - k0 + 1) as usize;
-        let mut crossings: Vec<Vec<f32>> = vec![Vec::new(); (j1 - j0 + 1) as usize * nk];
-        // Off-lattice ray offsets (fractions of d, irrational-looking on purpose).
-        let (ey, ez) = (0.000_137 * d, 0.000_291 * d);
-        for t in &self.triangles {
-            let [a, b, c] = t.map(|v| self.vertices[v as usize]);
-            let tlo = a.min(b).min(c);
-            let thi = a.max(b).max(c);
-            for j in row(tlo.y, 1).max(j0)..=row(thi.y, 1).min(j1) + 1 {
-                for k in row(tlo.z, 2).max(k0)..=row(thi.z, 2).min(k1) + 1 {
-                    if j > j1 || k > k1 {
-                        continue;
-                    }
-                    let (y, z) = (o.y + j as f32 * d + ey, o.z + k as f32 * d + ez);
-                    if let Some(x) = ray_x(a, b, c, y, z) {
-                        crossings[(j - j0) as usize * nk + (k - k0) as usize].push(x);
-                    }
-                }
-            }
-        }
-        let mut points = Vec::new();
-        for k in k0..=k1 {
-            for j in j0..=j1 {
-                let xs = &mut crossings[(j - j0) as usize * nk + (k - k0) as usize];
-                if xs.len() < 2 {
-                    continue;
-                }
-                xs.sort_by(f32::total_cmp);
-                for pair in xs.chunks_exact(2) {
-                    let i0 = ((pair[0] - o.x) / d).ceil().max(0.0) as i64;
-                    let i1 = ((pair[1] - o.x) / d).floor() as i64;
-                    for i in i0..=i1 {
-                        let p = o + Vec3::new(i as f32, j as f32, k as f32) * d;
-                        if p.cmple(lattice.max + Vec3::splat(1e-4 * d)).all() {
-                            points.push(p);
-                        }
-                    }
-                }
-            }
-        }
-        points.sort_by_key(|p| {
-            let q = lattice.key(*p);
-            (q[2], q[1], q[0])
-        });
-        points
-    }
-}
-
-/// Where the line `(·, y, z)` along x crosses triangle `abc`, if it does.
-fn ray_x(a: Vec3, b: Vec3, c: Vec3, y: f32, z: f32) -> Option<f32> {
-    // Barycentric coordinates in the (y, z) projection.
-    let det = (b.y - a.y) * (c.z - a.z) - (c.y - a.y) * (b.z - a.z);
-    if det.abs() < 1e-20 {
-        return None;
-    }
-    let u = ((y - a.y) * (c.z - a.z) - (c.y - a.y) * (z - a.z)) / det;
-    let v = ((b.y - a.y) * (z - a.z) - (y - a.y) * (b.z - a.z)) / det;
-    if u < 0.0 || v < 0.0 || u + v > 1.0 {
-        return None;
-    }
-    Some(a.x + u * (b.x - a.x) + v * (c.x - a.x))
+    Ok(mesh)
 }
 
 fn parse_obj(text: &str) -> Result<Mesh, String> {
@@ -365,6 +240,7 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use floe_core::sampling::Lattice;
 
     /// Hostile files are refused, never allocated for or looped over on
     /// their word: a binary PLY face claiming four billion vertices, and a

@@ -2,7 +2,7 @@
 //! frames, series file, stats and progress.
 
 use crate::io::{self, stats::FrameStats};
-use crate::scene::{self, SceneError, Source};
+use crate::scene::{self, Format, SceneError, Source};
 use crate::{checkpoint, sink};
 use floe_core::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -82,7 +82,7 @@ pub fn available_memory() -> u64 {
 }
 
 /// Load, override and resolve the scene of `opts`.
-pub fn resolve_scene(opts: &RunOptions) -> Result<(Source, scene::SceneFile), Error> {
+pub fn resolve_scene(opts: &RunOptions) -> Result<(Source, scene::Scene), Error> {
     let src = match &opts.scene {
         Some(p) => Source::read(p)?,
         None => Source::default_scene(),
@@ -91,7 +91,7 @@ pub fn resolve_scene(opts: &RunOptions) -> Result<(Source, scene::SceneFile), Er
 }
 
 /// Resolve `src` with the overrides of `opts`.
-fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::SceneFile), Error> {
+fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::Scene), Error> {
     let mut parsed = scene::parse(&src.text, &src.file)?;
     if let Some(f) = opts.frames {
         parsed.simulation.frames = f;
@@ -100,10 +100,11 @@ fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::Scen
         parsed.simulation.threads = t;
     }
     if let Some(f) = &opts.formats {
-        if let Some(bad) = f.iter().find(|x| *x != "vtu" && *x != "ply") {
-            return Err(Error(format!("--format: unknown output format \"{bad}\": use vtu and/or ply, e.g. --format vtu,ply")));
-        }
-        parsed.output.format = f.clone();
+        parsed.output.format = f
+            .iter()
+            .map(|x| x.parse())
+            .collect::<Result<_, _>>()
+            .map_err(|bad| Error(format!("--format: unknown output format \"{bad}\": use vtu and/or ply, e.g. --format vtu,ply")))?;
     }
     let resolved = scene::resolve(parsed, &src, available_memory())?;
     Ok((src, resolved))
@@ -135,12 +136,12 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
         .map_err(|e| io_error("the output folder", &frames_dir, e))?;
     remove_stale_outputs(&out);
     let scene_copy = out.join("scene.toml");
-    let text = scene::to_toml(&resolved);
+    let text = scene::to_toml(&resolved.file);
     io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
         .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
 
     pool(&resolved)?.install(|| {
-        let settle = scene::settle_time(&resolved);
+        let settle = resolved.setup.settle_time();
         if settle > 0.0 && !opts.quiet {
             eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
         }
@@ -169,8 +170,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
 }
 
 /// The worker threads the scene asks for.
-fn pool(resolved: &scene::SceneFile) -> Result<rayon::ThreadPool, Error> {
-    let threads = resolved.simulation.threads;
+fn pool(resolved: &scene::Scene) -> Result<rayon::ThreadPool, Error> {
+    let threads = resolved.file.simulation.threads;
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -203,17 +204,17 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
         text: loaded.scene.clone(),
     };
     let (src, resolved) = resolve_source(src, opts)?;
-    let frames = resolved.simulation.frames;
+    let frames = resolved.file.simulation.frames;
     if frame >= frames {
         return Err(Error(format!(
             "--resume: the checkpoint is at frame {frame} and the run has {frames} frames: nothing to do (give more with --frames)"
         )));
     }
-    let text = scene::to_toml(&resolved);
+    let text = scene::to_toml(&resolved.file);
     let scene_copy = out.join("scene.toml");
     io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
         .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
-    let series = cut_back(out, &resolved, frame)?;
+    let series = cut_back(out, &resolved.file, frame)?;
     pool(&resolved)?.install(|| {
         let mut sim = scene::build_with(&resolved, &src, None)?;
         sim.restore(loaded.state).map_err(|e| {
@@ -296,7 +297,7 @@ fn cut_back(
         }
     }
     let rate = resolved.simulation.frame_rate;
-    let vtu = resolved.output.format.iter().any(|f| f == "vtu");
+    let vtu = resolved.output.format.contains(&Format::Vtu);
     let series: Vec<(f64, String)> = if vtu {
         (0..=frame)
             .map(|f| (f as f64 / rate, format!("frames/frame_{f:05}.vtu")))
@@ -431,7 +432,7 @@ fn remove_stale_outputs(out: &Path) {
 /// What the frame loop needs to know of the run.
 pub(crate) struct Context<'a> {
     out: &'a Path,
-    scene: &'a scene::SceneFile,
+    scene: &'a scene::Scene,
     /// The scene file and the resolved scene, for checkpoints.
     pub(crate) scene_file: &'a str,
     pub(crate) scene_text: &'a str,
@@ -449,15 +450,15 @@ fn frame_loop(
     series: Vec<(f64, String)>,
 ) -> Result<RunSummary, Error> {
     let (out, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
-    let frames = scene.simulation.frames;
-    let rate = scene.simulation.frame_rate;
-    let formats = &scene.output.format;
+    let frames = scene.file.simulation.frames;
+    let rate = scene.file.simulation.frame_rate;
+    let formats = &scene.file.output.format;
     let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
     let mut sinks: Vec<Box<dyn sink::Sink>> = Vec::new();
-    if formats.iter().any(|f| f == "vtu") {
+    if formats.contains(&Format::Vtu) {
         sinks.push(Box::new(sink::Vtu::new(out, series)));
     }
-    if formats.iter().any(|f| f == "ply") {
+    if formats.contains(&Format::Ply) {
         sinks.push(Box::new(sink::Ply::new(out)));
     }
     sinks.push(Box::new(sink::Stats::open(out).map_err(failed)?));
@@ -620,7 +621,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
     };
     let (src, resolved) = resolve_scene(&opts)?;
     let sim = scene::build_with(&resolved, &src, None)?;
-    let s = &resolved.simulation;
+    let s = &resolved.file.simulation;
     let solid = sim
         .particles
         .phase
@@ -628,7 +629,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
         .filter(|&&p| p == floe_core::Phase::Solid)
         .count();
     let stats = sim.solid_stats();
-    let settle = scene::settle_time(&resolved);
+    let settle = resolved.setup.settle_time();
     let settle = if settle > 0.0 {
         format!(", after the liquid settles for {settle} s")
     } else {
@@ -643,7 +644,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
         stats.clusters,
         stats.mean_cluster_size,
         sim.boundary.len(),
-        s.solver,
+        sim.params.solver.name(),
         s.frames,
         s.frame_rate,
         s.frames as f64 / s.frame_rate

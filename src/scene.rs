@@ -2,42 +2,35 @@
 //! resolved scene the engine is built from.
 //!
 //! [`SceneFile`] mirrors the file key for key (`deny_unknown_fields`
-//! everywhere, so a misspelt key is an error that lists the valid ones).
-//! [`resolve`] fills every default in place — the resolved scene serialises
-//! back to a complete `scene.toml` that parses to the same scene — and
-//! validates ranges, geometry and memory. [`build`] turns a resolved scene
-//! into a [`floe_core::Simulation`]. The reference of every key, with units,
-//! is in README.md ("Scene files").
+//! everywhere, so a misspelt key is an error that lists the valid ones;
+//! choices are enums, so a wrong one is an error that lists the right ones,
+//! with its line and column). [`resolve`] validates it in one pass into a
+//! [`Scene`]: the file with every default filled in — it serialises back
+//! to a complete `scene.toml` that parses to the same scene — and the
+//! engine's typed [`Setup`], meshes read, blocks placed. Every default comes
+//! from the core ([`Params::default`], the material presets
+//! [`Material::preset`]) except the run's own (frames, threads). [`build`]
+//! hands the setup to the core, which samples the blocks and builds the
+//! [`floe_core::Simulation`]. The reference of every key, with units, is in
+//! README.md ("Scene files").
 
-use crate::mesh::Mesh;
+use crate::mesh::{self, Mesh};
 use floe_core::clusters::ClusterLimits;
-use floe_core::sampling::Lattice;
 use floe_core::{
-    Boundary, ClusterKind, ContainerShape, Coupling, DfsphParams, FluidMaterial, HeatMaterial,
-    Params, Particles, Phase, PhaseBlend, PressureSolver, Simulation, SolidMaterial,
-    ThermalMaterial, Vec3, WcsphParams,
+    ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, LiquidBlock as LiquidSpec, Material,
+    Params, Part, PhaseBlend, PressureSolver, Setup, Shape, Simulation, SolidBlock as SolidSpec,
+    SolidMaterial, ThermalMaterial, Vec3, WcsphParams, PRESETS,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// Default wall friction rate (1/s): none, free-slip walls. A drag towards
-/// the walls cannot stand in for what made the Martin & Moyce front lag
-/// (the experiment's gate took time to lift): it grows with time, acts on
-/// the front and back walls of thin tanks too and depends on resolution.
-/// With free slip the front follows the experiment shifted by a constant
-/// time (README.md, "Validation"); `wall_friction` stays an option.
-pub const WALL_FRICTION: f32 = 0.0;
-
 /// Longest a liquid block may settle before the run (s).
 pub const MAX_SETTLE: f64 = 60.0;
 
 /// The embedded default scene (`floe` with no scene file).
 pub const DEFAULT_SCENE: &str = include_str!("../scenes/melting_cube.toml");
-
-/// Names of the built-in materials.
-pub const PRESETS: [&str; 2] = ["water", "wax"];
 
 /// A scene file as written (after [`resolve`]: with every default filled in).
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -74,8 +67,7 @@ pub struct SimulationSection {
     pub frames: u32,
     /// m/s².
     pub gravity: [f32; 3],
-    /// "dfsph" or "wcsph".
-    pub solver: String,
+    pub solver: Solver,
     /// false: thermal-only, particles stay where they are.
     pub motion: bool,
     /// DFSPH: mean density error to stop at (fraction).
@@ -106,36 +98,48 @@ pub struct SimulationSection {
     pub max_steps_per_frame: u32,
     /// "blend" (paper eqs. (2)(3): the solid pushes the liquid) or
     /// "coupled" (the liquid pushes the solid too).
-    pub coupling: String,
+    pub coupling: Coupling,
     /// s: shape matching's reference sub-step; stiffness is per sub-step.
     pub solid_substep: f32,
 }
 
+/// `solver`: the pressure solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Divergence-free SPH (the default).
+    Dfsph,
+    /// Weakly compressible SPH.
+    Wcsph,
+}
+
 impl Default for SimulationSection {
+    /// The core's defaults ([`Params::default`]), and the run's own.
     fn default() -> Self {
+        let p = Params::default();
         let d = DfsphParams::default();
         Self {
-            particle_radius: 0.01,
+            particle_radius: p.particle_radius,
             frame_rate: 30.0,
             frames: 150,
-            gravity: [0.0, -9.81, 0.0],
-            solver: "dfsph".into(),
-            motion: true,
+            gravity: p.gravity.into(),
+            solver: Solver::Dfsph,
+            motion: p.motion,
             density_tolerance: d.density_tolerance,
             divergence_tolerance: d.divergence_tolerance,
             min_iterations: d.min_iterations,
             max_iterations: d.max_iterations,
             speed_of_sound: None,
-            cfl: 0.4,
-            dt_min: 1.0e-6,
-            dt_max: 0.005,
+            cfl: p.cfl,
+            dt_min: p.dt_min,
+            dt_max: p.dt_max,
             threads: 0,
-            reorder_interval: 16,
-            xsph: 0.02,
-            wall_friction: WALL_FRICTION,
+            reorder_interval: p.reorder_interval,
+            xsph: p.xsph,
+            wall_friction: p.wall_friction,
             max_steps_per_frame: 10_000,
-            coupling: "coupled".into(),
-            solid_substep: 0.002,
+            coupling: p.coupling,
+            solid_substep: p.solid_substep,
         }
     }
 }
@@ -150,7 +154,9 @@ pub struct ThermalSection {
 
 impl Default for ThermalSection {
     fn default() -> Self {
-        Self { time_scale: 1.0 }
+        Self {
+            time_scale: Params::default().thermal_time_scale,
+        }
     }
 }
 
@@ -211,9 +217,10 @@ pub struct AirSection {
 
 impl Default for AirSection {
     fn default() -> Self {
+        let p = Params::default();
         Self {
-            temperature: 20.0,
-            heat_transfer: 25.0,
+            temperature: p.air_temperature,
+            heat_transfer: p.air_heat_transfer,
         }
     }
 }
@@ -225,7 +232,7 @@ pub struct MaterialSection {
     /// The preset the other keys override; defaults to the table's name.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub preset: Option<String>,
-    pub density: Option<f64>,
+    pub density: Option<f32>,
     pub specific_heat_solid: Option<f64>,
     pub specific_heat_liquid: Option<f64>,
     pub conductivity_solid: Option<f64>,
@@ -237,85 +244,111 @@ pub struct MaterialSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub liquidus: Option<f64>,
     pub latent_heat: Option<f64>,
-    pub viscosity: Option<f64>,
-    pub phase_blend: Option<String>,
-    pub stiffness: Option<f64>,
+    pub viscosity: Option<f32>,
+    /// "binary" (water) or "continuous" (wax).
+    pub phase_blend: Option<PhaseBlend>,
+    pub stiffness: Option<f32>,
     pub cluster_depth: Option<u32>,
     pub cluster_min: Option<u32>,
     pub cluster_max: Option<u32>,
     /// "particle" (one cluster per particle) or "tet" (one per tetrahedron).
-    pub clusters: Option<String>,
+    pub clusters: Option<ClusterKind>,
     /// 1/s: relaxation towards each cluster's rigid motion.
-    pub damping: Option<f64>,
+    pub damping: Option<f32>,
     /// Coulomb friction coefficient of the solid on walls and other pieces.
-    pub friction: Option<f64>,
+    pub friction: Option<f32>,
     /// 0 = rigid goals … 1 = volume-preserving linear goals.
-    pub linear_deformation: Option<f64>,
+    pub linear_deformation: Option<f32>,
     /// Plasticity: elastic strain at which the rest shape starts to creep.
-    pub plastic_yield: Option<f64>,
+    pub plastic_yield: Option<f32>,
     /// Plasticity: creep rate (1/s); 0 = elastic.
-    pub plastic_creep: Option<f64>,
+    pub plastic_creep: Option<f32>,
     /// Plasticity: largest plastic strain.
-    pub plastic_max: Option<f64>,
+    pub plastic_max: Option<f32>,
 }
 
 impl MaterialSection {
-    /// A built-in material, every key set.
+    /// A built-in material ([`Material::preset`]), every key set.
     pub fn preset(name: &str) -> Option<Self> {
-        match name {
-            "water" => Some(Self {
-                preset: None,
-                density: Some(1000.0),
-                specific_heat_solid: Some(2100.0),
-                specific_heat_liquid: Some(4186.0),
-                conductivity_solid: Some(2.2),
-                conductivity_liquid: Some(0.6),
-                melting_point: Some(0.0),
-                solidus: None,
-                liquidus: None,
-                latent_heat: Some(334_000.0),
-                viscosity: Some(0.001),
-                phase_blend: Some("binary".into()),
-                stiffness: Some(1.0),
-                cluster_depth: Some(2),
-                cluster_min: Some(8),
-                cluster_max: Some(64),
-                clusters: Some("particle".into()),
-                damping: Some(400.0),
-                friction: Some(0.5),
-                linear_deformation: Some(0.0),
-                plastic_yield: Some(0.0),
-                plastic_creep: Some(0.0),
-                plastic_max: Some(0.5),
-            }),
-            // A paraffin-like wax: softens between 48 and 62 °C.
-            "wax" => Some(Self {
-                preset: None,
-                density: Some(900.0),
-                specific_heat_solid: Some(2100.0),
-                specific_heat_liquid: Some(2900.0),
-                conductivity_solid: Some(0.24),
-                conductivity_liquid: Some(0.18),
-                melting_point: None,
-                solidus: Some(48.0),
-                liquidus: Some(62.0),
-                latent_heat: Some(200_000.0),
-                viscosity: Some(0.005),
-                phase_blend: Some("continuous".into()),
-                stiffness: Some(0.6),
-                cluster_depth: Some(2),
-                cluster_min: Some(8),
-                cluster_max: Some(64),
-                clusters: Some("particle".into()),
-                damping: Some(400.0),
-                friction: Some(0.5),
-                linear_deformation: Some(0.0),
-                // Soft wax keeps a dent: it creeps once strained by 5%.
-                plastic_yield: Some(0.05),
-                plastic_creep: Some(0.5),
-                plastic_max: Some(0.5),
-            }),
-            _ => None,
+        Material::preset(name).map(|m| Self::of(&m))
+    }
+
+    /// The keys of a core material, every one set.
+    pub fn of(m: &Material) -> Self {
+        let (f, h, s) = (&m.fluid, &m.heat, &m.solid);
+        let t = &h.state;
+        let (melting_point, solidus, liquidus) = if t.solidus == t.liquidus {
+            (Some(t.solidus), None, None)
+        } else {
+            (None, Some(t.solidus), Some(t.liquidus))
+        };
+        Self {
+            preset: None,
+            density: Some(f.density),
+            specific_heat_solid: Some(t.specific_heat_solid),
+            specific_heat_liquid: Some(t.specific_heat_liquid),
+            conductivity_solid: Some(h.conductivity_solid),
+            conductivity_liquid: Some(h.conductivity_liquid),
+            melting_point,
+            solidus,
+            liquidus,
+            latent_heat: Some(t.latent_heat),
+            viscosity: Some(f.viscosity),
+            phase_blend: Some(s.blend),
+            stiffness: Some(s.stiffness),
+            cluster_depth: Some(s.clusters.depth),
+            cluster_min: Some(s.clusters.min),
+            cluster_max: Some(s.clusters.max),
+            clusters: Some(s.cluster_kind),
+            damping: Some(s.damping),
+            friction: Some(s.friction),
+            linear_deformation: Some(s.linear),
+            plastic_yield: Some(s.plastic_yield),
+            plastic_creep: Some(s.plastic_creep),
+            plastic_max: Some(s.plastic_max),
+        }
+    }
+
+    /// The core material of a resolved section (every key set; see
+    /// [`validate_material`]).
+    fn material(&self) -> Material {
+        let set = "a resolved material has every key";
+        let (solidus, liquidus) = match self.melting_point {
+            Some(t) => (t, t),
+            None => (self.solidus.expect(set), self.liquidus.expect(set)),
+        };
+        Material {
+            fluid: FluidMaterial {
+                density: self.density.expect(set),
+                viscosity: self.viscosity.expect(set),
+            },
+            heat: HeatMaterial {
+                state: ThermalMaterial {
+                    specific_heat_solid: self.specific_heat_solid.expect(set),
+                    specific_heat_liquid: self.specific_heat_liquid.expect(set),
+                    solidus,
+                    liquidus,
+                    latent_heat: self.latent_heat.expect(set),
+                },
+                conductivity_solid: self.conductivity_solid.expect(set),
+                conductivity_liquid: self.conductivity_liquid.expect(set),
+            },
+            solid: SolidMaterial {
+                stiffness: self.stiffness.expect(set),
+                clusters: ClusterLimits {
+                    depth: self.cluster_depth.expect(set),
+                    min: self.cluster_min.expect(set),
+                    max: self.cluster_max.expect(set),
+                },
+                cluster_kind: self.clusters.expect(set),
+                blend: self.phase_blend.expect(set),
+                damping: self.damping.expect(set),
+                friction: self.friction.expect(set),
+                linear: self.linear_deformation.expect(set),
+                plastic_yield: self.plastic_yield.expect(set),
+                plastic_creep: self.plastic_creep.expect(set),
+                plastic_max: self.plastic_max.expect(set),
+            },
         }
     }
 
@@ -540,15 +573,46 @@ pub struct Obstacle {
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSection {
     /// Frame formats: "vtu" and/or "ply".
-    pub format: Vec<String>,
+    pub format: Vec<Format>,
+}
+
+/// A frame format of `[output] format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    /// VTK unstructured grid (ParaView), with a `frames.pvd` series.
+    Vtu,
+    /// Binary PLY point clouds (Blender, Houdini).
+    Ply,
+}
+
+impl std::str::FromStr for Format {
+    type Err = String;
+
+    /// `"vtu"` or `"ply"`; the text itself when it is neither.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "vtu" => Ok(Format::Vtu),
+            "ply" => Ok(Format::Ply),
+            _ => Err(s.to_string()),
+        }
+    }
 }
 
 impl Default for OutputSection {
     fn default() -> Self {
         Self {
-            format: vec!["vtu".into()],
+            format: vec![Format::Vtu],
         }
     }
+}
+
+/// A validated scene: the file with every default filled in, and the
+/// engine's setup it describes.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub file: SceneFile,
+    pub setup: Setup,
 }
 
 /// A scene error: what is wrong, where (file, line, column when known), and the fix.
@@ -635,7 +699,7 @@ impl Source {
 
     /// Parse, fill defaults and validate: the scene ready to [`build`].
     /// `available_memory` (bytes) bounds the particle count.
-    pub fn resolve(&self, available_memory: u64) -> Result<SceneFile, SceneError> {
+    pub fn resolve(&self, available_memory: u64) -> Result<Scene, SceneError> {
         let scene = parse(&self.text, &self.file)?;
         resolve(scene, self, available_memory)
     }
@@ -730,17 +794,12 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-/// Bytes per liquid particle, all arrays and neighbour lists included
-/// (about 30 liquid neighbours at 16 bytes a pair, plus the particle's own
-/// arrays and solver scratch), rounded up.
-const BYTES_PER_PARTICLE: u64 = 1200;
-
 /// Fill defaults and validate. Every error names the key and the fix.
 pub fn resolve(
     mut scene: SceneFile,
     src: &Source,
     available_memory: u64,
-) -> Result<SceneFile, SceneError> {
+) -> Result<Scene, SceneError> {
     use Key::{Element, Field, Table};
     let sim = Table("simulation");
     let s = &mut scene.simulation;
@@ -767,15 +826,6 @@ pub fn resolve(
         return Err(src.error(
             &[sim, Field("gravity")],
             "gravity must be three finite numbers in m/s²",
-        ));
-    }
-    if s.solver != "dfsph" && s.solver != "wcsph" {
-        return Err(src.error(
-            &[sim, Field("solver")],
-            format!(
-                "unknown solver \"{}\": use \"dfsph\" (default) or \"wcsph\"",
-                s.solver
-            ),
         ));
     }
     for (key, v) in [
@@ -898,7 +948,7 @@ pub fn resolve(
     if (cmax - cmin).min_element() < 2.0 * spacing {
         return Err(src.error(&[Table("container"), Field("max")], format!("the container is thinner than two particle spacings ({spacing} m): enlarge it or decrease particle_radius")));
     }
-    if s.speed_of_sound.is_none() && s.solver == "wcsph" {
+    if s.speed_of_sound.is_none() && s.solver == Solver::Wcsph {
         let g = Vec3::from(s.gravity).length();
         s.speed_of_sound = Some((10.0 * (2.0 * g * (cmax.y - cmin.y)).sqrt()).max(1.0));
     }
@@ -983,15 +1033,6 @@ pub fn resolve(
     if scene.liquid.is_empty() && scene.solid.is_empty() {
         return Err(src.error(&[], "the scene has no [[liquid]] or [[solid]] block: add one, e.g. [[liquid]] with box = { min = [..], max = [..] }"));
     }
-    if s_coupling(&scene.simulation.coupling).is_none() {
-        return Err(src.error(
-            &[sim, Field("coupling")],
-            format!(
-                "unknown coupling \"{}\": use \"blend\" (default; paper eqs. (2)(3)) or \"coupled\" (the liquid pushes the solid)",
-                scene.simulation.coupling
-            ),
-        ));
-    }
     let substep = scene.simulation.solid_substep;
     if !(substep > 0.0 && substep <= 0.1) {
         return Err(src.error(
@@ -1000,9 +1041,8 @@ pub fn resolve(
         ));
     }
 
-    let lattice = Lattice::new(cmin, cmax, r);
     let eps = 1.0e-5 * (cmax - cmin).max_element();
-    let mut total: u64 = 0;
+    let mut liquids = Vec::with_capacity(scene.liquid.len());
     for (k, b) in scene.liquid.iter().enumerate() {
         let at = |f| [Element("liquid", k), Field(f)];
         if b.temperature < ABSOLUTE_ZERO || !b.temperature.is_finite() {
@@ -1038,37 +1078,31 @@ pub fn resolve(
                 "only a box block that fills the container in x and z can settle (nothing else holds it while it comes to rest): remove settle or widen the box to the container",
             ));
         }
-        let count = match (&b.box_, &b.sphere) {
+        let shape = match (&b.box_, &b.sphere) {
             (Some(bx), None) => {
                 let (lo, hi) = (Vec3::from(bx.min), Vec3::from(bx.max));
                 if !lo.cmplt(hi).all() {
                     return Err(src.error(&at("box"), format!("the box needs min < max on every axis, got min {:?} max {:?}", bx.min, bx.max)));
                 }
-                if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
-                    return Err(src.error(&at("box"), format!("the box {:?}..{:?} extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", bx.min, bx.max, c.min, c.max)));
-                }
-                lattice.box_count(lo, hi)
+                Shape::Box { min: lo, max: hi }
             }
             (None, Some(sp)) => {
-                let center = Vec3::from(sp.center);
                 if sp.radius.is_nan() || sp.radius <= 0.0 {
                     return Err(src.error(&at("sphere"), format!("the sphere's radius must be positive (m), got {}", sp.radius)));
                 }
-                let rv = Vec3::splat(sp.radius);
-                if (center - rv).cmplt(cmin - Vec3::splat(eps)).any() || (center + rv).cmpgt(cmax + Vec3::splat(eps)).any() {
-                    return Err(src.error(&at("sphere"), "the sphere extends outside the container: move or shrink it, or enlarge [container]"));
-                }
-                lattice.sphere_count_bound(center, sp.radius)
+                Shape::Sphere { center: Vec3::from(sp.center), radius: sp.radius }
             }
             (Some(_), Some(_)) => return Err(src.error(&at("sphere"), "a block has either box = {..} or sphere = {..}, not both")),
             (None, None) => return Err(src.error(&[Element("liquid", k)], "the block needs a shape: box = { min = [..], max = [..] } or sphere = { center = [..], radius = .. }")),
         };
-        if count == 0 {
-            return Err(src.error(&[Element("liquid", k)], format!("the block gets no particles at particle_radius = {r} m (spacing {spacing} m): make it at least one spacing wide on every axis or decrease particle_radius")));
+        let (lo, hi) = shape.bounds();
+        if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
+            let key = if b.box_.is_some() { "box" } else { "sphere" };
+            return Err(src.error(&at(key), format!("the block ({lo}..{hi}) extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", c.min, c.max)));
         }
-        total = total.saturating_add(count);
+        liquids.push(shape);
     }
-    let mut solid_bytes: u64 = 0;
+    let mut solids = Vec::with_capacity(scene.solid.len());
     for k in 0..scene.solid.len() {
         let solidus = {
             let m = &scene.materials[&scene.solid[k].material];
@@ -1124,7 +1158,8 @@ pub fn resolve(
             };
             return Err(src.error(&[Element("solid", k)], message));
         }
-        let (lo, hi) = solid_bounds(b, src).map_err(|m| src.error(&at(shapes[0]), m))?;
+        let shape = solid_shape(b, src).map_err(|m| src.error(&at(shapes[0]), m))?;
+        let (lo, hi) = shape.bounds();
         if !lo.cmplt(hi).all() {
             return Err(src.error(
                 &at(shapes[0]),
@@ -1134,32 +1169,7 @@ pub fn resolve(
         if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
             return Err(src.error(&at(shapes[0]), format!("the block ({lo}..{hi}) extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", c.min, c.max)));
         }
-        let bound = lattice.count_bound(lo, hi);
-        let cluster_max = scene.materials[&b.material].cluster_max.unwrap_or(64) as u64;
-        let per_particle = if scene.materials[&b.material].clusters.as_deref() == Some("tet") {
-            6
-        } else {
-            1
-        };
-        solid_bytes =
-            solid_bytes.saturating_add(bound.saturating_mul(200 + per_particle * cluster_max * 40));
-        total = total.saturating_add(bound);
-        if bound < 50_000_000 {
-            let points =
-                sample_solid(b, &lattice, src).map_err(|m| src.error(&at(shapes[0]), m))?;
-            if points.is_empty() {
-                return Err(src.error(&[Element("solid", k)], format!("the block gets no particles at particle_radius = {r} m (spacing {spacing} m): make it at least one spacing wide on every axis or decrease particle_radius")));
-            }
-            if let Some(p) = &b.pinned_region {
-                let (plo, phi) = (Vec3::from(p.min), Vec3::from(p.max));
-                if !points
-                    .iter()
-                    .any(|x| x.cmpge(plo).all() && x.cmple(phi).all())
-                {
-                    return Err(src.error(&at("pinned_region"), "the pinned region holds none of the block's particles: move it over the part to hold"));
-                }
-            }
-        }
+        solids.push(shape);
     }
     for (k, o) in scene.obstacle.iter().enumerate() {
         let (lo, hi) = (Vec3::from(o.box_.min), Vec3::from(o.box_.max));
@@ -1194,14 +1204,6 @@ pub fn resolve(
             }
         }
     }
-    for f in &scene.output.format {
-        if f != "vtu" && f != "ply" {
-            return Err(src.error(
-                &[Table("output"), Field("format")],
-                format!("unknown output format \"{f}\": use \"vtu\" and/or \"ply\""),
-            ));
-        }
-    }
     if scene.output.format.is_empty() {
         return Err(src.error(
             &[Table("output"), Field("format")],
@@ -1209,9 +1211,10 @@ pub fn resolve(
         ));
     }
 
+    let setup = setup(&scene, liquids, solids);
+
     // Explicit conduction bounds the time step: refuse scenes it would stall.
-    let heat_kernel = floe_core::heat::HeatKernel::new(4.0 * r, spacing);
-    let heat_dt = floe_core::heat::stable_dt(&params(&scene), &heat_kernel);
+    let heat_dt = setup.params.heat_dt();
     let frame = 1.0 / scene.simulation.frame_rate;
     let per_frame = (frame / heat_dt).ceil();
     if heat_dt < scene.simulation.dt_min as f64
@@ -1224,36 +1227,21 @@ pub fn resolve(
     }
 
     // Memory, before anything is allocated.
-    let boundary = boundary_estimate(&scene, spacing);
-    let cells = floe_core::neighbors::Grid::cell_count(cmin, cmax, 4.0 * r);
-    let needed = total
-        .saturating_mul(BYTES_PER_PARTICLE)
-        .saturating_add(solid_bytes)
-        .saturating_add(boundary.saturating_mul(120))
-        .saturating_add(cells.saturating_mul(8));
-    if total > u32::MAX as u64 / 2 || needed > available_memory {
+    let size = setup.estimate();
+    if size.particles > u32::MAX as u64 / 2 || size.bytes > available_memory {
         let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
         return Err(src.error(&[sim, Field("particle_radius")], format!(
-            "this scene needs about {total} particles and {boundary} boundary particles (about {:.1} GiB), more than the {:.1} GiB available: increase particle_radius (doubling it needs 8× fewer particles) or shrink the liquid blocks",
-            gib(needed), gib(available_memory)
+            "this scene needs about {} particles and {} boundary particles (about {:.1} GiB), more than the {:.1} GiB available: increase particle_radius (doubling it needs 8× fewer particles) or shrink the liquid blocks",
+            size.particles, size.boundary, gib(size.bytes), gib(available_memory)
         )));
     }
-    Ok(scene)
+    Ok(Scene { file: scene, setup })
 }
 
 /// Deepest cluster search a material may ask for.
 pub const MAX_CLUSTER_DEPTH: u32 = 16;
 /// Largest cluster a material may ask for.
 pub const MAX_CLUSTER_SIZE: u32 = 4096;
-
-/// The engine's coupling mode of a scene's `coupling` key.
-fn s_coupling(name: &str) -> Option<Coupling> {
-    match name {
-        "blend" => Some(Coupling::Blend),
-        "coupled" => Some(Coupling::Coupled),
-        _ => None,
-    }
-}
 
 /// The file a mesh key names, relative to the scene file's folder.
 fn mesh_path(src: &Source, file: &str) -> PathBuf {
@@ -1265,36 +1253,6 @@ fn mesh_path(src: &Source, file: &str) -> PathBuf {
         Some(dir) if !src.file.starts_with('<') => dir.join(p),
         _ => p.to_path_buf(),
     }
-}
-
-/// Delaunay tets of a point cloud join points at most this many particle
-/// spacings apart, above this quality (the core's, which freezing uses too).
-pub use floe_core::tetra::{CONNECTION as CLOUD_CONNECTION, QUALITY as CLOUD_QUALITY};
-
-/// The median nearest-neighbour distance of a point cloud (m), by a grid.
-fn cloud_spacing(points: &[Vec3], spacing: f32) -> f32 {
-    use floe_core::neighbors::{Grid, NeighborLists};
-    let (mut lo, mut hi) = (points[0], points[0]);
-    for p in points {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    let h = 4.0 * spacing;
-    let mut grid = Grid::new(lo - Vec3::splat(h), hi + Vec3::splat(h), h);
-    grid.rebuild(points);
-    let mut lists = NeighborLists::default();
-    lists.build(points, &grid, points, h, true);
-    let mut nearest: Vec<f32> = (0..points.len())
-        .map(|i| {
-            lists
-                .of(i)
-                .iter()
-                .map(|&j| (points[i] - points[j as usize]).length())
-                .fold(f32::INFINITY, f32::min)
-        })
-        .collect();
-    nearest.sort_by(f32::total_cmp);
-    nearest[nearest.len() / 2]
 }
 
 /// The file of a `mesh` or `points` key (`key` names it in errors), read
@@ -1312,23 +1270,26 @@ fn load_placed(m: &MeshShape, src: &Source, key: &str) -> Result<Mesh, String> {
         format!("{e} (check {key}.file; a relative path is relative to the scene file)")
     };
     let mut mesh = if key == "mesh" {
-        let mesh = Mesh::load(&path).map_err(hint)?;
+        let mesh = mesh::load(&path).map_err(hint)?;
         let open = mesh.open_edges();
         if open > 0 {
             return Err(format!("{}: the mesh is not closed ({open} edges do not belong to exactly two faces): a solid needs a watertight surface; close its holes in a mesh editor", path.display()));
         }
         mesh
     } else {
-        Mesh::read(&path).map_err(hint)?
+        mesh::read(&path).map_err(hint)?
     };
     mesh.transform(m.scale, Vec3::from(m.offset));
     Ok(mesh)
 }
 
-/// The bounding box of a solid block's shape.
-fn solid_bounds(b: &SolidBlock, src: &Source) -> Result<(Vec3, Vec3), String> {
+/// The shape of a solid block (which has exactly one), its file read.
+fn solid_shape(b: &SolidBlock, src: &Source) -> Result<Shape, String> {
     if let Some(bx) = &b.box_ {
-        return Ok((Vec3::from(bx.min), Vec3::from(bx.max)));
+        return Ok(Shape::Box {
+            min: Vec3::from(bx.min),
+            max: Vec3::from(bx.max),
+        });
     }
     if let Some(sp) = &b.sphere {
         if sp.radius.is_nan() || sp.radius <= 0.0 {
@@ -1337,79 +1298,30 @@ fn solid_bounds(b: &SolidBlock, src: &Source) -> Result<(Vec3, Vec3), String> {
                 sp.radius
             ));
         }
-        let c = Vec3::from(sp.center);
-        return Ok((c - Vec3::splat(sp.radius), c + Vec3::splat(sp.radius)));
+        return Ok(Shape::Sphere {
+            center: Vec3::from(sp.center),
+            radius: sp.radius,
+        });
     }
     if let Some(cy) = &b.cylinder {
         let axis = Vec3::from(cy.axis);
-        if !(cy.radius > 0.0 && cy.height > 0.0 && axis.length() > 0.0) {
+        if !(cy.radius > 0.0 && cy.height > 0.0 && axis.length() > 0.0 && axis.is_finite()) {
             return Err(format!("the cylinder needs a positive radius and height (m) and a non-zero axis, got radius {} height {} axis {:?}", cy.radius, cy.height, cy.axis));
         }
-        let a = axis.normalize() * (0.5 * cy.height);
-        let c = Vec3::from(cy.center);
-        // Each axis extends by the half height along it and the radius across.
-        let across = Vec3::ONE - (axis.normalize() * axis.normalize());
-        let ext = a.abs() + across.max(Vec3::ZERO).powf(0.5) * cy.radius;
-        return Ok((c - ext, c + ext));
+        return Ok(Shape::Cylinder {
+            center: Vec3::from(cy.center),
+            radius: cy.radius,
+            height: cy.height,
+            axis: axis.normalize(),
+        });
     }
     if let Some(m) = &b.mesh {
-        return Ok(load_placed(m, src, "mesh")?.bounds());
+        return Ok(Shape::Mesh(load_placed(m, src, "mesh")?));
     }
     if let Some(m) = &b.points {
-        // The vertices are the particle centres; a hair of margin keeps a
-        // flat cloud's box from being empty.
-        let (lo, hi) = load_placed(m, src, "points")?.bounds();
-        return Ok((lo - Vec3::splat(1e-6), hi + Vec3::splat(1e-6)));
+        return Ok(Shape::Points(load_placed(m, src, "points")?.vertices));
     }
     Err("no shape".into())
-}
-
-/// The lattice points of a solid block, in lattice order.
-fn sample_solid(b: &SolidBlock, lattice: &Lattice, src: &Source) -> Result<Vec<Vec3>, String> {
-    let mut out = Vec::new();
-    if let Some(bx) = &b.box_ {
-        lattice.box_points(Vec3::from(bx.min), Vec3::from(bx.max), |p| out.push(p));
-    } else if let Some(sp) = &b.sphere {
-        lattice.sphere_points(Vec3::from(sp.center), sp.radius, |p| out.push(p));
-    } else if let Some(cy) = &b.cylinder {
-        let (lo, hi) = solid_bounds(b, src)?;
-        let (c, axis) = (Vec3::from(cy.center), Vec3::from(cy.axis).normalize());
-        let slack = 1.0e-4 * lattice.spacing;
-        let inside = |p: Vec3| {
-            let along = (p - c).dot(axis);
-            let across = (p - c - axis * along).length();
-            // Along the axis like a box (the particle's cell inside the
-            // caps), across it like a sphere (the centre inside): a cylinder
-            // gets as many layers as a box spanning the same caps. (With
-            // centres inside the caps, caps on lattice points gave it one
-            // layer more than that box.)
-            along.abs() <= 0.5 * cy.height - 0.5 * lattice.spacing + slack
-                && across <= cy.radius + slack
-        };
-        lattice.points_where(lo, hi, inside, |p| out.push(p));
-    } else if let Some(m) = &b.mesh {
-        out = load_placed(m, src, "mesh")?.lattice_points(lattice);
-        if out.is_empty() {
-            return Err(format!("the mesh {} has no interior at this particle_radius (spacing {} m): scale it up or decrease particle_radius", m.file, lattice.spacing));
-        }
-    } else if let Some(m) = &b.points {
-        out = load_placed(m, src, "points")?.vertices;
-        if out.len() < 4 {
-            return Err(format!(
-                "the point cloud {} has {} points: a solid needs at least 4",
-                m.file,
-                out.len()
-            ));
-        }
-        // Each point is a particle of mass ρ d³: the cloud must be as dense
-        // as the lattice.
-        let d = lattice.spacing;
-        let near = cloud_spacing(&out, d);
-        if !(0.7 * d..=1.4 * d).contains(&near) {
-            return Err(format!("the points of {} are {near:.4} m apart (median nearest neighbour), but particles are {d} m apart: set particle_radius = {:.4} or scale the cloud by {:.3}", m.file, 0.5 * near, d / near));
-        }
-    }
-    Ok(out)
 }
 
 /// Absolute zero in °C.
@@ -1419,13 +1331,13 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
     use Key::{Field, Table};
     let at = |f| [Table("materials"), Table(name), Field(f)];
     let checks: [(&str, Option<f64>, bool); 7] = [
-        ("density", m.density, true),
+        ("density", m.density.map(f64::from), true),
         ("specific_heat_solid", m.specific_heat_solid, true),
         ("specific_heat_liquid", m.specific_heat_liquid, true),
         ("conductivity_solid", m.conductivity_solid, false),
         ("conductivity_liquid", m.conductivity_liquid, false),
         ("latent_heat", m.latent_heat, true),
-        ("viscosity", m.viscosity, false),
+        ("viscosity", m.viscosity.map(f64::from), false),
     ];
     for (key, v, strict) in checks {
         let v = v.unwrap_or(f64::NAN);
@@ -1467,28 +1379,14 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
             ))
         }
     }
-    let blend = m.phase_blend.as_deref().unwrap_or("");
-    if blend != "binary" && blend != "continuous" {
-        return Err(src.error(
-            &at("phase_blend"),
-            format!("phase_blend is \"binary\" or \"continuous\", got \"{blend}\""),
-        ));
-    }
-    let kind = m.clusters.as_deref().unwrap_or("");
-    if kind != "particle" && kind != "tet" {
-        return Err(src.error(
-            &at("clusters"),
-            format!("clusters is \"particle\" (one per particle, the default) or \"tet\" (one per tetrahedron), got \"{kind}\""),
-        ));
-    }
-    let linear = m.linear_deformation.unwrap_or(f64::NAN);
+    let linear = m.linear_deformation.unwrap_or(f32::NAN);
     if !(0.0..=1.0).contains(&linear) {
         return Err(src.error(
             &at("linear_deformation"),
             format!("linear_deformation is in [0, 1] (0: rigid goals, 1: linear), got {linear}"),
         ));
     }
-    let plastic_max = m.plastic_max.unwrap_or(f64::NAN);
+    let plastic_max = m.plastic_max.unwrap_or(f32::NAN);
     if !(plastic_max > 0.0 && plastic_max.is_finite()) {
         return Err(src.error(
             &at("plastic_max"),
@@ -1501,7 +1399,7 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
         ("plastic_yield", m.plastic_yield),
         ("plastic_creep", m.plastic_creep),
     ] {
-        let v = v.unwrap_or(f64::NAN);
+        let v = v.unwrap_or(f32::NAN);
         if !(v >= 0.0 && v.is_finite()) {
             return Err(src.error(
                 &at(key),
@@ -1509,7 +1407,7 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
             ));
         }
     }
-    let stiffness = m.stiffness.unwrap_or(f64::NAN);
+    let stiffness = m.stiffness.unwrap_or(f32::NAN);
     if !(stiffness > 0.0 && stiffness <= 1.0) {
         return Err(src.error(
             &at("stiffness"),
@@ -1542,54 +1440,37 @@ fn validate_material(m: &MaterialSection, src: &Source, name: &str) -> Result<()
     Ok(())
 }
 
-/// Boundary particles the container and obstacles get (an upper estimate).
-fn boundary_estimate(scene: &SceneFile, spacing: f32) -> u64 {
-    let surface = |lo: Vec3, hi: Vec3| {
-        let n = ((hi - lo) / spacing).ceil() + Vec3::ONE;
-        (2.0 * (n.x * n.y + n.y * n.z + n.x * n.z)) as u64
-    };
-    let c = &scene.container;
-    let mut total = surface(Vec3::from(c.min), Vec3::from(c.max));
-    for o in &scene.obstacle {
-        total = total.saturating_add(surface(Vec3::from(o.box_.min), Vec3::from(o.box_.max)));
-    }
-    total
-}
-
-/// The engine's parameters for a resolved scene.
-pub fn params(scene: &SceneFile) -> Params {
+/// The engine's setup of a scene whose keys are checked and filled in,
+/// with the shapes of its blocks (in the file's order).
+fn setup(scene: &SceneFile, liquids: Vec<Shape>, solids: Vec<Shape>) -> Setup {
     let s = &scene.simulation;
-    let solver = match s.solver.as_str() {
-        "wcsph" => PressureSolver::Wcsph(WcsphParams {
-            speed_of_sound: s.speed_of_sound.unwrap_or(10.0),
+    let solver = match s.solver {
+        Solver::Wcsph => PressureSolver::Wcsph(WcsphParams {
+            speed_of_sound: s.speed_of_sound.expect("filled in for wcsph"),
         }),
-        _ => PressureSolver::Dfsph(DfsphParams {
+        Solver::Dfsph => PressureSolver::Dfsph(DfsphParams {
             density_tolerance: s.density_tolerance,
             divergence_tolerance: s.divergence_tolerance,
             min_iterations: s.min_iterations,
             max_iterations: s.max_iterations,
         }),
     };
-    Params {
+    let params = Params {
         particle_radius: s.particle_radius,
         gravity: Vec3::from(s.gravity),
         solver,
         materials: scene
             .materials
             .values()
-            .map(|m| FluidMaterial {
-                density: m.density.unwrap_or(1000.0) as f32,
-                viscosity: m.viscosity.unwrap_or(0.0) as f32,
-            })
+            .map(MaterialSection::material)
             .collect(),
-        heat: scene.materials.values().map(heat_material).collect(),
-        solids: scene.materials.values().map(solid_material).collect(),
-        coupling: s_coupling(&s.coupling).unwrap_or(Coupling::Blend),
+        coupling: s.coupling,
         solid_substep: s.solid_substep,
         thermal_time_scale: scene.thermal.time_scale,
         air_temperature: scene.air.temperature,
         air_heat_transfer: scene.air.heat_transfer,
-        // Bodies in the order `Boundary::sample` makes them: floor, walls, obstacles.
+        // Bodies in the order `Boundary::sample` makes them: the container's
+        // faces, then the obstacles.
         body_temperature: scene
             .container
             .face_temperatures()
@@ -1606,218 +1487,77 @@ pub fn params(scene: &SceneFile) -> Params {
         motion: s.motion,
         xsph: s.xsph,
         wall_friction: s.wall_friction,
-    }
-}
-
-/// The engine's solid description of a resolved material.
-fn solid_material(m: &MaterialSection) -> SolidMaterial {
-    let d = SolidMaterial::default();
-    SolidMaterial {
-        stiffness: m.stiffness.map_or(d.stiffness, |v| v as f32),
-        clusters: ClusterLimits {
-            depth: m.cluster_depth.unwrap_or(d.clusters.depth),
-            min: m.cluster_min.unwrap_or(d.clusters.min),
-            max: m.cluster_max.unwrap_or(d.clusters.max),
-        },
-        cluster_kind: match m.clusters.as_deref() {
-            Some("tet") => ClusterKind::Tet,
-            _ => ClusterKind::Particle,
-        },
-        blend: match m.phase_blend.as_deref() {
-            Some("continuous") => PhaseBlend::Continuous,
-            _ => PhaseBlend::Binary,
-        },
-        damping: m.damping.map_or(d.damping, |v| v as f32),
-        friction: m.friction.map_or(d.friction, |v| v as f32),
-        linear: m.linear_deformation.map_or(d.linear, |v| v as f32),
-        plastic_yield: m.plastic_yield.map_or(d.plastic_yield, |v| v as f32),
-        plastic_creep: m.plastic_creep.map_or(d.plastic_creep, |v| v as f32),
-        plastic_max: m.plastic_max.map_or(d.plastic_max, |v| v as f32),
-    }
-}
-
-/// The engine's thermal description of a resolved material.
-fn heat_material(m: &MaterialSection) -> HeatMaterial {
-    let (solidus, liquidus) = match (m.melting_point, m.solidus, m.liquidus) {
-        (Some(t), _, _) => (t, t),
-        (None, Some(a), Some(b)) => (a, b),
-        _ => (0.0, 0.0),
     };
-    HeatMaterial {
-        state: ThermalMaterial {
-            specific_heat_solid: m.specific_heat_solid.unwrap_or(1.0),
-            specific_heat_liquid: m.specific_heat_liquid.unwrap_or(1.0),
-            solidus,
-            liquidus,
-            latent_heat: m.latent_heat.unwrap_or(0.0),
-        },
-        conductivity_solid: m.conductivity_solid.unwrap_or(0.0),
-        conductivity_liquid: m.conductivity_liquid.unwrap_or(0.0),
+    // Materials are indexed in the (sorted) order of their names.
+    let index = |name: &String| {
+        scene
+            .materials
+            .keys()
+            .position(|n| n == name)
+            .expect("every block's material is resolved") as u16
+    };
+    Setup {
+        params,
+        obstacles: scene
+            .obstacle
+            .iter()
+            .map(|o| (Vec3::from(o.box_.min), Vec3::from(o.box_.max)))
+            .collect(),
+        solids: scene
+            .solid
+            .iter()
+            .zip(solids)
+            .map(|(b, shape)| SolidSpec {
+                material: index(&b.material),
+                shape,
+                temperature: b.temperature.expect("filled in"),
+                velocity: Vec3::from(b.velocity),
+                angular_velocity: Vec3::from(b.angular_velocity),
+                pinned: b.pinned,
+                pinned_region: b
+                    .pinned_region
+                    .map(|p| (Vec3::from(p.min), Vec3::from(p.max))),
+            })
+            .collect(),
+        liquids: scene
+            .liquid
+            .iter()
+            .zip(liquids)
+            .map(|(b, shape)| LiquidSpec {
+                material: index(&b.material),
+                shape,
+                temperature: b.temperature,
+                velocity: Vec3::from(b.velocity),
+                settle: b.settle,
+            })
+            .collect(),
     }
 }
 
-/// Build the simulation of a resolved scene: sample blocks and boundaries,
-/// and let the blocks that ask for it settle ([`settle_time`]).
-pub fn build(scene: &SceneFile, src: &Source) -> Result<Simulation, SceneError> {
+/// Build the simulation of a resolved scene, letting the blocks that ask
+/// for it settle (`floe_core::Setup::build`).
+pub fn build(scene: &Scene, src: &Source) -> Result<Simulation, SceneError> {
     build_with(scene, src, Some(&mut |_| {}))
 }
 
-/// How long (s) the scene's liquid settles before the run: the longest
-/// `settle` of its blocks.
-pub fn settle_time(scene: &SceneFile) -> f64 {
-    scene.liquid.iter().map(|b| b.settle).fold(0.0, f64::max)
-}
-
 /// [`build`], settling with `progress` told the settled time (s), or not
-/// settling for `None` (`floe check` only validates).
+/// settling for `None` (`floe check` only validates). The core's errors
+/// are placed at the key of the block or control they are about.
 pub fn build_with(
-    scene: &SceneFile,
+    scene: &Scene,
     src: &Source,
     settle: Option<&mut dyn FnMut(f64)>,
 ) -> Result<Simulation, SceneError> {
-    let params = params(scene);
-    let r = params.particle_radius;
-    let (cmin, cmax) = (params.container_min, params.container_max);
-    let lattice = Lattice::new(cmin, cmax, r);
-    let obstacles: Vec<(Vec3, Vec3)> = scene
-        .obstacle
-        .iter()
-        .map(|o| (Vec3::from(o.box_.min), Vec3::from(o.box_.max)))
-        .collect();
-    let inside_obstacle = |p: Vec3| {
-        obstacles.iter().any(|&(lo, hi)| {
-            let g = Vec3::splat(0.99 * r);
-            p.cmpgt(lo - g).all() && p.cmplt(hi + g).all()
-        })
-    };
-    let names: Vec<&String> = scene.materials.keys().collect();
-    let mut particles = Particles::default();
-    let mut taken = std::collections::HashMap::new();
-    // Solids first, each with its own tets; then liquids fill around them.
-    let mut tets = Vec::new();
-    for (k, b) in scene.solid.iter().enumerate() {
-        let at = [Key::Element("solid", k)];
-        let mi = names.iter().position(|n| **n == b.material).unwrap_or(0);
-        let rho0 = params.materials[mi].density;
-        let mass = rho0 * (2.0 * r).powi(3);
-        let points = sample_solid(b, &lattice, src).map_err(|m| src.error(&at, m))?;
-        let mut keys = Vec::with_capacity(points.len());
-        let mut kept = Vec::with_capacity(points.len());
-        for p in points {
-            if inside_obstacle(p) {
-                continue;
-            }
-            let key = lattice.key(p);
-            // (Points of one cloud may share a nearest lattice point.)
-            if let Some(&other) = taken.get(&key).filter(|&&other| other != k) {
-                return Err(src.error(&at, format!("the block overlaps [[solid]] block {} (both claim the particle at {p}): move one of them; blocks may touch but not overlap", other + 1)));
-            }
-            taken.insert(key, k);
-            keys.push(key);
-            kept.push(p);
-        }
-        if kept.is_empty() {
-            return Err(src.error(&at, "the block lies inside an obstacle: move it"));
-        }
-        let centre = kept.iter().sum::<Vec3>() / kept.len() as f32;
-        let (v, w) = (Vec3::from(b.velocity), Vec3::from(b.angular_velocity));
-        let first = particles.len() as u32;
-        let temperature = b.temperature.unwrap_or(-10.0);
-        let region = b
-            .pinned_region
-            .map(|p| (Vec3::from(p.min), Vec3::from(p.max)));
-        for p in kept {
-            particles.push(
-                p,
-                v + w.cross(p - centre),
-                mass,
-                rho0,
-                mi as u16,
-                &params.heat[mi].state,
-                temperature,
-                Phase::Solid,
-            );
-            let held =
-                b.pinned || region.is_some_and(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all());
-            *particles.pinned.last_mut().unwrap() = held;
-        }
-        let block_tets = if b.points.is_some() {
-            let points = &particles.x[first as usize..];
-            floe_core::tetra::delaunay_tetrahedra(
-                points,
-                CLOUD_CONNECTION * params.spacing(),
-                CLOUD_QUALITY,
-            )
-        } else {
-            floe_core::tetra::lattice_tetrahedra(&keys)
+    scene.setup.build(settle).map_err(|e| {
+        let at = match &e.part {
+            Part::Solid(k) => vec![Key::Element("solid", *k)],
+            Part::PinnedRegion(k) => vec![Key::Element("solid", *k), Key::Field("pinned_region")],
+            Part::Liquid(k) => vec![Key::Element("liquid", *k)],
+            Part::Control(key) => control_key(&scene.file, key),
+            Part::Settle => vec![Key::Table("liquid")],
         };
-        tets.extend(block_tets.into_iter().map(|t| t.map(|v| v + first)));
-    }
-    // Per particle: whether it settles (`Simulation::settle`).
-    let mut settles = vec![false; particles.len()];
-    for (k, b) in scene.liquid.iter().enumerate() {
-        let mi = names.iter().position(|n| **n == b.material).unwrap_or(0);
-        let rho0 = params.materials[mi].density;
-        let mass = rho0 * (2.0 * r).powi(3);
-        let before = particles.len();
-        let mut add = |p: Vec3| {
-            let key = lattice.key(p);
-            if !inside_obstacle(p) && !taken.contains_key(&key) {
-                taken.insert(key, usize::MAX);
-                particles.push(
-                    p,
-                    Vec3::from(b.velocity),
-                    mass,
-                    rho0,
-                    mi as u16,
-                    &params.heat[mi].state,
-                    b.temperature,
-                    Phase::Liquid,
-                );
-            }
-        };
-        match (&b.box_, &b.sphere) {
-            (Some(bx), _) => lattice.box_points(Vec3::from(bx.min), Vec3::from(bx.max), &mut add),
-            (_, Some(sp)) => lattice.sphere_points(Vec3::from(sp.center), sp.radius, &mut add),
-            _ => {}
-        }
-        if particles.len() == before {
-            return Err(src.error(&[Key::Element("liquid", k)], format!("the block gets no particles at particle_radius = {r} m: it lies inside an obstacle or another block, or is thinner than one spacing ({} m)", 2.0 * r)));
-        }
-        settles.resize(particles.len(), b.settle > 0.0);
-    }
-    let kernel = floe_core::CubicSpline::new(params.support());
-    let margin = Vec3::splat(2.0 * params.support());
-    let shape = ContainerShape {
-        min: cmin,
-        max: cmax,
-        closed_top: !scene.container.open_top,
-    };
-    let boundary = Boundary::sample(
-        &shape,
-        &obstacles,
-        params.spacing(),
-        &kernel,
-        cmin - margin,
-        cmax + margin,
-    );
-    let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
-    // The core's rules for what may change while running (the same a
-    // running simulation's controls must pass): the step must stay possible.
-    if let Err(e) = sim.set_controls(sim.controls()) {
-        return Err(src.error(&control_key(scene, &e.key), e.reason));
-    }
-    sim.set_tets(tets);
-    let duration = settle_time(scene);
-    if let Some(progress) = settle.filter(|_| duration > 0.0) {
-        sim.settle(duration, &settles, progress).map_err(|e| {
-            src.error(
-                &[Key::Table("liquid")],
-                format!("the liquid could not settle: {e}"),
-            )
-        })?;
-    }
-    Ok(sim)
+        src.error(&at, e.reason)
+    })
 }
 
 /// The scene key path of a control's key (`air.temperature`,

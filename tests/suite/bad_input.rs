@@ -18,12 +18,14 @@ max = [0.6, 0.6, 0.4]
 box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.3, 0.4] }
 "#;
 
-fn resolve(text: &str) -> Result<floe::scene::SceneFile, SceneError> {
-    Source {
+/// What `floe check` does: resolve the scene, and build it without settling.
+fn resolve(text: &str) -> Result<(), SceneError> {
+    let src = Source {
         file: "bad.toml".into(),
         text: text.into(),
-    }
-    .resolve(16 << 30)
+    };
+    let scene = src.resolve(16 << 30)?;
+    floe::scene::build_with(&scene, &src, None).map(|_| ())
 }
 
 /// The scene must fail with an error at `line` whose message contains every one of `words`.
@@ -94,7 +96,7 @@ fn out_of_range_values() {
     check(
         &GOOD.replace("frames = 2", "frames = 2\nsolver = \"sph\""),
         Some(4),
-        &["unknown solver \"sph\"", "dfsph", "wcsph"],
+        &["unknown variant `sph`", "`dfsph`", "`wcsph`"],
     );
     check(
         &GOOD.replace("frames = 2", "frames = 2\ncfl = 3.0"),
@@ -189,7 +191,7 @@ fn bad_solid_blocks_say_what_to_fix() {
     check(
         &with_solid(cube, "clusters = \"cells\""),
         Some(13),
-        &["\"particle\"", "\"tet\""],
+        &["unknown variant `cells`", "`particle`", "`tet`"],
     );
     check(
         &with_solid(&format!("{cube}\ntemperature = 5.0"), ""),
@@ -236,7 +238,7 @@ fn overlapping_solids_are_refused_and_liquid_fills_around_them() {
         .err()
         .expect("overlap refused");
     assert!(
-        err.to_string().contains("overlaps [[solid]] block 1"),
+        err.to_string().contains("overlaps solid block 1"),
         "{err}"
     );
     assert_eq!(err.line, Some(18), "{err}");
@@ -261,7 +263,8 @@ fn bad_mesh_files_name_the_file_and_the_fix() {
         );
         let path = dir.join("scene.toml");
         std::fs::write(&path, &text).unwrap();
-        Source::read(&path).unwrap().resolve(16 << 30)
+        let src = Source::read(&path).unwrap();
+        floe::scene::build_with(&src.resolve(16 << 30)?, &src, None).map(|_| ())
     };
     let cube = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n";
     let faces = [
@@ -493,7 +496,7 @@ box = { min = [0.1, 0.0, 0.0], max = [0.2, 0.06, 0.1] }
             "time_scale",
         ),
         (
-            |p| p.solids[0].damping = f32::NAN,
+            |p| p.materials[0].solid.damping = f32::NAN,
             Stage::ShapeMatching,
             "stiffness",
         ),

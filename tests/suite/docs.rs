@@ -37,3 +37,48 @@ fn readme_gives_the_two_commands_and_ci_runs_the_tests() {
     let ci = std::fs::read_to_string(root.join(".ci/run")).unwrap();
     assert!(ci.contains("cargo test --release"));
 }
+
+/// The README's scene reference shows the defaults a scene gets: every
+/// key it gives under `[simulation]`, `[thermal]`, `[air]` and
+/// `[materials.water]` has the value of the core's defaults (`Params`, the
+/// water preset), so a default changed in the code cannot leave the
+/// documented one behind.
+#[test]
+fn the_readme_scene_reference_shows_the_defaults() {
+    use floe::scene::{AirSection, MaterialSection, SimulationSection, ThermalSection};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let section = &readme[readme.find("## Scene files").expect("a scene reference")..];
+    let start = section.find("```toml\n").expect("a toml block") + 8;
+    let block = &section[start..start + section[start..].find("```").unwrap()];
+    let documented: toml::Table = block.parse().expect("the reference parses as TOML");
+    let table = |v: String| v.parse::<toml::Table>().unwrap();
+    let defaults = [
+        ("simulation", table(toml::to_string(&SimulationSection::default()).unwrap())),
+        ("thermal", table(toml::to_string(&ThermalSection::default()).unwrap())),
+        ("air", table(toml::to_string(&AirSection::default()).unwrap())),
+        (
+            "materials.water",
+            table(toml::to_string(&MaterialSection::preset("water").unwrap()).unwrap()),
+        ),
+    ];
+    let mut compared = 0;
+    for (name, default) in defaults {
+        let mut doc = &documented;
+        for part in name.split('.') {
+            doc = doc[part].as_table().unwrap();
+        }
+        for (key, value) in doc {
+            let Some(d) = default.get(key) else { continue };
+            // Integers and floats compare as numbers (`frame_rate = 30`).
+            let number = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+            let same = match (number(value), number(d)) {
+                (Some(a), Some(b)) => (a - b).abs() <= 1e-6 * b.abs(),
+                _ => value == d,
+            };
+            assert!(same, "README [{name}] {key} = {value}, the default is {d}");
+            compared += 1;
+        }
+    }
+    assert!(compared > 40, "only {compared} keys compared");
+}

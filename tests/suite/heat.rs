@@ -28,7 +28,8 @@ temperature = 20.0
 
 /// Thermal diffusivity α = s k / (ρ c) of the scene's water (m²/s).
 fn diffusivity() -> f64 {
-    1000.0 * 0.6 / (1000.0 * 4186.0)
+    let w = Water::new();
+    1000.0 * w.k_l / (w.rho * w.c_l)
 }
 
 #[test]
@@ -40,7 +41,7 @@ fn a_gaussian_spreads_as_the_heat_equation_says() {
     );
     let result = with_threads(2, || {
         let mut sim = simulation(SCENE);
-        let m = sim.params.heat[0].state.clone();
+        let m = sim.params.materials[0].heat.state.clone();
         let c = floe_core::Vec3::splat(0.12);
         let p = &mut sim.particles;
         for i in 0..p.len() {
@@ -229,7 +230,8 @@ fn a_small_cube_cools_as_a_lumped_body() {
     // isothermal and its mean temperature follows
     // T_air + (T₀ − T_air) exp(−t/τ), τ = ρ c V / (s h A), A = 6 L².
     let text = cube_in_air(60.0, 20.0, "conductivity_liquid = 100.0");
-    let (rho, c, l, h, s) = (1000.0, 4186.0, 0.1_f64, 25.0, 1000.0);
+    let w = Water::new();
+    let (rho, c, l, h, s) = (w.rho, w.c_l, 0.1_f64, 25.0, 1000.0);
     let tau = rho * c * l.powi(3) / (s * h * 6.0 * l * l);
     let (m1, m2) = with_threads(2, || {
         let mut sim = simulation(&text);
@@ -474,6 +476,31 @@ fn neumann_lambda(st_l: f64, st_s: f64, nu: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// The water preset's numbers the analytic solutions use.
+struct Water {
+    c_s: f64,
+    c_l: f64,
+    k_s: f64,
+    k_l: f64,
+    latent: f64,
+    rho: f64,
+}
+
+impl Water {
+    fn new() -> Self {
+        let m = floe_core::Material::water();
+        let t = &m.heat.state;
+        Self {
+            c_s: t.specific_heat_solid,
+            c_l: t.specific_heat_liquid,
+            k_s: m.heat.conductivity_solid,
+            k_l: m.heat.conductivity_liquid,
+            latent: t.latent_heat,
+            rho: m.fluid.density as f64,
+        }
+    }
+}
+
 /// The front (m from the wall) of a 1-D difference model of the scheme
 /// the particles use in a slab: layers of spacing d at (k + ½) d, the wall a
 /// Dirichlet node at −d/2 conducting with the layer's own k, the harmonic
@@ -481,8 +508,13 @@ fn neumann_lambda(st_l: f64, st_s: f64, nu: f64) -> f64 {
 /// it holds the whole latent heat), the enthalpy model of the engine, an
 /// insulated far end `n` layers out. Explicit, at the stable time step.
 fn one_dimensional_front(st_l: f64, ice_at: f64, real_ice: bool, n: usize, t_end: f64) -> f64 {
-    let (c_l, k_l, latent, rho, s) = (4186.0_f64, 0.6_f64, 334_000.0, 1000.0, 1000.0);
-    let (c_s, k_s) = if real_ice { (2100.0, 2.2) } else { (c_l, k_l) };
+    let water = Water::new();
+    let (c_l, k_l, latent, rho, s) = (water.c_l, water.k_l, water.latent, water.rho, 1000.0);
+    let (c_s, k_s) = if real_ice {
+        (water.c_s, water.k_s)
+    } else {
+        (c_l, k_l)
+    };
     let m = floe_core::ThermalMaterial {
         specific_heat_solid: c_s,
         specific_heat_liquid: c_l,
@@ -531,13 +563,15 @@ fn one_dimensional_front(st_l: f64, ice_at: f64, real_ice: bool, n: usize, t_end
 /// `St_s/ν` misses the real-ice model by 14% at T₀ = −40 °C.
 #[test]
 fn neumanns_root_matches_a_one_dimensional_enthalpy_model() {
-    let alpha_l = 1000.0 * 0.6 / (1000.0 * 4186.0);
+    // Diffusivities s k / (ρ c) at the time scale s = 1000 of the model.
+    let w = Water::new();
+    let alpha_l = 1000.0 * w.k_l / (w.rho * w.c_l);
     let front = |st_l: f64, ice_at: f64, real_ice: bool, lambda: f64| {
         let exact = 25.0 * D;
         let t = (exact / (2.0 * lambda)).powi(2) / alpha_l;
         one_dimensional_front(st_l, ice_at, real_ice, 200, t) / exact - 1.0
     };
-    let nu_ice = (alpha_l / (1000.0 * 2.2 / (1000.0 * 2100.0))).sqrt();
+    let nu_ice = (alpha_l / (1000.0 * w.k_s / (w.rho * w.c_s))).sqrt();
     let mut rows = Vec::new();
     for (st_l, ice_at, real_ice) in [
         (0.5, -20.0, false),
@@ -546,11 +580,11 @@ fn neumanns_root_matches_a_one_dimensional_enthalpy_model() {
         (2.0, -40.0, true),
     ] {
         let (c_s, nu) = if real_ice {
-            (2100.0, nu_ice)
+            (w.c_s, nu_ice)
         } else {
-            (4186.0, 1.0)
+            (w.c_l, 1.0)
         };
-        let st_s = c_s * -ice_at / 334_000.0;
+        let st_s = c_s * -ice_at / w.latent;
         let rel = front(st_l, ice_at, real_ice, neumann_lambda(st_l, st_s, nu));
         eprintln!(
             "1-D model, St_l = {st_l}, ice at {ice_at} °C, ν = {nu:.2}: front {:+.2}% from Neumann's",
@@ -559,7 +593,7 @@ fn neumanns_root_matches_a_one_dimensional_enthalpy_model() {
         rows.push((real_ice, rel));
     }
     // St_s ν instead of St_s/ν: the same λ with ν² St_s for St_s.
-    let (st_s, nu) = (2100.0 * 40.0 / 334_000.0, nu_ice);
+    let (st_s, nu) = (w.c_s * 40.0 / w.latent, nu_ice);
     let wrong = front(2.0, -40.0, true, neumann_lambda(2.0, st_s * nu * nu, nu));
     eprintln!(
         "1-D model against the root with St_s ν: {:+.1}%",
@@ -589,17 +623,17 @@ fn neumanns_root_matches_a_one_dimensional_enthalpy_model() {
 /// (see [`conduction_from_a_held_wall_follows_the_erf_solution`]).
 fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
     let material = if case.real_ice { "" } else { ICE_AS_WATER };
-    // Water: c_l = 4186 J/(kg K), L = 334 kJ/kg, T_m = 0 °C.
-    let wall_temperature = case.st * 334_000.0 / 4186.0;
+    let w = Water::new();
+    let wall_temperature = case.st * w.latent / w.c_l;
     let length = case.fronts.iter().cloned().fold(0.0, f64::max).ceil() as usize + 10;
     let text = slab(case.across, length, wall_temperature, 0.0, material);
     with_threads(2, || {
         let mut sim = simulation(&text);
-        let heat = &sim.params.heat[0];
+        let heat = &sim.params.materials[0].heat;
         let m = heat.state.clone();
         let s = sim.params.thermal_time_scale;
-        let rho = sim.params.materials[0].density as f64;
-        assert_eq!((m.solidus, m.latent_heat), (0.0, 334_000.0));
+        let rho = sim.params.materials[0].fluid.density as f64;
+        assert_eq!((m.solidus, m.latent_heat), (0.0, w.latent));
         let alpha_l = s * heat.conductivity_liquid / (rho * m.specific_heat_liquid);
         let alpha_s = s * heat.conductivity_solid / (rho * m.specific_heat_solid);
         let nu = (alpha_l / alpha_s).sqrt();

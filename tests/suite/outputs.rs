@@ -201,7 +201,7 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
 fn check_round_trip(path: &Path) {
     let src = floe::scene::Source::read(path).unwrap();
     let resolved = src.resolve(16 << 30).unwrap();
-    let again = floe::scene::to_toml(&resolved);
+    let again = floe::scene::to_toml(&resolved.file);
     assert_eq!(
         again, src.text,
         "the resolved scene.toml does not resolve to itself"
@@ -217,7 +217,7 @@ fn check_round_trip(path: &Path) {
 fn the_default_scene_resolves_and_names_its_output_folder() {
     let src = floe::scene::Source::default_scene();
     let resolved = src.resolve(16 << 30).unwrap();
-    assert_eq!((resolved.liquid.len(), resolved.solid.len()), (0, 1));
+    assert_eq!((resolved.file.liquid.len(), resolved.file.solid.len()), (0, 1));
     assert_eq!(floe::scene::default_out_dir(None), Path::new("out/default"));
     assert_eq!(
         floe::scene::default_out_dir(Some(Path::new("scenes/dam.toml"))),

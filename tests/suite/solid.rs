@@ -628,10 +628,11 @@ points = { file = "cloud.ply", offset = [0.1, 0.06, 0.1] }
         "scale = 2.0, offset = [0.05, 0.06, 0.05]",
     );
     std::fs::write(dir.join("sparse.toml"), sparse).unwrap();
-    let err = floe::scene::Source::read(&dir.join("sparse.toml"))
-        .unwrap()
-        .resolve(16 << 30)
-        .unwrap_err()
+    let src = floe::scene::Source::read(&dir.join("sparse.toml")).unwrap();
+    let scene = src.resolve(16 << 30).unwrap();
+    let err = floe::scene::build_with(&scene, &src, None)
+        .err()
+        .expect("a sparse cloud is refused")
         .to_string();
     assert!(
         err.contains("apart") && err.contains("particle_radius"),

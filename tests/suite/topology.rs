@@ -75,7 +75,7 @@ temperature = -5.0
 "#,
     );
     let n = sim.particles.len();
-    let melted = sim.params.heat[0].state.band_end() + 1000.0;
+    let melted = sim.params.materials[0].heat.state.band_end() + 1000.0;
     let mut x0 = vec![0.0f32; n];
     for i in 0..n {
         let x = sim.particles.x[i].x;
@@ -400,7 +400,7 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
             // The middle three layers melt.
             let (mut sim, x0) = bar_cut_in_two(0.015);
             let n = sim.particles.len();
-            let frozen = sim.params.heat[0].state.band_start() - 1000.0;
+            let frozen = sim.params.materials[0].heat.state.band_start() - 1000.0;
             // Turn the right half by 20° about the bar's axis (x), at rest.
             let turn = glam::Quat::from_rotation_x(20f32.to_radians());
             let axis = Vec3::new(0.0, 0.15, 0.15);

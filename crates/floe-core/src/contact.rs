@@ -116,7 +116,7 @@ pub fn resolve(
                     if approach < 0.0 {
                         // Stop the approach; friction on the relative
                         // tangential velocity, both halves alike.
-                        let mu = params.solids[pr.material[i] as usize].friction;
+                        let mu = params.materials[pr.material[i] as usize].solid.friction;
                         let vt = vij - normal * approach;
                         let speed = vt.length();
                         let slow = if speed > 0.0 {
@@ -141,7 +141,7 @@ pub fn resolve(
             if beta[i] >= 1.0 || pinned[i] {
                 return 0;
             }
-            let mu = params.solids[material[i] as usize].friction;
+            let mu = params.materials[material[i] as usize].solid.friction;
             let mut touched = s.dx[i] != Vec3::ZERO;
             *x += s.dx[i];
             *v += s.dv[i];

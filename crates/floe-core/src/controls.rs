@@ -92,8 +92,9 @@ impl Controls {
             gravity: params.gravity,
             thermal_time_scale: params.thermal_time_scale,
             materials: params
-                .solids
+                .materials
                 .iter()
+                .map(|m| &m.solid)
                 .map(|m| MaterialControls {
                     stiffness: m.stiffness,
                     damping: m.damping,
@@ -110,7 +111,8 @@ impl Controls {
         params.body_temperature.clone_from(&self.body_temperature);
         params.gravity = self.gravity;
         params.thermal_time_scale = self.thermal_time_scale;
-        for (m, c) in params.solids.iter_mut().zip(&self.materials) {
+        for (m, c) in params.materials.iter_mut().zip(&self.materials) {
+            let m = &mut m.solid;
             m.stiffness = c.stiffness;
             m.damping = c.damping;
             m.friction = c.friction;
@@ -184,13 +186,13 @@ impl Controls {
                 ),
             );
         }
-        if self.materials.len() != params.solids.len() {
+        if self.materials.len() != params.materials.len() {
             return refuse(
                 "materials",
                 format!(
                     "one entry per material: {} given for {}",
                     self.materials.len(),
-                    params.solids.len()
+                    params.materials.len()
                 ),
             );
         }
@@ -244,7 +246,8 @@ impl Controls {
                 .iter()
                 .enumerate()
                 .max_by(|a, b| {
-                    (a.1.viscosity / a.1.density).total_cmp(&(b.1.viscosity / b.1.density))
+                    let (a, b) = (&a.1.fluid, &b.1.fluid);
+                    (a.viscosity / a.density).total_cmp(&(b.viscosity / b.density))
                 })
                 .map_or(0, |m| m.0);
             let key = if key == "viscosity" {

@@ -17,7 +17,7 @@
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
 use crate::neighbors::{NeighborLists, SharedSlice};
-use crate::params::FluidMaterial;
+use crate::params::Material;
 use crate::particles::Particles;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -49,7 +49,7 @@ pub const EXPOSURE_RADIUS: f32 = 0.999;
 #[allow(clippy::too_many_arguments)]
 pub fn compute(
     p: &mut Particles,
-    materials: &[FluidMaterial],
+    materials: &[Material],
     boundary: &Boundary,
     kernel: &CubicSpline,
     fluid: &NeighborLists,
@@ -85,7 +85,7 @@ pub fn compute(
         .for_each(|(i, (((rho, ratio), (bgrad_sum, bweight)), count))| {
             let mut close = 0;
             let xi = x[i];
-            let rho0 = materials[material[i] as usize].density;
+            let rho0 = materials[material[i] as usize].fluid.density;
             let inv_rho0 = 1.0 / rho0;
             let r = fluid.range(i);
             // SAFETY: the rows of a neighbour list are disjoint ranges.

@@ -142,31 +142,17 @@ impl ThermalMaterial {
     }
 }
 
-/// Water's thermal properties, for the core's tests (the scene layer's
-/// `water` preset is the one users get).
-#[cfg(test)]
-pub(crate) fn water() -> ThermalMaterial {
-    ThermalMaterial {
-        specific_heat_solid: 2100.0,
-        specific_heat_liquid: 4186.0,
-        solidus: 0.0,
-        liquidus: 0.0,
-        latent_heat: 334_000.0,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Material;
+
+    fn water() -> ThermalMaterial {
+        Material::water().heat.state
+    }
 
     fn wax() -> ThermalMaterial {
-        ThermalMaterial {
-            specific_heat_solid: 2100.0,
-            specific_heat_liquid: 2900.0,
-            solidus: 48.0,
-            liquidus: 62.0,
-            latent_heat: 200_000.0,
-        }
+        Material::wax().heat.state
     }
 
     #[test]

@@ -251,7 +251,7 @@ pub fn conduct(
         events,
     } = scratch;
     let conductivity = |i: usize, p: &Particles| {
-        let m = &params.heat[p.material[i] as usize];
+        let m = &params.materials[p.material[i] as usize].heat;
         match p.phase[i] {
             Phase::Solid => m.conductivity_solid,
             Phase::Liquid => m.conductivity_liquid,
@@ -392,11 +392,11 @@ pub fn conduct(
         .zip(phase.par_iter_mut().zip(changed.par_iter_mut()))
         .enumerate()
         .for_each(|(i, (((h, t), f), (ph, change)))| {
-            let m = &params.heat[material[i] as usize].state;
+            let m = &params.materials[material[i] as usize].heat.state;
             *h += dt * power[i] / mass[i] as f64;
             *t = m.temperature(*h);
             *f = m.latent_fraction(*h);
-            let continuous = params.solids[material[i] as usize].blend == PhaseBlend::Continuous;
+            let continuous = params.materials[material[i] as usize].solid.blend == PhaseBlend::Continuous;
             let (next, c) = m.next_phase(*h, *ph, continuous);
             *ph = next;
             *change = c;
@@ -423,9 +423,9 @@ pub fn stable_dt(params: &Params, kernel: &HeatKernel) -> f64 {
     // Δt below half its time constant m c / (s h A).
     let area = kernel.exposed_area(0);
     let air = params
-        .heat
+        .materials
         .iter()
-        .zip(&params.materials)
+        .map(|m| (&m.heat, &m.fluid))
         .map(|(m, f)| {
             let c = m
                 .state
@@ -445,9 +445,9 @@ pub fn stable_dt(params: &Params, kernel: &HeatKernel) -> f64 {
 fn conduction_dt(params: &Params) -> f64 {
     let d = params.spacing() as f64;
     params
-        .heat
+        .materials
         .iter()
-        .zip(&params.materials)
+        .map(|m| (&m.heat, &m.fluid))
         .map(|(m, f)| {
             let k = m.conductivity_solid.max(m.conductivity_liquid) * params.thermal_time_scale;
             let c = m

@@ -26,41 +26,16 @@
 //!
 //! let r = 0.02; // particle radius (m)
 //! let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.6, 0.4));
-//! let water = ThermalMaterial {
-//!     specific_heat_solid: 2100.0,
-//!     specific_heat_liquid: 4186.0,
-//!     solidus: 0.0,
-//!     liquidus: 0.0,
-//!     latent_heat: 334_000.0,
-//! };
 //! let params = Params {
 //!     particle_radius: r,
-//!     gravity: Vec3::new(0.0, -9.81, 0.0),
-//!     solver: PressureSolver::Dfsph(DfsphParams::default()),
-//!     materials: vec![FluidMaterial { density: 1000.0, viscosity: 0.001 }],
-//!     heat: vec![HeatMaterial { state: water.clone(), conductivity_solid: 2.2, conductivity_liquid: 0.6 }],
-//!     thermal_time_scale: 1.0,
-//!     air_temperature: 20.0,
-//!     air_heat_transfer: 25.0,
-//!     solids: vec![SolidMaterial::default()],
-//!     coupling: Coupling::Blend,
-//!     solid_substep: 0.002,
-//!     body_temperature: vec![None; 6], // the six container faces: insulated
-//!     cfl: 0.4,
-//!     dt_min: 1e-6,
-//!     dt_max: 0.005,
-//!     reorder_interval: 16,
 //!     container_min: min,
 //!     container_max: max,
-//!     container_lid: true,
-//!     motion: true,
-//!     xsph: 0.02,
-//!     wall_friction: 0.0,
+//!     ..Params::default() // water, 20 °C air, DFSPH
 //! };
 //! let mut particles = Particles::default();
 //! let mass = 1000.0 * (2.0 * r).powi(3);
 //! Lattice::new(min, max, r).box_points(Vec3::new(0.1, 0.3, 0.1), Vec3::new(0.3, 0.5, 0.3), |x| {
-//!     particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, 20.0, Phase::Liquid)
+//!     particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &params.materials[0].heat.state, 20.0, Phase::Liquid)
 //! });
 //! let kernel = CubicSpline::new(params.support());
 //! let shape = ContainerShape { min, max, closed_top: true };
@@ -87,6 +62,7 @@ pub mod particles;
 pub mod reduce;
 pub mod rows;
 pub mod sampling;
+pub mod setup;
 pub mod shape_matching;
 mod simulation;
 pub mod solid;
@@ -102,10 +78,12 @@ pub use enthalpy::ThermalMaterial;
 pub use glam::Vec3;
 pub use kernel::CubicSpline;
 pub use params::{
-    ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, Params, PhaseBlend,
-    PressureSolver, SolidMaterial, WcsphParams,
+    ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, Material, Params, PhaseBlend,
+    PressureSolver, SolidMaterial, WcsphParams, PRESETS,
 };
 pub use particles::{Particles, Phase};
+pub use sampling::{Shape, TriMesh};
+pub use setup::{LiquidBlock, Part, Setup, SetupError, SolidBlock};
 pub use simulation::{
     FrameReport, Measures, Simulation, SolidStats, State, Unstable, UnstableReason,
 };

@@ -1,10 +1,14 @@
 //! Resolved simulation parameters: what the engine needs, with units.
 //!
-//! The scene layer (crate `floe`, `scene.rs`) reads a TOML file, fills in
-//! defaults and validates; the engine trusts these values.
+//! Every default is defined here once: [`Params::default`] for the
+//! simulation, [`Material::water`] and [`Material::wax`] for the built-in
+//! materials. The scene layer (crate `floe`, `scene.rs`) fills a scene
+//! file's missing keys from them and validates; the engine trusts the
+//! values it is given.
 
 use crate::enthalpy::ThermalMaterial;
 use glam::Vec3;
+use serde::{Deserialize, Serialize};
 
 /// A material's properties used by the liquid solver.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,8 +30,10 @@ pub struct HeatMaterial {
     pub conductivity_liquid: f64,
 }
 
-/// How a solid particle's blend weight β follows its thermal state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How a solid particle's blend weight β follows its thermal state
+/// (scene files: `"binary"`, `"continuous"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum PhaseBlend {
     /// β = 0 while solid, 1 once liquid (water and ice).
     Binary,
@@ -36,8 +42,10 @@ pub enum PhaseBlend {
     Continuous,
 }
 
-/// Which particles seed shape-matching clusters.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which particles seed shape-matching clusters (scene files:
+/// `"particle"`, `"tet"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ClusterKind {
     /// One cluster per solid particle (the paper's choice).
     Particle,
@@ -81,29 +89,99 @@ impl SolidMaterial {
     }
 }
 
-impl Default for SolidMaterial {
-    fn default() -> Self {
+/// A material: what the liquid solver, the heat stage and the solid use of it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub fluid: FluidMaterial,
+    pub heat: HeatMaterial,
+    pub solid: SolidMaterial,
+}
+
+/// The names of the built-in materials ([`Material::preset`]).
+pub const PRESETS: [&str; 2] = ["water", "wax"];
+
+impl Material {
+    /// Water and ice: melts at 0 °C, a stiff elastic solid.
+    pub fn water() -> Self {
         Self {
-            stiffness: 1.0,
-            clusters: crate::clusters::ClusterLimits {
-                depth: 2,
-                min: 8,
-                max: 64,
+            fluid: FluidMaterial {
+                density: 1000.0,
+                viscosity: 0.001,
             },
-            cluster_kind: ClusterKind::Particle,
-            blend: PhaseBlend::Binary,
-            damping: 400.0,
-            friction: 0.5,
-            linear: 0.0,
-            plastic_yield: 0.0,
-            plastic_creep: 0.0,
-            plastic_max: 0.5,
+            heat: HeatMaterial {
+                state: ThermalMaterial {
+                    specific_heat_solid: 2100.0,
+                    specific_heat_liquid: 4186.0,
+                    solidus: 0.0,
+                    liquidus: 0.0,
+                    latent_heat: 334_000.0,
+                },
+                conductivity_solid: 2.2,
+                conductivity_liquid: 0.6,
+            },
+            solid: SolidMaterial {
+                stiffness: 1.0,
+                clusters: crate::clusters::ClusterLimits {
+                    depth: 2,
+                    min: 8,
+                    max: 64,
+                },
+                cluster_kind: ClusterKind::Particle,
+                blend: PhaseBlend::Binary,
+                damping: 400.0,
+                friction: 0.5,
+                linear: 0.0,
+                plastic_yield: 0.0,
+                plastic_creep: 0.0,
+                plastic_max: 0.5,
+            },
+        }
+    }
+
+    /// A paraffin-like wax: softens between 48 and 62 °C, and keeps a dent
+    /// (it creeps once strained by 5%).
+    pub fn wax() -> Self {
+        let water = Self::water();
+        Self {
+            fluid: FluidMaterial {
+                density: 900.0,
+                viscosity: 0.005,
+            },
+            heat: HeatMaterial {
+                state: ThermalMaterial {
+                    specific_heat_solid: 2100.0,
+                    specific_heat_liquid: 2900.0,
+                    solidus: 48.0,
+                    liquidus: 62.0,
+                    latent_heat: 200_000.0,
+                },
+                conductivity_solid: 0.24,
+                conductivity_liquid: 0.18,
+            },
+            solid: SolidMaterial {
+                stiffness: 0.6,
+                blend: PhaseBlend::Continuous,
+                plastic_yield: 0.05,
+                plastic_creep: 0.5,
+                ..water.solid
+            },
+        }
+    }
+
+    /// A built-in material by name (one of [`PRESETS`]).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "water" => Some(Self::water()),
+            "wax" => Some(Self::wax()),
+            _ => None,
         }
     }
 }
 
-/// How the solid's motion and the liquid's are combined (paper §2.6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How the solid's motion and the liquid's are combined (paper §2.6;
+/// scene files: `"blend"`, `"coupled"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Coupling {
     /// Eqs. (2)(3): SPH and shape matching from the same start state, blended
     /// per particle by β. The solid pushes the liquid; the liquid does not
@@ -186,11 +264,7 @@ pub struct Params {
     pub gravity: Vec3,
     pub solver: PressureSolver,
     /// Materials, indexed by `Particles::material`.
-    pub materials: Vec<FluidMaterial>,
-    /// Their thermal properties, indexed the same way.
-    pub heat: Vec<HeatMaterial>,
-    /// Their solid properties, indexed the same way.
-    pub solids: Vec<SolidMaterial>,
+    pub materials: Vec<Material>,
     pub coupling: Coupling,
     /// Shape-matching reference sub-step (s): the stiffness α is the gap
     /// closed per sub-step of this length whatever the time step, and steps
@@ -228,6 +302,36 @@ pub struct Params {
     pub wall_friction: f32,
 }
 
+impl Default for Params {
+    /// Water in a closed metre cube at 20 °C air, particles of 1 cm, DFSPH
+    /// at SPlisHSPlasH's tolerances, the solid coupled both ways: the
+    /// defaults of every scene key.
+    fn default() -> Self {
+        Self {
+            particle_radius: 0.01,
+            gravity: Vec3::new(0.0, -9.81, 0.0),
+            solver: PressureSolver::Dfsph(DfsphParams::default()),
+            materials: vec![Material::water()],
+            coupling: Coupling::Coupled,
+            solid_substep: 0.002,
+            thermal_time_scale: 1.0,
+            air_temperature: 20.0,
+            air_heat_transfer: 25.0,
+            body_temperature: vec![None; 6],
+            cfl: 0.4,
+            dt_min: 1.0e-6,
+            dt_max: 0.005,
+            reorder_interval: 16,
+            container_min: Vec3::ZERO,
+            container_max: Vec3::ONE,
+            container_lid: true,
+            motion: true,
+            xsph: 0.02,
+            wall_friction: 0.0,
+        }
+    }
+}
+
 impl Params {
     /// Particle spacing (m).
     pub fn spacing(&self) -> f32 {
@@ -237,5 +341,12 @@ impl Params {
     /// Kernel support radius (m).
     pub fn support(&self) -> f32 {
         4.0 * self.particle_radius
+    }
+
+    /// The longest time step (s) explicit heat exchange allows at these
+    /// parameters (conduction, the air), whatever the particles do.
+    pub fn heat_dt(&self) -> f64 {
+        let kernel = crate::heat::HeatKernel::new(self.support(), self.spacing());
+        crate::heat::stable_dt(self, &kernel)
     }
 }

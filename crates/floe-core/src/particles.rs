@@ -201,7 +201,7 @@ mod tests {
     #[test]
     fn permute_and_copy_keep_every_field_with_its_id() {
         let mut p = Particles::default();
-        let water = crate::enthalpy::water();
+        let water = crate::params::Material::water().heat.state;
         for i in 0..5 {
             let f = i as f32;
             p.push(

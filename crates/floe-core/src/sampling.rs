@@ -6,8 +6,234 @@
 //! exactly one spacing above the floor's boundary layer (see [`crate::boundary`]).
 //! A lattice point belongs to a box when the particle's cube of side `d`
 //! around it lies inside the box, and to a sphere when it lies inside the sphere.
+//!
+//! [`Shape`] is every shape a block may take; a closed [`TriMesh`] is
+//! filled with the lattice points inside it: a point is inside when a ray
+//! from it along +x crosses the surface an odd number of times. The rays of
+//! one lattice row share their crossings, so a mesh of `T` triangles costs
+//! `O(T)` plus the points. Rays run a small fraction of a spacing off the
+//! lattice rows so that they do not graze the edges and vertices of meshes
+//! built on the same grid.
 
 use glam::Vec3;
+use std::collections::HashMap;
+
+/// A triangle mesh (read from OBJ or PLY by the `floe` crate).
+#[derive(Clone, Debug, Default)]
+pub struct TriMesh {
+    pub vertices: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The shape of a block of particles (m).
+#[derive(Clone, Debug)]
+pub enum Shape {
+    /// The lattice points whose cube of side `d` lies inside the box.
+    Box { min: Vec3, max: Vec3 },
+    /// The lattice points inside the sphere.
+    Sphere { center: Vec3, radius: f32 },
+    /// Along the (unit) axis like a box, across it like a sphere.
+    Cylinder {
+        center: Vec3,
+        radius: f32,
+        height: f32,
+        axis: Vec3,
+    },
+    /// The lattice points inside a closed mesh.
+    Mesh(TriMesh),
+    /// One particle per point (a point cloud as dense as the lattice).
+    Points(Vec<Vec3>),
+}
+
+impl Shape {
+    /// Bounding box.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        match self {
+            Shape::Box { min, max } => (*min, *max),
+            Shape::Sphere { center, radius } => {
+                (*center - Vec3::splat(*radius), *center + Vec3::splat(*radius))
+            }
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+                axis,
+            } => {
+                // Each axis extends by the half height along it and the radius across.
+                let across = (Vec3::ONE - *axis * *axis).max(Vec3::ZERO).powf(0.5);
+                let ext = (*axis * (0.5 * height)).abs() + across * *radius;
+                (*center - ext, *center + ext)
+            }
+            Shape::Mesh(m) => m.bounds(),
+            // The points are the particle centres; a hair of margin keeps a
+            // flat cloud's box from being empty.
+            Shape::Points(p) => {
+                let (lo, hi) = bounds(p);
+                (lo - Vec3::splat(1e-6), hi + Vec3::splat(1e-6))
+            }
+        }
+    }
+
+    /// Upper bound of the particles the shape gets, without sampling it.
+    pub fn count_bound(&self, lattice: &Lattice) -> u64 {
+        match self {
+            Shape::Box { min, max } => lattice.box_count(*min, *max),
+            Shape::Points(p) => p.len() as u64,
+            _ => {
+                let (lo, hi) = self.bounds();
+                lattice.count_bound(lo, hi)
+            }
+        }
+    }
+
+    /// The shape's particles: its lattice points in lattice order, or a
+    /// point cloud's points.
+    pub fn sample(&self, lattice: &Lattice) -> Vec<Vec3> {
+        let mut out = Vec::new();
+        match self {
+            Shape::Box { min, max } => lattice.box_points(*min, *max, |p| out.push(p)),
+            Shape::Sphere { center, radius } => {
+                lattice.sphere_points(*center, *radius, |p| out.push(p))
+            }
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+                axis,
+            } => {
+                let (lo, hi) = self.bounds();
+                let slack = 1.0e-4 * lattice.spacing;
+                let inside = |p: Vec3| {
+                    let along = (p - *center).dot(*axis);
+                    let across = (p - *center - *axis * along).length();
+                    // The particle's cell inside the caps, its centre inside
+                    // the round side: a cylinder gets as many layers as a
+                    // box spanning the same caps.
+                    along.abs() <= 0.5 * height - 0.5 * lattice.spacing + slack
+                        && across <= radius + slack
+                };
+                lattice.points_where(lo, hi, inside, |p| out.push(p));
+            }
+            Shape::Mesh(m) => out = m.lattice_points(lattice),
+            Shape::Points(p) => out.clone_from(p),
+        }
+        out
+    }
+}
+
+fn bounds(points: &[Vec3]) -> (Vec3, Vec3) {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for v in points {
+        lo = lo.min(*v);
+        hi = hi.max(*v);
+    }
+    (lo, hi)
+}
+
+impl TriMesh {
+    /// Edges that do not belong to exactly two triangles (0 for a closed
+    /// surface).
+    pub fn open_edges(&self) -> usize {
+        let mut count: HashMap<(u32, u32), u32> = HashMap::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *count.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        count.values().filter(|&&c| c != 2).count()
+    }
+
+    /// Scale then translate every vertex.
+    pub fn transform(&mut self, scale: f32, offset: Vec3) {
+        for v in &mut self.vertices {
+            *v = *v * scale + offset;
+        }
+    }
+
+    /// Bounding box.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        bounds(&self.vertices)
+    }
+
+    /// The lattice points inside the (closed) mesh, in lattice order.
+    pub fn lattice_points(&self, lattice: &Lattice) -> Vec<Vec3> {
+        let (lo, hi) = self.bounds();
+        let d = lattice.spacing;
+        let o = lattice.origin;
+        let row = |v: f32, a: usize| ((v - o[a]) / d).floor() as i64;
+        // Rows of the lattice only: a mesh reaching far outside the
+        // container costs no more than one that fits it.
+        let (jn, kn) = (row(lattice.max.y, 1) + 1, row(lattice.max.z, 2) + 1);
+        let (j0, j1) = (row(lo.y, 1).max(0), (row(hi.y, 1) + 1).min(jn));
+        let (k0, k1) = (row(lo.z, 2).max(0), (row(hi.z, 2) + 1).min(kn));
+        if j1 < j0 || k1 < k0 {
+            return Vec::new();
+        }
+        let nk = (k1 - k0 + 1) as usize;
+        let mut crossings: Vec<Vec<f32>> = vec![Vec::new(); (j1 - j0 + 1) as usize * nk];
+        // Off-lattice ray offsets (fractions of d, irrational-looking on purpose).
+        let (ey, ez) = (0.000_137 * d, 0.000_291 * d);
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|v| self.vertices[v as usize]);
+            let tlo = a.min(b).min(c);
+            let thi = a.max(b).max(c);
+            for j in row(tlo.y, 1).max(j0)..=row(thi.y, 1).min(j1) + 1 {
+                for k in row(tlo.z, 2).max(k0)..=row(thi.z, 2).min(k1) + 1 {
+                    if j > j1 || k > k1 {
+                        continue;
+                    }
+                    let (y, z) = (o.y + j as f32 * d + ey, o.z + k as f32 * d + ez);
+                    if let Some(x) = ray_x(a, b, c, y, z) {
+                        crossings[(j - j0) as usize * nk + (k - k0) as usize].push(x);
+                    }
+                }
+            }
+        }
+        let mut points = Vec::new();
+        for k in k0..=k1 {
+            for j in j0..=j1 {
+                let xs = &mut crossings[(j - j0) as usize * nk + (k - k0) as usize];
+                if xs.len() < 2 {
+                    continue;
+                }
+                xs.sort_by(f32::total_cmp);
+                for pair in xs.chunks_exact(2) {
+                    let i0 = ((pair[0] - o.x) / d).ceil().max(0.0) as i64;
+                    let i1 = ((pair[1] - o.x) / d).floor() as i64;
+                    for i in i0..=i1 {
+                        let p = o + Vec3::new(i as f32, j as f32, k as f32) * d;
+                        if p.cmple(lattice.max + Vec3::splat(1e-4 * d)).all() {
+                            points.push(p);
+                        }
+                    }
+                }
+            }
+        }
+        points.sort_by_key(|p| {
+            let q = lattice.key(*p);
+            (q[2], q[1], q[0])
+        });
+        points
+    }
+}
+
+/// Where the line `(·, y, z)` along x crosses triangle `abc`, if it does.
+fn ray_x(a: Vec3, b: Vec3, c: Vec3, y: f32, z: f32) -> Option<f32> {
+    // Barycentric coordinates in the (y, z) projection.
+    let det = (b.y - a.y) * (c.z - a.z) - (c.y - a.y) * (b.z - a.z);
+    if det.abs() < 1e-20 {
+        return None;
+    }
+    let u = ((y - a.y) * (c.z - a.z) - (c.y - a.y) * (z - a.z)) / det;
+    let v = ((b.y - a.y) * (z - a.z) - (y - a.y) * (b.z - a.z)) / det;
+    if u < 0.0 || v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    Some(a.x + u * (b.x - a.x) + v * (c.x - a.x))
+}
+
 
 /// The global particle lattice.
 #[derive(Clone, Copy, Debug)]

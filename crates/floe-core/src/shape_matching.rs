@@ -166,7 +166,7 @@ pub fn solve(
                 }
                 let inv = 1.0 / owners.len() as f32;
                 let (gap, u, push) = (gap * inv, u * inv, push * inv);
-                let m = &params.solids[p.material[i] as usize];
+                let m = &params.materials[p.material[i] as usize].solid;
                 let alpha = m.stiffness * scale;
                 let damp = 1.0 - (-m.damping * delta).exp();
                 let a = params.gravity + push;
@@ -278,7 +278,7 @@ fn match_clusters(
             let inertia = Mat3::from_diagonal(Vec3::splat(
                 second.x_axis.x + second.y_axis.y + second.z_axis.z,
             )) - second;
-            let m = &params.solids[cluster_material[c] as usize];
+            let m = &params.materials[cluster_material[c] as usize].solid;
             let deforms = m.deforms();
             // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
             let a_plastic = if deforms { a * sp.transpose() } else { a };

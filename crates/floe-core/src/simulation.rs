@@ -306,7 +306,7 @@ impl Simulation {
     /// oriented) and grow its clusters by each material's rules. Solid
     /// particles in no tet move on their own.
     pub fn set_tets(&mut self, tets: Vec<Tet>) {
-        self.solid = Solid::new(&self.particles, tets, &self.params.solids);
+        self.solid = Solid::new(&self.particles, tets, &self.params.materials);
     }
 
     /// Solid structure counts for the stats.
@@ -680,37 +680,14 @@ mod tests {
     fn water_and_ice() -> Simulation {
         let r = 0.02;
         let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
-        let water = crate::enthalpy::water();
+        let water = Material::water().heat.state;
         let params = Params {
             particle_radius: r,
-            gravity: Vec3::new(0.0, -9.81, 0.0),
-            solver: PressureSolver::Dfsph(DfsphParams::default()),
-            materials: vec![FluidMaterial {
-                density: 1000.0,
-                viscosity: 0.001,
-            }],
-            heat: vec![HeatMaterial {
-                state: water.clone(),
-                conductivity_solid: 2.2,
-                conductivity_liquid: 0.6,
-            }],
             thermal_time_scale: 100.0,
             air_temperature: 25.0,
-            air_heat_transfer: 25.0,
-            solids: vec![SolidMaterial::default()],
-            coupling: Coupling::Coupled,
-            solid_substep: 0.002,
-            body_temperature: vec![None; 6],
-            cfl: 0.4,
-            dt_min: 1e-6,
-            dt_max: 0.005,
-            reorder_interval: 16,
             container_min: min,
             container_max: max,
-            container_lid: true,
-            motion: true,
-            xsph: 0.02,
-            wall_friction: 0.0,
+            ..Params::default()
         };
         let lattice = Lattice::new(min, max, r);
         let mut particles = Particles::default();

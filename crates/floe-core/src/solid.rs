@@ -25,7 +25,7 @@
 
 use crate::clusters::{Grower, Seed};
 use crate::neighbors::NeighborLists;
-use crate::params::{ClusterKind, SolidMaterial};
+use crate::params::{ClusterKind, Material};
 use crate::particles::{permute_into, Particles, Phase};
 use crate::rows::Rows;
 use crate::tetra::{self, Tet, CONNECTION, QUALITY};
@@ -268,7 +268,7 @@ fn dedup(v: &mut Vec<u32>) {
 impl Solid {
     /// The solid of `tets` over `p`, with clusters grown by each material's
     /// rules (`solids` indexed by material).
-    pub fn new(p: &Particles, tets: Vec<Tet>, solids: &[SolidMaterial]) -> Self {
+    pub fn new(p: &Particles, tets: Vec<Tet>, solids: &[Material]) -> Self {
         let n = p.len();
         let mut s = Self {
             incidence: Rows::incidence(n, &tets),
@@ -483,15 +483,15 @@ impl Solid {
 
     /// True when particle `i` grows a cluster of its own: its material
     /// clusters per particle and it is in a tet.
-    fn seeds_at_particle(&self, p: &Particles, solids: &[SolidMaterial], i: u32) -> bool {
-        solids[p.material[i as usize] as usize].cluster_kind == ClusterKind::Particle
+    fn seeds_at_particle(&self, p: &Particles, solids: &[Material], i: u32) -> bool {
+        solids[p.material[i as usize] as usize].solid.cluster_kind == ClusterKind::Particle
             && !self.incidence.of(i as usize).is_empty()
     }
 
     /// True when tet `t` is live and grows a cluster of its own.
-    fn seeds_at_tet(&self, p: &Particles, solids: &[SolidMaterial], t: u32) -> bool {
+    fn seeds_at_tet(&self, p: &Particles, solids: &[Material], t: u32) -> bool {
         let tet = self.tets[t as usize];
-        tet != DEAD && solids[p.material[tet[0] as usize] as usize].cluster_kind == ClusterKind::Tet
+        tet != DEAD && solids[p.material[tet[0] as usize] as usize].solid.cluster_kind == ClusterKind::Tet
     }
 
     /// True when this solid can belong to `n` particles: its per-particle
@@ -590,7 +590,7 @@ impl Solid {
 
     /// Grow the cluster of `seed` into a free slot and enter its members
     /// (rest shape not yet computed).
-    fn add_cluster(&mut self, p: &Particles, solids: &[SolidMaterial], seed: Seed) {
+    fn add_cluster(&mut self, p: &Particles, solids: &[Material], seed: Seed) {
         let c = match self.free_clusters.pop() {
             Some(c) => c,
             None => {
@@ -643,13 +643,13 @@ impl Solid {
 
     /// Grow cluster slot `c` from its seed into its entries (the old members
     /// must have left the owner rows) and enter the new members there.
-    fn grow_cluster(&mut self, p: &Particles, solids: &[SolidMaterial], c: usize) {
+    fn grow_cluster(&mut self, p: &Particles, solids: &[Material], c: usize) {
         let seed = self.seed[c].expect("a live cluster");
         let first = match seed {
             Seed::Particle(i) => i,
             Seed::Tet(t) => self.tets[t as usize][0],
         };
-        let limits = solids[p.material[first as usize] as usize].clusters;
+        let limits = solids[p.material[first as usize] as usize].solid.clusters;
         let mut grown = std::mem::take(&mut self.grown);
         grown.clear();
         self.grower.grow(
@@ -817,7 +817,7 @@ impl Solid {
     /// slot, rotation and plastic state. Several events are applied
     /// together, each cluster rebuilt once, in slot order: the result does
     /// not depend on the order of `melted` nor on the thread count.
-    pub fn remove(&mut self, p: &Particles, solids: &[SolidMaterial], melted: &[u32]) -> Change {
+    pub fn remove(&mut self, p: &Particles, solids: &[Material], melted: &[u32]) -> Change {
         let mut change = Change::default();
         if melted.is_empty() || self.incidence.is_empty() {
             return change;
@@ -992,7 +992,7 @@ impl Solid {
     fn rebuild_around(
         &mut self,
         p: &Particles,
-        solids: &[SolidMaterial],
+        solids: &[Material],
         sc: &mut Scratch,
         change: &mut Change,
     ) {
@@ -1156,7 +1156,7 @@ impl Solid {
     pub fn attach(
         &mut self,
         p: &mut Particles,
-        solids: &[SolidMaterial],
+        solids: &[Material],
         joining: &[u32],
         neighbours: &NeighborLists,
         spacing: f32,
@@ -1284,11 +1284,11 @@ impl Solid {
                     let t = sc.taken[k];
                     let slot = self.add_tet(t, &mut sc.touched);
                     change.tets_added += 1;
-                    if solids[mat as usize].cluster_kind == ClusterKind::Tet {
+                    if solids[mat as usize].solid.cluster_kind == ClusterKind::Tet {
                         sc.seeds.push(Seed::Tet(slot));
                     }
                 }
-                if solids[mat as usize].cluster_kind == ClusterKind::Particle {
+                if solids[mat as usize].solid.cluster_kind == ClusterKind::Particle {
                     sc.seeds.push(Seed::Particle(i));
                 }
             } else if !solid_near {
@@ -1312,7 +1312,7 @@ impl Solid {
                     let t = t.map(|k| sc.group[k as usize]);
                     let slot = self.add_tet(t, &mut sc.touched);
                     change.tets_added += 1;
-                    if solids[mat as usize].cluster_kind == ClusterKind::Tet {
+                    if solids[mat as usize].solid.cluster_kind == ClusterKind::Tet {
                         sc.seeds.push(Seed::Tet(slot));
                     }
                 }
@@ -1323,7 +1323,7 @@ impl Solid {
                         p.reference[j as usize] = p.x[j as usize];
                         self.leave_frame(j);
                         self.join_frame(j, f);
-                        if solids[mat as usize].cluster_kind == ClusterKind::Particle {
+                        if solids[mat as usize].solid.cluster_kind == ClusterKind::Particle {
                             sc.seeds.push(Seed::Particle(j));
                         }
                     }
@@ -1548,7 +1548,7 @@ mod tests {
     use crate::tetra::{lattice_tetrahedra, tests::block};
 
     pub(crate) fn ice() -> ThermalMaterial {
-        crate::enthalpy::water()
+        Material::water().heat.state
     }
 
     /// Solid particles at the lattice points `points` (spacing 1 m).
@@ -1565,7 +1565,7 @@ mod tests {
     fn member_weights_centre_every_rest_shape_and_remap_keeps_it() {
         let pts = block(4, 3, 3, [0, 0, 0]);
         let mut p = particles(&pts);
-        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[SolidMaterial::default()]);
+        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[Material::water()]);
         assert_eq!(solid.cluster_count(), pts.len());
         for k in 0..solid.seed.len() {
             let s: Vec3 = solid
@@ -1606,7 +1606,7 @@ mod tests {
     fn surface_normals_point_out_of_the_faces_and_vanish_inside() {
         let pts = block(7, 7, 7, [0, 0, 0]);
         let p = particles(&pts);
-        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[SolidMaterial::default()]);
+        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[Material::water()]);
         let at = |q: [i64; 3]| pts.iter().position(|&r| r == q).unwrap();
         let top = solid.surface_normal(at([3, 6, 3]));
         assert!(top.dot(Vec3::Y) > 0.99, "top face normal {top}");
@@ -1661,11 +1661,9 @@ mod tests {
         ] {
             let pts = block(7, 6, 5, [0, 0, 0]);
             let mut p = particles(&pts);
-            let material = SolidMaterial {
-                cluster_kind: kind,
-                clusters: crate::clusters::ClusterLimits { depth, min, max },
-                ..Default::default()
-            };
+            let mut material = Material::water();
+            material.solid.cluster_kind = kind;
+            material.solid.clusters = crate::clusters::ClusterLimits { depth, min, max };
             let solids = [material];
             let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
             let mut melted = vec![false; p.len()];
@@ -1795,14 +1793,7 @@ mod tests {
     /// written, and allocate nothing once the solid's buffers are warm.
     #[test]
     fn one_melt_costs_the_same_in_a_small_and_a_large_solid() {
-        let material = SolidMaterial {
-            clusters: crate::clusters::ClusterLimits {
-                depth: 2,
-                min: 8,
-                max: 64,
-            },
-            ..Default::default()
-        };
+        let material = Material::water();
         let mut cost = Vec::new();
         for n in [16i64, 46] {
             let pts = block(n, n, n, [0, 0, 0]);
@@ -1851,7 +1842,7 @@ mod tests {
         tets.extend(lattice_tetrahedra(&b).iter().map(|t| t.map(|v| v + split)));
         let all: Vec<[i64; 3]> = a.iter().chain(&b).copied().collect();
         let p = particles(&all);
-        let solid = Solid::new(&p, tets, &[SolidMaterial::default()]);
+        let solid = Solid::new(&p, tets, &[Material::water()]);
         assert_eq!(solid.pieces(p.len()), 2);
         assert!(!solid.share_tet(split as usize - 1, split));
     }

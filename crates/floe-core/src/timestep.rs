@@ -106,7 +106,7 @@ fn bounds(v_max: f32, params: &Params, heat: &crate::heat::HeatKernel) -> (f32, 
         let nu_max = params
             .materials
             .iter()
-            .map(|m| m.viscosity / m.density)
+            .map(|m| m.fluid.viscosity / m.fluid.density)
             .fold(0.0, f32::max);
         if nu_max > 0.0 {
             bound(0.1 * d * d / nu_max, Limit::Viscosity);

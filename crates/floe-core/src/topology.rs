@@ -101,14 +101,14 @@ pub fn apply_events(
         p.pinned[i as usize] = false;
         p.held_compression[i as usize] = (ratio[i as usize] - 1.0).max(0.0);
     }
-    let mut change = solid.remove(p, &params.solids, list);
+    let mut change = solid.remove(p, &params.materials, list);
     list.clear();
     list.extend(
         (0..p.len() as u32).filter(|&i| {
             p.phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()
         }),
     );
-    let joined = solid.attach(p, &params.solids, list, neighbours, params.spacing());
+    let joined = solid.attach(p, &params.materials, list, neighbours, params.spacing());
     change.absorb(joined);
     change
 }
@@ -136,7 +136,7 @@ pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid, ratio: &[
             } else if phase[i] == Phase::Liquid || solid.owners(i).is_empty() {
                 1.0
             } else {
-                match params.solids[material[i] as usize].blend {
+                match params.materials[material[i] as usize].solid.blend {
                     PhaseBlend::Binary => 0.0,
                     PhaseBlend::Continuous => latent_fraction[i].clamp(0.0, 1.0) as f32,
                 }

@@ -327,7 +327,7 @@ pub fn correct_density(
     // pressure of the step is that of their sum (and so are the forces on
     // walls, `super::boundary_forces`).
     pressure.par_iter_mut().enumerate().for_each(|(i, pi)| {
-        let rho0 = params.materials[material[i] as usize].density;
+        let rho0 = params.materials[material[i] as usize].fluid.density;
         *pi = (kappa_density[i] + kappa_divergence[i]) * rho0 * ratio[i] * ratio[i];
     });
     result

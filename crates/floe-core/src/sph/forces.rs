@@ -141,7 +141,7 @@ fn viscosity_and_gravity(
     dt: f32,
 ) {
     let g = params.gravity;
-    let viscous = params.materials.iter().any(|m| m.viscosity > 0.0);
+    let viscous = params.materials.iter().any(|m| m.fluid.viscosity > 0.0);
     if !viscous {
         p.v.par_iter_mut()
             .zip(pairs.rigid.par_iter())
@@ -166,7 +166,7 @@ fn viscosity_and_gravity(
                     return;
                 }
                 let rho0 = rest_density(pr, params, i);
-                let nu = params.materials[pr.material[i] as usize].viscosity / rho0;
+                let nu = params.materials[pr.material[i] as usize].fluid.viscosity / rho0;
                 let (xi, vi) = (pr.x[i], pr.v[i]);
                 let mut sum = Vec3::ZERO;
                 let r = pairs.fluid.range(i);

@@ -137,7 +137,7 @@ pub fn advance(
 /// Rest density of particle `i`'s material.
 #[inline]
 pub(crate) fn rest_density(p: &Particles, params: &Params, i: usize) -> f32 {
-    params.materials[p.material[i] as usize].density
+    params.materials[p.material[i] as usize].fluid.density
 }
 
 /// The liquid's pressure force per unit mass (m/s²) on every moving

@@ -137,7 +137,7 @@ impl Pieces {
         self.rest.extend(
             p.material
                 .iter()
-                .map(|&m| params.materials[m as usize].density),
+                .map(|&m| params.materials[m as usize].fluid.density),
         );
     }
 

@@ -46,7 +46,7 @@ pub fn apply_pressure(
             ..
         } = &mut *p;
         pressure.par_iter_mut().enumerate().for_each(|(i, pi)| {
-            let rho0 = params.materials[material[i] as usize].density;
+            let rho0 = params.materials[material[i] as usize].fluid.density;
             let ratio = ratio[i] / (1.0 + held_compression[i]);
             *pi = (rho0 * c2 / 7.0 * (ratio.powi(7) - 1.0)).max(0.0);
         });
