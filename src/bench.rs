@@ -695,7 +695,7 @@ pub fn melt_cost(
     let corners = [(0.0, 0.0), (a, 0.0), (0.0, a), (a, a)];
     let inner = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)];
     let mut solid = sim.solid.clone();
-    solid.remove(p, &sim.params.materials, &[0]);
+    solid.remove(p.into(), &sim.params.materials, &[0]);
     let mut time = |points: &[(f32, f32)], scale: f32| -> (f64, u64) {
         let mut samples = Vec::new();
         let mut work = Vec::new();
@@ -703,7 +703,7 @@ pub fn melt_cost(
             for &(x, z) in points {
                 let i = pick(&solid, glam::Vec3::new(x * scale, top, z * scale));
                 let start = Instant::now();
-                let change = solid.remove(p, &sim.params.materials, &[i]);
+                let change = solid.remove(p.into(), &sim.params.materials, &[i]);
                 samples.push(start.elapsed().as_secs_f64() * 1e6);
                 work.push(change.work as f64);
                 // Nothing is put back: the next round melts next to it.

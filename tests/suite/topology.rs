@@ -24,12 +24,13 @@ fn shipped(name: &str) -> Simulation {
 /// their current ones: current centre, rest centre, rotation.
 fn fit(sim: &Simulation, set: &[usize]) -> (Vec3, Vec3, DQuat) {
     let p = &sim.particles;
+    let reference = sim.solid.reference();
     let n = set.len() as f32;
     let c = set.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
-    let c0 = set.iter().map(|&i| p.reference[i]).sum::<Vec3>() / n;
+    let c0 = set.iter().map(|&i| reference[i]).sum::<Vec3>() / n;
     let mut a = Mat3::ZERO;
     for &i in set {
-        let (x, d) = (p.x[i] - c, p.reference[i] - c0);
+        let (x, d) = (p.x[i] - c, reference[i] - c0);
         a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
     }
     let mut q = DQuat::IDENTITY;
@@ -48,7 +49,7 @@ fn rigid_fit(sim: &Simulation) -> f64 {
     let r = glam::DMat3::from_quat(q).as_mat3();
     let sum: f64 = solid
         .iter()
-        .map(|&i| (c + r * (p.reference[i] - c0) - p.x[i]).length_squared() as f64)
+        .map(|&i| (c + r * (sim.solid.reference()[i] - c0) - p.x[i]).length_squared() as f64)
         .sum();
     (sum / solid.len() as f64).sqrt()
 }

@@ -51,10 +51,6 @@ pub struct Particles {
     /// Blend weight β ∈ [0, 1] of the final motion (paper eqs. (2)(3)): 1
     /// moves with SPH, 0 with shape matching. Set by the topology stage.
     pub beta: Vec<f32>,
-    /// Reference position (m): where the particle sits in the rest shape of
-    /// its solid, taken when it joined the solid. Every cluster's rest shape
-    /// is built from these, never from current positions (DESIGN.md §1.3).
-    pub reference: Vec<Vec3>,
     /// Held in place (a clamped end of a beam): never moves.
     pub pinned: Vec<bool>,
 }
@@ -87,7 +83,6 @@ impl Particles {
         self.kappa_divergence.reserve(n);
         self.held_compression.reserve(n);
         self.beta.reserve(n);
-        self.reference.reserve(n);
         self.pinned.reserve(n);
     }
 
@@ -124,7 +119,6 @@ impl Particles {
             Phase::Liquid => 1.0,
             Phase::Solid => 0.0,
         });
-        self.reference.push(x);
         self.pinned.push(false);
     }
 
@@ -147,7 +141,6 @@ impl Particles {
         self.kappa_divergence.clone_from(&other.kappa_divergence);
         self.held_compression.clone_from(&other.held_compression);
         self.beta.clone_from(&other.beta);
-        self.reference.clone_from(&other.reference);
         self.pinned.clone_from(&other.pinned);
     }
 
@@ -170,7 +163,6 @@ impl Particles {
         permute_into(&mut self.kappa_divergence, order, &mut scratch.f32s);
         permute_into(&mut self.held_compression, order, &mut scratch.f32s);
         permute_into(&mut self.beta, order, &mut scratch.f32s);
-        permute_into(&mut self.reference, order, &mut scratch.vec3s);
         permute_into(&mut self.pinned, order, &mut scratch.bools);
     }
 }

@@ -306,7 +306,7 @@ impl Simulation {
     /// oriented) and grow its clusters by each material's rules. Solid
     /// particles in no tet move on their own.
     pub fn set_tets(&mut self, tets: Vec<Tet>) {
-        self.solid = Solid::new(&self.particles, tets, &self.params.materials);
+        self.solid = Solid::new((&self.particles).into(), tets, &self.params.materials);
     }
 
     /// Solid structure counts for the stats.

@@ -4,9 +4,9 @@
 //!
 //! Everything here refers to particles by their current slot and is remapped
 //! when the particles are reordered ([`Solid::remap`]). Rest shapes come from
-//! the particles' reference positions (`Particles::reference`), never from
-//! their current positions, so rebuilding clusters never bakes a deformation
-//! in (DESIGN.md §1.3).
+//! the particles' reference positions ([`Solid::reference`], the solid's
+//! own), never from their current positions, so rebuilding clusters never
+//! bakes a deformation in (DESIGN.md §1.3).
 //!
 //! Each member `j` of a cluster carries the weight `w_j = m_j / n_j`, `n_j`
 //! the number of clusters it belongs to; the rest centre `c⁰ = Σ w x⁰ / Σ w`
@@ -27,6 +27,42 @@ use crate::clusters::{Grower, Seed};
 use crate::neighbors::NeighborLists;
 use crate::params::{ClusterKind, Material};
 use crate::particles::{permute_into, Particles, Phase};
+
+/// What the solid reads of the particles: positions, masses, materials,
+/// phases and ids. (It writes none of their fields: the reference
+/// positions it builds rest shapes from are its own.)
+#[derive(Clone, Copy, Debug)]
+pub struct Input<'a> {
+    pub x: &'a [Vec3],
+    pub mass: &'a [f32],
+    pub material: &'a [u16],
+    pub phase: &'a [Phase],
+    pub id: &'a [u32],
+}
+
+impl Input<'_> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
+
+impl<'a> From<&'a Particles> for Input<'a> {
+    fn from(p: &'a Particles) -> Self {
+        Self {
+            x: &p.x,
+            mass: &p.mass,
+            material: &p.material,
+            phase: &p.phase,
+            id: &p.id,
+        }
+    }
+}
 use crate::rows::Rows;
 use crate::tetra::{self, Tet, CONNECTION, QUALITY};
 use glam::{DQuat, DVec3, Mat3, Vec3};
@@ -110,6 +146,11 @@ pub struct Solid {
     /// by differences as clusters change (f64, so that it does not drift),
     /// from which `outward` follows without reading every entry again.
     outward_sum: Vec<DVec3>,
+    /// Per particle: its reference position (m), where it sits in the rest
+    /// shape of its solid, taken when it joined the solid (meaningless for
+    /// a particle outside the solid). Every cluster's rest shape is built
+    /// from these, never from current positions (DESIGN.md §1.3).
+    reference: Vec<Vec3>,
     /// The lattice spacing (or a cloud's): the shortest edge of the first tet.
     spacing: f32,
     /// Rest frames. Each particle of the solid has its reference position
@@ -268,9 +309,11 @@ fn dedup(v: &mut Vec<u32>) {
 impl Solid {
     /// The solid of `tets` over `p`, with clusters grown by each material's
     /// rules (`solids` indexed by material).
-    pub fn new(p: &Particles, tets: Vec<Tet>, solids: &[Material]) -> Self {
+    pub fn new(p: Input, tets: Vec<Tet>, solids: &[Material]) -> Self {
+        let p = &p;
         let n = p.len();
         let mut s = Self {
+            reference: p.x.to_vec(),
             incidence: Rows::incidence(n, &tets),
             live_tets: tets.len(),
             tet_cluster: vec![NONE; tets.len()],
@@ -283,7 +326,7 @@ impl Solid {
         };
         // The lattice spacing (or a cloud's): the shortest edge of the first tet.
         s.spacing = s.tets.first().map_or(1.0, |t| {
-            let q = t.map(|v| p.reference[v as usize]);
+            let q = t.map(|v| p.x[v as usize]);
             let mut e = f32::INFINITY;
             for a in 0..4 {
                 for b in a + 1..4 {
@@ -379,7 +422,7 @@ impl Solid {
     /// caller merges the smaller frame into the larger.
     fn merge_frames(
         &mut self,
-        p: &mut Particles,
+        p: &Input,
         to: u32,
         from: u32,
         a: u32,
@@ -394,9 +437,9 @@ impl Solid {
         let turn = r_to.transpose() * r_from;
         let list = std::mem::take(&mut self.frame_members[from as usize]);
         for &j in &list {
-            let x0 = p.reference[j as usize].as_dvec3();
+            let x0 = self.reference[j as usize].as_dvec3();
             let world = c_from + r_from * (x0 - c0_from);
-            p.reference[j as usize] = (c0_to + r_to.transpose() * (world - c_to)).as_vec3();
+            self.reference[j as usize] = (c0_to + r_to.transpose() * (world - c_to)).as_vec3();
             for &e in self.owners.of(j as usize) {
                 reframed.push(self.member_cluster[e as usize]);
             }
@@ -429,7 +472,7 @@ impl Solid {
     /// of them, gathered through tets from `j` (so it works for particles
     /// joined moments ago, whose clusters are not grown yet). None when
     /// fewer than four are found.
-    fn pose(&self, p: &Particles, j: u32) -> Option<(glam::DVec3, glam::DVec3, glam::DMat3)> {
+    fn pose(&self, p: &Input, j: u32) -> Option<(glam::DVec3, glam::DVec3, glam::DMat3)> {
         let f = self.frame[j as usize];
         // On the stack: a freeze allocates nothing.
         let mut buf = [0u32; POSE_PARTICLES];
@@ -462,13 +505,13 @@ impl Solid {
             / n;
         let c0 = near
             .iter()
-            .map(|&m| p.reference[m as usize].as_dvec3())
+            .map(|&m| self.reference[m as usize].as_dvec3())
             .sum::<glam::DVec3>()
             / n;
         let mut a = Mat3::ZERO;
         for &m in near {
             let x = (p.x[m as usize].as_dvec3() - cx).as_vec3();
-            let d = (p.reference[m as usize].as_dvec3() - c0).as_vec3();
+            let d = (self.reference[m as usize].as_dvec3() - c0).as_vec3();
             a += Mat3::from_cols(x * d.x, x * d.y, x * d.z);
         }
         let own = self.particle_cluster[j as usize];
@@ -483,13 +526,13 @@ impl Solid {
 
     /// True when particle `i` grows a cluster of its own: its material
     /// clusters per particle and it is in a tet.
-    fn seeds_at_particle(&self, p: &Particles, solids: &[Material], i: u32) -> bool {
+    fn seeds_at_particle(&self, p: &Input, solids: &[Material], i: u32) -> bool {
         solids[p.material[i as usize] as usize].solid.cluster_kind == ClusterKind::Particle
             && !self.incidence.of(i as usize).is_empty()
     }
 
     /// True when tet `t` is live and grows a cluster of its own.
-    fn seeds_at_tet(&self, p: &Particles, solids: &[Material], t: u32) -> bool {
+    fn seeds_at_tet(&self, p: &Input, solids: &[Material], t: u32) -> bool {
         let tet = self.tets[t as usize];
         tet != DEAD && solids[p.material[tet[0] as usize] as usize].solid.cluster_kind == ClusterKind::Tet
     }
@@ -563,6 +606,12 @@ impl Solid {
         self.tets.iter().filter(|t| **t != DEAD)
     }
 
+    /// The reference positions (m) per particle slot: where each solid
+    /// particle sits in the rest shape of its piece.
+    pub fn reference(&self) -> &[Vec3] {
+        &self.reference
+    }
+
     /// The tet slots that contain particle `i`.
     pub fn tets_of(&self, i: usize) -> &[u32] {
         if i >= self.incidence.len() {
@@ -590,7 +639,7 @@ impl Solid {
 
     /// Grow the cluster of `seed` into a free slot and enter its members
     /// (rest shape not yet computed).
-    fn add_cluster(&mut self, p: &Particles, solids: &[Material], seed: Seed) {
+    fn add_cluster(&mut self, p: &Input, solids: &[Material], seed: Seed) {
         let c = match self.free_clusters.pop() {
             Some(c) => c,
             None => {
@@ -643,7 +692,7 @@ impl Solid {
 
     /// Grow cluster slot `c` from its seed into its entries (the old members
     /// must have left the owner rows) and enter the new members there.
-    fn grow_cluster(&mut self, p: &Particles, solids: &[Material], c: usize) {
+    fn grow_cluster(&mut self, p: &Input, solids: &[Material], c: usize) {
         let seed = self.seed[c].expect("a live cluster");
         let first = match seed {
             Seed::Particle(i) => i,
@@ -657,8 +706,8 @@ impl Solid {
             limits,
             &self.tets,
             &self.incidence,
-            &p.reference,
-            &p.id,
+            &self.reference,
+            p.id,
             &mut grown,
         );
         let len = grown.len();
@@ -741,27 +790,27 @@ impl Solid {
     /// Member weights, rest centre, rest offsets, `A_qq⁻¹` and `Σ w` of
     /// cluster slot `c`, from the reference positions and each member's
     /// current cluster count.
-    fn rest_shape(&mut self, p: &Particles, c: usize) {
+    fn rest_shape(&mut self, p: &Input, c: usize) {
         let r = self.entries(c);
         if r.is_empty() {
             return;
         }
         self.grower.work += 3 * r.len() as u64;
         // The rest centre relative to the first member keeps f32 sums small.
-        let origin = p.reference[self.members[r.start] as usize];
+        let origin = self.reference[self.members[r.start] as usize];
         let (mut sw, mut sx) = (0.0f32, Vec3::ZERO);
         for e in r.clone() {
             let j = self.members[e] as usize;
             let w = p.mass[j] / self.owners.of(j).len() as f32;
             self.weight[e] = w;
             sw += w;
-            sx += (p.reference[j] - origin) * w;
+            sx += (self.reference[j] - origin) * w;
         }
         let centre = sx / sw;
         let mut aqq = Mat3::ZERO;
         for e in r {
             let j = self.members[e] as usize;
-            let d = p.reference[j] - origin - centre;
+            let d = self.reference[j] - origin - centre;
             self.outward_sum[j] += (d - self.rest_offset[e]).as_dvec3();
             self.rest_offset[e] = d;
             let wd = d * self.weight[e];
@@ -817,7 +866,8 @@ impl Solid {
     /// slot, rotation and plastic state. Several events are applied
     /// together, each cluster rebuilt once, in slot order: the result does
     /// not depend on the order of `melted` nor on the thread count.
-    pub fn remove(&mut self, p: &Particles, solids: &[Material], melted: &[u32]) -> Change {
+    pub fn remove(&mut self, p: Input, solids: &[Material], melted: &[u32]) -> Change {
+        let p = &p;
         let mut change = Change::default();
         if melted.is_empty() || self.incidence.is_empty() {
             return change;
@@ -991,7 +1041,7 @@ impl Solid {
     /// whose seed tet dissolved, `sc.seeds` the seeds of new clusters.
     fn rebuild_around(
         &mut self,
-        p: &Particles,
+        p: &Input,
         solids: &[Material],
         sc: &mut Scratch,
         change: &mut Change,
@@ -1105,6 +1155,7 @@ impl Solid {
         self.outward_sum.resize(n, DVec3::ZERO);
         self.frame.resize(n, NONE);
         self.frame_slot.resize(n, NONE);
+        self.reference.resize(n, Vec3::ZERO);
     }
 
     /// Add the positively oriented tet `t` in a free slot; notes its corners
@@ -1155,12 +1206,13 @@ impl Solid {
     /// rebuilt as for a melt.
     pub fn attach(
         &mut self,
-        p: &mut Particles,
+        p: Input,
         solids: &[Material],
         joining: &[u32],
         neighbours: &NeighborLists,
         spacing: f32,
     ) -> Change {
+        let p = &p;
         let mut change = Change::default();
         if joining.is_empty() {
             return change;
@@ -1257,7 +1309,8 @@ impl Solid {
                         da.total_cmp(&db).then(a.cmp(&b))
                     })
                     .unwrap();
-                p.reference[iu] = self.rest_position(p, nearest, p.x[iu]);
+                let rest = self.rest_position(p, nearest, p.x[iu]);
+                self.reference[iu] = rest;
                 self.leave_frame(i);
                 let f = self.frame[nearest as usize];
                 self.join_frame(i, f);
@@ -1320,7 +1373,7 @@ impl Solid {
                 for k in 0..sc.group.len() {
                     let j = sc.group[k];
                     if !self.incidence.of(j as usize).is_empty() {
-                        p.reference[j as usize] = p.x[j as usize];
+                        self.reference[j as usize] = p.x[j as usize];
                         self.leave_frame(j);
                         self.join_frame(j, f);
                         if solids[mat as usize].solid.cluster_kind == ClusterKind::Particle {
@@ -1341,7 +1394,7 @@ impl Solid {
     /// Where the current position `x` lies in the rest frame of particle
     /// `j`'s piece, from its pose around `j`: `c⁰ + Rᵀ(x − c)`
     /// ([`Solid::pose`]).
-    fn rest_position(&self, p: &Particles, j: u32, x: Vec3) -> Vec3 {
+    fn rest_position(&self, p: &Input, j: u32, x: Vec3) -> Vec3 {
         match self.pose(p, j) {
             Some((c, c0, r)) => (c0 + r.transpose() * (x.as_dvec3() - c)).as_vec3(),
             None => x,
@@ -1350,7 +1403,7 @@ impl Solid {
 
     /// True when the centroid of the new tet `q` (corners `t`) is inside no
     /// tet around its first three corners.
-    fn clear_of_solid(&self, p: &Particles, q: &[glam::DVec3; 4], t: &Tet) -> bool {
+    fn clear_of_solid(&self, p: &Input, q: &[glam::DVec3; 4], t: &Tet) -> bool {
         let centre = (q[0] + q[1] + q[2] + q[3]) * 0.25;
         t[..3].iter().all(|&v| {
             self.incidence.of(v as usize).iter().all(|&u| {
@@ -1439,6 +1492,7 @@ impl Solid {
         permute_into(&mut self.frame_slot, order, &mut scratch);
         self.grown = scratch;
         permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
+        permute_into(&mut self.reference, order, &mut self.scratch.vec3s);
         permute_into(&mut self.outward_sum, order, &mut self.scratch.dvec3s);
         self.scratch.u32s = new_slot;
         if self.members.len() > self.live_members {
@@ -1565,7 +1619,7 @@ mod tests {
     fn member_weights_centre_every_rest_shape_and_remap_keeps_it() {
         let pts = block(4, 3, 3, [0, 0, 0]);
         let mut p = particles(&pts);
-        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[Material::water()]);
+        let solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &[Material::water()]);
         assert_eq!(solid.cluster_count(), pts.len());
         for k in 0..solid.seed.len() {
             let s: Vec3 = solid
@@ -1606,7 +1660,7 @@ mod tests {
     fn surface_normals_point_out_of_the_faces_and_vanish_inside() {
         let pts = block(7, 7, 7, [0, 0, 0]);
         let p = particles(&pts);
-        let solid = Solid::new(&p, lattice_tetrahedra(&pts), &[Material::water()]);
+        let solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &[Material::water()]);
         let at = |q: [i64; 3]| pts.iter().position(|&r| r == q).unwrap();
         let top = solid.surface_normal(at([3, 6, 3]));
         assert!(top.dot(Vec3::Y) > 0.99, "top face normal {top}");
@@ -1665,7 +1719,7 @@ mod tests {
             material.solid.cluster_kind = kind;
             material.solid.clusters = crate::clusters::ClusterLimits { depth, min, max };
             let solids = [material];
-            let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
+            let mut solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &solids);
             let mut melted = vec![false; p.len()];
             let (mut froze, mut split) = (0, 0);
             let mut state = 12345u64;
@@ -1704,14 +1758,14 @@ mod tests {
                 if batch == 12 {
                     // Melt through: the plane x = 3 cuts the block in two.
                     events = (0..p.len() as u32)
-                        .filter(|&i| p.reference[i as usize].x == 3.0)
+                        .filter(|&i| solid.reference()[i as usize].x == 3.0)
                         .collect();
                 }
                 for &i in &events {
                     melted[i as usize] = true;
                     p.phase[i as usize] = Phase::Liquid;
                 }
-                split += solid.remove(&p, &solids, &events).pieces_split;
+                split += solid.remove((&p).into(), &solids, &events).pieces_split;
                 if batch % 3 == 2 {
                     // Some of the melted freeze again and join.
                     for (gone, phase) in melted.iter_mut().zip(p.phase.iter_mut()) {
@@ -1728,7 +1782,7 @@ mod tests {
                     grid.rebuild(&p.x);
                     let mut lists = crate::neighbors::NeighborLists::default();
                     lists.build(&p.x, &grid, &p.x, 2.0, true);
-                    let change = solid.attach(&mut p, &solids, &joining, &lists, 1.0);
+                    let change = solid.attach((&p).into(), &solids, &joining, &lists, 1.0);
                     froze += change.tets_added;
                 }
                 for c in 0..solid.seed.len() {
@@ -1764,7 +1818,7 @@ mod tests {
                 }
                 let live: Vec<Tet> = solid.tets().copied().collect();
                 assert!(live.iter().flatten().all(|&v| !melted[v as usize]));
-                let fresh = Solid::new(&p, live, &solids);
+                let fresh = Solid::new((&p).into(), live, &solids);
                 assert_eq!(solid.cluster_count(), fresh.cluster_count());
                 assert_eq!(
                     by_seed(&solid, &p),
@@ -1799,7 +1853,7 @@ mod tests {
             let pts = block(n, n, n, [0, 0, 0]);
             let p = particles(&pts);
             let solids = [material.clone()];
-            let mut solid = Solid::new(&p, lattice_tetrahedra(&pts), &solids);
+            let mut solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &solids);
             let at = |q: [i64; 3]| pts.iter().position(|&r| r == q).unwrap() as u32;
             // Warm up on the bottom face, far from the events measured.
             for q in [
@@ -1808,12 +1862,12 @@ mod tests {
                 [1, 0, 0],
                 [n / 2 + 1, 0, n / 2],
             ] {
-                solid.remove(&p, &solids, &[at(q)]);
+                solid.remove((&p).into(), &solids, &[at(q)]);
             }
             let c = if n == 16 { 8 } else { 22 };
             for (what, q) in [("corner", [0, n - 1, 0]), ("face centre", [c, n - 1, c])] {
                 let before = crate::counting_alloc::bytes();
-                let change = solid.remove(&p, &solids, &[at(q)]);
+                let change = solid.remove((&p).into(), &solids, &[at(q)]);
                 let bytes = crate::counting_alloc::bytes() - before;
                 eprintln!("{n}³, {what}: {change:?}, {bytes} bytes");
                 cost.push((n, what, change.work, bytes));
@@ -1842,7 +1896,7 @@ mod tests {
         tets.extend(lattice_tetrahedra(&b).iter().map(|t| t.map(|v| v + split)));
         let all: Vec<[i64; 3]> = a.iter().chain(&b).copied().collect();
         let p = particles(&all);
-        let solid = Solid::new(&p, tets, &[Material::water()]);
+        let solid = Solid::new((&p).into(), tets, &[Material::water()]);
         assert_eq!(solid.pieces(p.len()), 2);
         assert!(!solid.share_tet(split as usize - 1, split));
     }

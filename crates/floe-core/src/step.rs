@@ -248,10 +248,11 @@ pub fn step(
     check!(Stage::Heat, all_finite(p));
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
-    topology::relax_held_compression(p, dt);
+    topology::relax_held_compression(&mut p.held_compression, dt);
     let start = std::time::Instant::now();
+    let mut view = topology::View::of(p);
     let topology_change = topology::apply_events(
-        p,
+        &mut view,
         params,
         solid,
         &ws.heat.events,
@@ -260,8 +261,8 @@ pub fn step(
         &mut ws.melted,
     );
     let topology_s = start.elapsed().as_secs_f64();
-    topology::update_blend(p, params, solid, &ws.ratio);
-    check!(Stage::Topology, p.reference.iter().all(|x| x.is_finite()));
+    topology::update_blend(&mut view, params, solid, &ws.ratio);
+    check!(Stage::Topology, solid.reference().iter().all(|x| x.is_finite()));
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {

@@ -46,14 +46,15 @@
 //! passes the liquidus and leaves the solid keeps its compression as a
 //! melted particle does, fading over [`MELT_RELAXATION`].
 //!
-//! Reads: the heat stage's events, phase, latent fraction, pinned, the
-//! solid, densities. Writes: the solid, pinned, β, the compression held.
+//! Reads ([`View`]): the heat stage's events, positions, masses,
+//! materials, phases, latent fractions, density ratios. Writes: the solid,
+//! pinned, β, the compression held.
 
 use crate::enthalpy::PhaseChange;
 use crate::neighbors::NeighborLists;
 use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
-use crate::solid::{Change, Solid};
+use crate::solid::{self, Change, Solid};
 use rayon::prelude::*;
 
 /// Time scale (s) over which a particle that melted while compressed (soft
@@ -64,9 +65,9 @@ pub const MELT_RELAXATION: f64 = 0.1;
 
 /// Fade the compression each particle is allowed (a melted one's, and a
 /// softening one's from the step before) over a step of `dt` (s).
-pub fn relax_held_compression(p: &mut Particles, dt: f32) {
+pub fn relax_held_compression(held_compression: &mut [f32], dt: f32) {
     let fade = (-(dt as f64) / MELT_RELAXATION).exp() as f32;
-    p.held_compression.par_iter_mut().for_each(|c| {
+    held_compression.par_iter_mut().for_each(|c| {
         if *c > 0.0 {
             *c *= fade;
             if *c < 1e-6 {
@@ -76,13 +77,42 @@ pub fn relax_held_compression(p: &mut Particles, dt: f32) {
     });
 }
 
+/// What the stage reads of the particles (what the solid reads, and the
+/// latent fractions), and the fields it writes.
+pub struct View<'a> {
+    pub solid: solid::Input<'a>,
+    pub latent_fraction: &'a [f64],
+    pub pinned: &'a mut [bool],
+    pub held_compression: &'a mut [f32],
+    pub beta: &'a mut [f32],
+}
+
+impl<'a> View<'a> {
+    /// The stage's view of `p`.
+    pub fn of(p: &'a mut Particles) -> Self {
+        Self {
+            solid: solid::Input {
+                x: &p.x,
+                mass: &p.mass,
+                material: &p.material,
+                phase: &p.phase,
+                id: &p.id,
+            },
+            latent_fraction: &p.latent_fraction,
+            pinned: &mut p.pinned,
+            held_compression: &mut p.held_compression,
+            beta: &mut p.beta,
+        }
+    }
+}
+
 /// Apply the melt events of `events` (particle, change) to the solid and
 /// release the melted particles' pins (a melted particle's compression,
 /// from `ratio`, fades over [`MELT_RELAXATION`]), then join every solid particle in
 /// no tet (frozen this step, or left without tets) to the solid where it
 /// can be; `neighbours` are this step's neighbour lists, `list` scratch.
 pub fn apply_events(
-    p: &mut Particles,
+    p: &mut View,
     params: &Params,
     solid: &mut Solid,
     events: &[(u32, PhaseChange)],
@@ -101,14 +131,15 @@ pub fn apply_events(
         p.pinned[i as usize] = false;
         p.held_compression[i as usize] = (ratio[i as usize] - 1.0).max(0.0);
     }
-    let mut change = solid.remove(p, &params.materials, list);
+    let mut change = solid.remove(p.solid, &params.materials, list);
     list.clear();
+    let phase = p.solid.phase;
     list.extend(
-        (0..p.len() as u32).filter(|&i| {
-            p.phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()
+        (0..phase.len() as u32).filter(|&i| {
+            phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()
         }),
     );
-    let joined = solid.attach(p, &params.materials, list, neighbours, params.spacing());
+    let joined = solid.attach(p.solid, &params.materials, list, neighbours, params.spacing());
     change.absorb(joined);
     change
 }
@@ -117,16 +148,17 @@ pub fn apply_events(
 /// alone the compression (`ratio`, ρ/ρ₀) of each particle in its melting
 /// range (0 < β < 1): its solid part holds its shape, and a solve that
 /// pushed it out would fight shape matching every step.
-pub fn update_blend(p: &mut Particles, params: &Params, solid: &Solid, ratio: &[f32]) {
-    let Particles {
+pub fn update_blend(p: &mut View, params: &Params, solid: &Solid, ratio: &[f32]) {
+    let View {
+        solid: solid::Input {
+            phase, material, ..
+        },
         beta,
-        phase,
         latent_fraction,
         pinned,
-        material,
         held_compression,
-        ..
     } = p;
+    let pinned = &**pinned;
     beta.par_iter_mut()
         .zip(held_compression.par_iter_mut())
         .enumerate()
