@@ -23,9 +23,10 @@
 //! the positions before the stage: a Jacobi pass), so solid–solid contacts
 //! conserve momentum and the result does not depend on the order.
 //!
-//! Reads: positions, velocities, β, pinned, the solid's tets and surface
-//! normals, the neighbour lists of the step. Writes: positions and
-//! velocities of solid particles.
+//! Reads ([`Input`], [`Around`]): β, pinned, materials, the solid's tets
+//! and surface normals, the neighbour lists of the step, the boundary.
+//! Writes: the positions and velocities it is given (the particles' own,
+//! or shape matching's sub-step state) of solid particles.
 
 use crate::boundary::Boundary;
 use crate::neighbors::NeighborLists;
@@ -42,26 +43,66 @@ pub struct Scratch {
     dv: Vec<Vec3>,
 }
 
+/// What the stage reads of the particles.
+#[derive(Clone, Copy)]
+pub struct Input<'a> {
+    pub beta: &'a [f32],
+    pub pinned: &'a [bool],
+    pub material: &'a [u16],
+}
+
+impl<'a> Input<'a> {
+    /// The stage's view of `p`.
+    pub fn of(p: &'a Particles) -> Self {
+        Self {
+            beta: &p.beta,
+            pinned: &p.pinned,
+            material: &p.material,
+        }
+    }
+
+    /// The stage's view of `p`, and its positions and velocities to write.
+    pub fn split(p: &'a mut Particles) -> (Self, &'a mut [Vec3], &'a mut [Vec3]) {
+        let input = Self {
+            beta: &p.beta,
+            pinned: &p.pinned,
+            material: &p.material,
+        };
+        (input, &mut p.x, &mut p.v)
+    }
+}
+
+/// What the solid particles meet: the boundary, the other pieces of the
+/// solid, and the step's neighbour lists to find them by.
+#[derive(Clone, Copy)]
+pub struct Around<'a> {
+    pub boundary: &'a Boundary,
+    pub solid: &'a Solid,
+    pub neighbours: &'a NeighborLists,
+}
+
 /// True for particles the stage moves.
 #[inline]
-fn is_solid(p: &Particles, i: usize) -> bool {
+fn is_solid(p: &Input, i: usize) -> bool {
     p.beta[i] < 1.0 && !p.pinned[i]
 }
 
-/// Resolve the contacts of every solid particle of `p` at positions `x`
-/// and velocities `v` (the particles' own, or shape matching's sub-step
+/// Resolve the contacts of every solid particle at positions `x` and
+/// velocities `v` (the particles' own, or shape matching's sub-step
 /// state); returns how many touched something.
-#[allow(clippy::too_many_arguments)]
 pub fn resolve(
-    p: &Particles,
+    p: Input,
     params: &Params,
-    boundary: &Boundary,
-    solid: &Solid,
-    neighbours: &NeighborLists,
+    around: Around,
     x: &mut [Vec3],
     v: &mut [Vec3],
     s: &mut Scratch,
 ) -> u32 {
+    let Around {
+        boundary,
+        solid,
+        neighbours,
+    } = around;
     if solid.is_empty() {
         return 0;
     }
@@ -71,7 +112,7 @@ pub fn resolve(
     let d = params.spacing();
     let d2 = d * d;
     {
-        let (pr, px, pv) = (p, &*x, &*v);
+        let (pr, px, pv) = (&p, &*x, &*v);
         s.dx.par_iter_mut()
             .zip(s.dv.par_iter_mut())
             .enumerate()

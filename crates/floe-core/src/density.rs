@@ -11,12 +11,12 @@
 //! boundary is static, so inside the solver it enters only through them),
 //! and the neighbour count the heat stage's exposed-area estimate uses.
 //!
-//! Reads: positions, masses, materials, neighbour lists, boundary.
-//! Writes: `Particles::density`, the density ratios `ρ_i/ρ₀`, the pair cache.
+//! Reads ([`View`]): positions, masses, materials, neighbour lists,
+//! boundary. Writes: densities, the density ratios `ρ_i/ρ₀`, the pair cache.
 
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
-use crate::neighbors::{NeighborLists, SharedSlice};
+use crate::neighbors::{Neighbours, SharedSlice};
 use crate::params::Material;
 use crate::particles::Particles;
 use glam::Vec3;
@@ -44,20 +44,42 @@ pub struct PairCache {
 /// for the exposed-area estimate.
 pub const EXPOSURE_RADIUS: f32 = 0.999;
 
+/// What the stage reads of the particles, and the field it writes.
+pub struct View<'a> {
+    pub x: &'a [Vec3],
+    pub mass: &'a [f32],
+    pub material: &'a [u16],
+    pub density: &'a mut [f32],
+}
+
+impl<'a> View<'a> {
+    /// The stage's view of `p`.
+    pub fn of(p: &'a mut Particles) -> Self {
+        Self {
+            x: &p.x,
+            mass: &p.mass,
+            material: &p.material,
+            density: &mut p.density,
+        }
+    }
+}
+
 /// Compute densities (kg/m³) into `p.density`, ratios `ρ/ρ₀` into `ratio`,
 /// and the pair cache.
-#[allow(clippy::too_many_arguments)]
 pub fn compute(
-    p: &mut Particles,
+    p: View,
     materials: &[Material],
     boundary: &Boundary,
     kernel: &CubicSpline,
-    fluid: &NeighborLists,
-    near_boundary: &NeighborLists,
+    lists: Neighbours,
     ratio: &mut Vec<f32>,
     cache: &mut PairCache,
 ) {
-    let n = p.len();
+    let Neighbours {
+        fluid,
+        boundary: near_boundary,
+    } = lists;
+    let n = p.x.len();
     ratio.resize(n, 0.0);
     cache.fluid_grad.resize(fluid.pairs(), Vec3::ZERO);
     cache
@@ -69,8 +91,13 @@ pub fn compute(
     let near = EXPOSURE_RADIUS * kernel.support();
     let fluid_rows = SharedSlice::new(&mut cache.fluid_grad);
     let boundary_rows = SharedSlice::new(&mut cache.boundary_grad);
-    let (x, mass, material) = (&p.x, &p.mass, &p.material);
-    p.density
+    let View {
+        x,
+        mass,
+        material,
+        density,
+    } = p;
+    density
         .par_iter_mut()
         .zip(ratio.par_iter_mut())
         .zip(

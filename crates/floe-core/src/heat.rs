@@ -76,13 +76,15 @@
 //! ([`crate::timestep`]) rather than sub-stepped, and the scene layer refuses
 //! scenes whose bound would need more than `max_steps_per_frame` steps.
 //!
-//! Reads: positions, masses, densities, phases, neighbour lists and counts.
-//! Writes: enthalpy, temperature, latent fraction, phase.
+//! Reads ([`View`], [`Surroundings`]): positions, masses, densities,
+//! materials, phases, neighbour lists and counts, the boundary. Writes:
+//! enthalpy, temperature, latent fraction, phase, and the step's events
+//! ([`HeatScratch::events`]).
 
 use crate::boundary::Boundary;
 use crate::density::EXPOSURE_RADIUS;
 use crate::enthalpy::PhaseChange;
-use crate::neighbors::NeighborLists;
+use crate::neighbors::Neighbours;
 use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
 use crate::reduce;
@@ -221,25 +223,64 @@ pub struct HeatScratch {
     /// The last step's phase changes as (particle index, change), in index
     /// order: the melt and freeze events the topology stage will consume.
     pub events: Vec<(u32, PhaseChange)>,
+    /// Partial sums of the energy books.
+    partials: Vec<f64>,
+}
+
+/// What the stage reads of the particles, and the thermal state it writes.
+pub struct View<'a> {
+    pub x: &'a [glam::Vec3],
+    pub mass: &'a [f32],
+    pub density: &'a [f32],
+    pub material: &'a [u16],
+    pub enthalpy: &'a mut [f64],
+    pub temperature: &'a mut [f64],
+    pub latent_fraction: &'a mut [f64],
+    pub phase: &'a mut [Phase],
+}
+
+impl<'a> View<'a> {
+    /// The stage's view of `p`.
+    pub fn of(p: &'a mut Particles) -> Self {
+        Self {
+            x: &p.x,
+            mass: &p.mass,
+            density: &p.density,
+            material: &p.material,
+            enthalpy: &mut p.enthalpy,
+            temperature: &mut p.temperature,
+            latent_fraction: &mut p.latent_fraction,
+            phase: &mut p.phase,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+}
+
+/// What the stage reads around the particles: the boundary, the step's
+/// neighbour lists, and each particle's neighbour count (from the density
+/// stage) for its exposed area.
+#[derive(Clone, Copy)]
+pub struct Surroundings<'a> {
+    pub boundary: &'a Boundary,
+    pub lists: Neighbours<'a>,
+    pub neighbour_count: &'a [u32],
 }
 
 /// Conduct heat for `dt` (s), exchange it with the air, and apply the
 /// phase changes. `moved`: positions, densities or neighbour lists changed
 /// since the last call (always true with motion); when false, the
 /// volumes and normalisations of the last call are reused.
-#[allow(clippy::too_many_arguments)]
 pub fn conduct(
-    p: &mut Particles,
+    p: View,
     params: &Params,
-    boundary: &Boundary,
     kernel: &HeatKernel,
-    fluid: &NeighborLists,
-    near_boundary: &NeighborLists,
-    neighbour_count: &[u32],
+    around: Surroundings,
     moved: bool,
     dt: f32,
     scratch: &mut HeatScratch,
-    partials: &mut Vec<f64>,
 ) -> HeatReport {
     let HeatScratch {
         power,
@@ -249,8 +290,17 @@ pub fn conduct(
         norm,
         changed,
         events,
+        partials,
     } = scratch;
-    let conductivity = |i: usize, p: &Particles| {
+    let Surroundings {
+        boundary,
+        lists: Neighbours {
+            fluid,
+            boundary: near_boundary,
+        },
+        neighbour_count,
+    } = around;
+    let conductivity = |i: usize, p: &View| {
         let m = &params.materials[p.material[i] as usize].heat;
         match p.phase[i] {
             Phase::Solid => m.conductivity_solid,
@@ -277,7 +327,7 @@ pub fn conduct(
             .for_each(|(i, v)| *v = p.mass[i] as f64 / p.density[i] as f64);
         norm.resize(p.len(), 0.0);
         let volume = &*volume;
-        let pr = &*p;
+        let pr = &p;
         norm.par_iter_mut()
             .enumerate()
             .with_min_len(256)
@@ -312,7 +362,7 @@ pub fn conduct(
             });
     }
     {
-        let pr = &*p;
+        let pr = &p;
         power
             .par_iter_mut()
             .zip(air.par_iter_mut().zip(wall.par_iter_mut()))
@@ -375,7 +425,7 @@ pub fn conduct(
     };
     let dt = dt as f64;
     let mut report = HeatReport::default();
-    let Particles {
+    let View {
         enthalpy,
         temperature,
         latent_fraction,

@@ -18,14 +18,16 @@
 //! velocities.
 
 use crate::params::Params;
-use crate::particles::Particles;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Move every particle to the end of the step; `sm` is `(x_SM, v_SM)` when
-/// there is a solid. Returns how many particles the guard had to stop.
+/// Move every particle (positions `x`, velocities `v`, blend weights
+/// `beta`) to the end of the step; `sm` is `(x_SM, v_SM)` when there is a
+/// solid. Returns how many particles the guard had to stop.
 pub fn advance_positions(
-    p: &mut Particles,
+    x: &mut [Vec3],
+    v: &mut [Vec3],
+    beta: &[f32],
     params: &Params,
     sm: Option<(&[Vec3], &[Vec3])>,
     dt: f32,
@@ -33,9 +35,8 @@ pub fn advance_positions(
     let r = params.particle_radius;
     let lo = params.container_min - Vec3::splat(r);
     let hi = params.container_max + Vec3::splat(r);
-    let beta = &p.beta;
-    p.x.par_iter_mut()
-        .zip(p.v.par_iter_mut())
+    x.par_iter_mut()
+        .zip(v.par_iter_mut())
         .enumerate()
         .map(|(i, (x, v))| {
             let mut next = *x + *v * dt;

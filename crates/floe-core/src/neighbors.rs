@@ -254,6 +254,14 @@ pub fn morton_order(x: &[Vec3], grid: &Grid, keys: &mut Vec<(u64, u32)>, order: 
     order.extend(keys.iter().map(|&(_, i)| i));
 }
 
+/// The step's two neighbour lists: liquid and solid particles around each
+/// particle, and the boundary particles around it.
+#[derive(Clone, Copy, Debug)]
+pub struct Neighbours<'a> {
+    pub fluid: &'a NeighborLists,
+    pub boundary: &'a NeighborLists,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -40,9 +40,9 @@
 //! goals: the force the liquid puts on a few surface particles (large where
 //! water is squeezed under a sinking cube) moves whole clusters instead of
 //! flinging those particles out, and momentum is still exchanged exactly.
-//! Pinned particles stay put. After every sub-step the solid's contacts are
-//! resolved ([`crate::contact`]), so a resting solid has a static
-//! equilibrium.
+//! Pinned particles stay put. The step resolves the solid's contacts
+//! ([`crate::contact`]) after every sub-step ([`substep`]), so a resting
+//! solid has a static equilibrium.
 //!
 //! Options per material: linear goals (`(β A' + (1 − β) R)`, [MHTG05 §4.3])
 //! and plasticity (a per-cluster plastic shape `S_p`, [MHTG05 §4.4]); see
@@ -55,13 +55,11 @@
 //! 10k ice-cube step slower here, 45 → 60 ms: the conversions cost more
 //! than the lanes save.)
 //!
-//! Reads: positions, start velocities, masses, materials, pins, the solid,
-//! the step's neighbour lists and boundary (contacts). Writes: the stage's
-//! `x_SM`, `v_SM` ([`Scratch`]), the warm-start rotations and plastic states.
+//! Reads: positions and start velocities ([`begin`]), materials, pins, the
+//! solid. Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]), the solid's
+//! warm-start rotations and plastic states.
 
-use crate::boundary::Boundary;
-use crate::contact;
-use crate::neighbors::{NeighborLists, SharedSlice};
+use crate::neighbors::SharedSlice;
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
@@ -93,97 +91,99 @@ pub struct Scratch {
     push: Vec<Vec3>,
 }
 
-/// What the contact stage needs, to resolve contacts in every sub-step.
-pub struct Contacts<'a> {
-    pub boundary: &'a Boundary,
-    pub neighbours: &'a NeighborLists,
-    pub scratch: &'a mut contact::Scratch,
+/// How a step of length `dt` is split: `count` sub-steps of `delta` (s),
+/// each with the stiffness scaled by `scale = (δ/τ)²`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubSteps {
+    pub count: u32,
+    pub delta: f32,
+    scale: f32,
 }
 
-/// Shape matching over a step of length `dt` from positions `p.x` and
-/// velocities `v0`; `liquid` is the acceleration (m/s²) the liquid gives
-/// each particle in coupled mode (None in blend mode). Contacts are resolved after every sub-step, so a resting solid
-/// has a static equilibrium. Leaves `x_SM`, `v_SM` in `s`.
-#[allow(clippy::too_many_arguments)]
-pub fn solve(
-    p: &Particles,
-    solid: &mut Solid,
-    params: &Params,
-    v0: &[Vec3],
-    liquid: Option<&[Vec3]>,
-    contacts: Contacts,
-    s: &mut Scratch,
-    dt: f32,
-) {
+impl SubSteps {
+    /// The sub-steps of a step of `dt` (s): `⌈Δt/τ⌉` of equal length.
+    pub fn of(params: &Params, dt: f32) -> Self {
+        let tau = params.solid_substep;
+        let k = (dt / tau).ceil().max(1.0);
+        let delta = dt / k;
+        Self {
+            count: k as u32,
+            delta,
+            scale: (delta / tau).powi(2),
+        }
+    }
+}
+
+/// Start shape matching of a step from positions `x` and velocities `v0`
+/// (`x_SM`, `v_SM` begin there); `coupled`: the liquid pushes the solid.
+pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, coupled: bool, s: &mut Scratch) {
     s.x.clear();
-    s.x.extend_from_slice(&p.x);
+    s.x.extend_from_slice(x);
     s.v.clear();
     s.v.extend_from_slice(v0);
-    if solid.cluster_count() == 0 {
-        return;
-    }
-    let tau = params.solid_substep;
-    let k = (dt / tau).ceil().max(1.0);
-    let delta = dt / k;
-    let scale = (delta / tau).powi(2);
     let members = solid.members.len();
     s.gap.resize(members, Vec3::ZERO);
     s.rigid.resize(members, Vec3::ZERO);
-    s.push
-        .resize(if liquid.is_some() { members } else { 0 }, Vec3::ZERO);
-    for _ in 0..k as u32 {
-        let out = Matched {
-            gap: SharedSlice::new(&mut s.gap),
-            rigid: SharedSlice::new(&mut s.rigid),
-            push: SharedSlice::new(&mut s.push),
-        };
-        match_clusters(solid, params, &s.x, &s.v, liquid, delta, out);
-        let (gaps, rigids, pushes) = (&s.gap, &s.rigid, &s.push);
-        let solid = &*solid;
-        s.x.par_iter_mut()
-            .zip(s.v.par_iter_mut())
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, (x, v))| {
-                let owners = solid.owners(i);
-                if owners.is_empty() {
-                    return;
-                }
-                if p.pinned[i] {
-                    *v = Vec3::ZERO;
-                    return;
-                }
-                // The gap g − x to the goal and the rigid velocity u, averaged.
-                let (mut gap, mut u, mut push) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
-                for &e in owners {
-                    gap += gaps[e as usize];
-                    u += rigids[e as usize];
-                }
-                if !pushes.is_empty() {
-                    for &e in owners {
-                        push += pushes[e as usize];
-                    }
-                }
-                let inv = 1.0 / owners.len() as f32;
-                let (gap, u, push) = (gap * inv, u * inv, push * inv);
-                let m = &params.materials[p.material[i] as usize].solid;
-                let alpha = m.stiffness * scale;
-                let damp = 1.0 - (-m.damping * delta).exp();
-                let a = params.gravity + push;
-                *v += gap * (alpha / delta) + a * delta + (u - *v) * damp;
-                *x += *v * delta;
-            });
-        contact::resolve(
-            p,
-            params,
-            contacts.boundary,
-            solid,
-            contacts.neighbours,
-            &mut s.x,
-            &mut s.v,
-            contacts.scratch,
-        );
+    s.push.resize(if coupled { members } else { 0 }, Vec3::ZERO);
+}
+
+/// One sub-step of shape matching on `x_SM`, `v_SM` in `s`; `liquid` is
+/// the acceleration (m/s²) the liquid gives each particle in coupled mode
+/// (None in blend mode; [`begin`] sized for it). Reads the pins and
+/// materials of `p`.
+pub fn substep(
+    p: &Particles,
+    solid: &mut Solid,
+    params: &Params,
+    liquid: Option<&[Vec3]>,
+    sub: SubSteps,
+    s: &mut Scratch,
+) {
+    if solid.cluster_count() == 0 {
+        return;
     }
+    let SubSteps { delta, scale, .. } = sub;
+    let out = Matched {
+        gap: SharedSlice::new(&mut s.gap),
+        rigid: SharedSlice::new(&mut s.rigid),
+        push: SharedSlice::new(&mut s.push),
+    };
+    match_clusters(solid, params, &s.x, &s.v, liquid, delta, out);
+    let (gaps, rigids, pushes) = (&s.gap, &s.rigid, &s.push);
+    let solid = &*solid;
+    s.x.par_iter_mut()
+        .zip(s.v.par_iter_mut())
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, (x, v))| {
+            let owners = solid.owners(i);
+            if owners.is_empty() {
+                return;
+            }
+            if p.pinned[i] {
+                *v = Vec3::ZERO;
+                return;
+            }
+            // The gap g − x to the goal and the rigid velocity u, averaged.
+            let (mut gap, mut u, mut push) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+            for &e in owners {
+                gap += gaps[e as usize];
+                u += rigids[e as usize];
+            }
+            if !pushes.is_empty() {
+                for &e in owners {
+                    push += pushes[e as usize];
+                }
+            }
+            let inv = 1.0 / owners.len() as f32;
+            let (gap, u, push) = (gap * inv, u * inv, push * inv);
+            let m = &params.materials[p.material[i] as usize].solid;
+            let alpha = m.stiffness * scale;
+            let damp = 1.0 - (-m.damping * delta).exp();
+            let a = params.gravity + push;
+            *v += gap * (alpha / delta) + a * delta + (u - *v) * damp;
+            *x += *v * delta;
+        });
 }
 
 /// Best rigid fit of every cluster to positions `x` and velocities `v`.

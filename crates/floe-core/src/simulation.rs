@@ -3,6 +3,7 @@
 
 use crate::boundary::Boundary;
 use crate::controls::{ControlError, Controls};
+use crate::heat::HeatKernel;
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
@@ -22,7 +23,14 @@ pub struct Simulation {
     pub boundary: Boundary,
     pub params: Params,
     kernel: CubicSpline,
+    /// The conduction kernel.
+    heat_kernel: HeatKernel,
     ws: Workspace,
+    /// Force (N) of the liquid on each boundary body in the last step.
+    body_force: Vec<Vec3>,
+    /// Thermal-only mode: `ws` holds the neighbour lists and densities of
+    /// the positions, which do not change.
+    lists_current: bool,
     time: f64,
     steps: u64,
     /// Impulse (N·s) of the liquid on each body over the last `advance`.
@@ -203,7 +211,7 @@ impl Simulation {
     /// Change what may change during a run, from the next step on; refused
     /// (and nothing changed) when [`Controls::check`] refuses it.
     pub fn set_controls(&mut self, controls: Controls) -> Result<(), ControlError> {
-        controls.check(&self.params, &self.boundary.bodies, &self.ws.heat_kernel)?;
+        controls.check(&self.params, &self.boundary.bodies, &self.heat_kernel)?;
         controls.apply_to(&mut self.params);
         Ok(())
     }
@@ -250,7 +258,7 @@ impl Simulation {
         }
         state
             .controls
-            .check(&self.params, &self.boundary.bodies, &self.ws.heat_kernel)
+            .check(&self.params, &self.boundary.bodies, &self.heat_kernel)
             .map_err(|e| format!("its controls do not fit the scene: {e}"))?;
         state.controls.apply_to(&mut self.params);
         self.particles = state.particles.into_owned();
@@ -260,7 +268,7 @@ impl Simulation {
         self.air_energy_j = state.air_energy_j;
         self.wall_energy_j = state.wall_energy_j;
         self.last_step = state.last_step;
-        self.ws.positions_fixed = false;
+        self.lists_current = false;
         self.impulse.fill(Vec3::ZERO);
         Ok(())
     }
@@ -274,13 +282,8 @@ impl Simulation {
         grid_max: Vec3,
     ) -> Self {
         let kernel = CubicSpline::new(params.support());
-        let ws = Workspace::new(
-            grid_min,
-            grid_max,
-            params.support(),
-            params.spacing(),
-            boundary.bodies.len(),
-        );
+        let ws = Workspace::new(grid_min, grid_max, params.support());
+        let heat_kernel = HeatKernel::new(params.support(), params.spacing());
         let bodies = boundary.bodies.len();
         let mut sim = Self {
             particles,
@@ -288,7 +291,10 @@ impl Simulation {
             boundary,
             params,
             kernel,
+            heat_kernel,
             ws,
+            lists_current: false,
+            body_force: vec![Vec3::ZERO; bodies],
             time: 0.0,
             steps: 0,
             impulse: vec![Vec3::ZERO; bodies],
@@ -376,16 +382,29 @@ impl Simulation {
 
     /// [`step::step`] on this simulation's state.
     fn step_once(&mut self, dt: f32, checked: bool) -> StepReport {
-        step::step(
+        // In thermal-only mode nothing moves: the lists and densities the
+        // first step found stay valid.
+        let mode = step::Mode {
+            find_neighbours: self.params.motion || !self.lists_current,
+            checked,
+        };
+        let fixed = step::Fixed {
+            boundary: &self.boundary,
+            params: &self.params,
+            kernel: &self.kernel,
+            heat_kernel: &self.heat_kernel,
+        };
+        let r = step::step(
             &mut self.particles,
             &mut self.solid,
-            &self.boundary,
-            &self.params,
-            &self.kernel,
+            fixed,
             &mut self.ws,
+            &mut self.body_force,
             dt,
-            checked,
-        )
+            mode,
+        );
+        self.lists_current = !self.params.motion;
+        r
     }
 
     /// Advance by `duration` (s) in equal sub-steps no longer than the stable
@@ -419,7 +438,7 @@ impl Simulation {
                 break Ok(());
             }
             let (stable, limit) =
-                timestep::stable_dt(&self.particles, &self.params, &self.ws.heat_kernel);
+                timestep::stable_dt(&self.particles, &self.params, &self.heat_kernel);
             if stable < dt_min && (stable as f64) < remaining {
                 break Err(UnstableReason::TimeStep {
                     needed: stable,
@@ -462,7 +481,7 @@ impl Simulation {
             }
             cap *= 1.5;
             last = Some((dt, r.solver.start_density_error));
-            for (acc, f) in self.impulse.iter_mut().zip(&self.ws.body_force) {
+            for (acc, f) in self.impulse.iter_mut().zip(&self.body_force) {
                 *acc += *f * dt;
             }
             if n == 1.0 {
@@ -584,12 +603,14 @@ impl Simulation {
     pub fn refresh_density(&mut self) {
         step::find_neighbors(&self.particles, &self.boundary, &self.kernel, &mut self.ws);
         density::compute(
-            &mut self.particles,
+            density::View::of(&mut self.particles),
             &self.params.materials,
             &self.boundary,
             &self.kernel,
-            &self.ws.fluid,
-            &self.ws.near_boundary,
+            crate::neighbors::Neighbours {
+                fluid: &self.ws.fluid,
+                boundary: &self.ws.near_boundary,
+            },
             &mut self.ws.ratio,
             &mut self.ws.cache,
         );
@@ -615,13 +636,13 @@ impl Simulation {
 
     /// The kernel of the heat stage (exposed-area calibration included).
     pub fn heat_kernel(&self) -> &crate::heat::HeatKernel {
-        &self.ws.heat_kernel
+        &self.heat_kernel
     }
 
     /// Force (N) the liquid exerted on each boundary body in the last step,
     /// indexed like `boundary.bodies`.
     pub fn body_forces(&self) -> &[Vec3] {
-        &self.ws.body_force
+        &self.body_force
     }
 
     /// Mean force (N) of the liquid on each body over the last

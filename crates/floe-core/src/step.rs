@@ -4,7 +4,7 @@ use crate::boundary::Boundary;
 use crate::density::PairCache;
 use crate::heat::{self, HeatKernel, HeatReport, HeatScratch};
 use crate::kernel::CubicSpline;
-use crate::neighbors::{self, Grid, NeighborLists};
+use crate::neighbors::{self, Grid, NeighborLists, Neighbours};
 use crate::params::{Coupling, Params};
 use crate::particles::{Particles, PermuteScratch};
 use crate::solid::Solid;
@@ -23,14 +23,8 @@ pub struct Workspace {
     /// `ρ/ρ₀` of every particle.
     pub ratio: Vec<f32>,
     pub sph: sph::Scratch,
-    /// The conduction kernel (constant for the run).
-    pub heat_kernel: HeatKernel,
     /// Scratch of the heat stage.
     pub heat: HeatScratch,
-    /// Thermal-only mode: neighbours and densities are up to date and stay so.
-    pub positions_fixed: bool,
-    /// Force (N) of the liquid on each boundary body in the last step.
-    pub body_force: Vec<Vec3>,
     /// Per particle: a moving boundary sample of the pressure solve.
     pub rigid: Vec<bool>,
     /// Velocities at the start of the step (shape matching starts there).
@@ -51,7 +45,7 @@ pub struct Workspace {
 
 impl Workspace {
     /// A workspace for a scene whose neighbour grid spans `[min, max]`.
-    pub fn new(grid_min: Vec3, grid_max: Vec3, support: f32, spacing: f32, bodies: usize) -> Self {
+    pub fn new(grid_min: Vec3, grid_max: Vec3, support: f32) -> Self {
         Self {
             grid: Grid::new(grid_min, grid_max, support),
             fluid: NeighborLists::default(),
@@ -59,10 +53,7 @@ impl Workspace {
             near_boundary: NeighborLists::default(),
             ratio: Vec::new(),
             sph: sph::Scratch::default(),
-            heat_kernel: HeatKernel::new(support, spacing),
             heat: HeatScratch::default(),
-            positions_fixed: false,
-            body_force: vec![Vec3::ZERO; bodies],
             rigid: Vec::new(),
             v_start: Vec::new(),
             liquid_force: Vec::new(),
@@ -176,21 +167,50 @@ pub struct StepReport {
     pub non_finite_stage: Option<Stage>,
 }
 
-/// One time step of length `dt` (s). ARCHITECTURE.md, "The step". With
-/// `checked`, every stage's results are checked for non-finite values and
-/// the step stops at the first stage that made one
-/// (`StepReport::non_finite_stage`): a diagnosis, not the normal path.
-#[allow(clippy::too_many_arguments)]
+/// What a step reads and never changes: the boundary, the parameters and
+/// the kernels.
+#[derive(Clone, Copy)]
+pub struct Fixed<'a> {
+    pub boundary: &'a Boundary,
+    pub params: &'a Params,
+    pub kernel: &'a CubicSpline,
+    pub heat_kernel: &'a HeatKernel,
+}
+
+/// How a step runs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Mode {
+    /// Run stages 1–2 (false only in thermal-only mode once the workspace
+    /// holds the lists and densities of the positions, which never change).
+    pub find_neighbours: bool,
+    /// Check every stage's results for non-finite values and stop at the
+    /// first stage that made one (`StepReport::non_finite_stage`): a
+    /// diagnosis, not the normal path.
+    pub checked: bool,
+}
+
+/// One time step of length `dt` (s). ARCHITECTURE.md, "The step". Writes
+/// the particles, the solid, and the force (N) of the liquid on each
+/// boundary body into `body_force`; `ws` is scratch.
 pub fn step(
     p: &mut Particles,
     solid: &mut Solid,
-    boundary: &Boundary,
-    params: &Params,
-    kernel: &CubicSpline,
+    fixed: Fixed,
     ws: &mut Workspace,
+    body_force: &mut [Vec3],
     dt: f32,
-    checked: bool,
+    mode: Mode,
 ) -> StepReport {
+    let Fixed {
+        boundary,
+        params,
+        kernel,
+        heat_kernel,
+    } = fixed;
+    let Mode {
+        find_neighbours,
+        checked,
+    } = mode;
     let failed = |stage: Stage| StepReport {
         dt,
         non_finite: true,
@@ -213,37 +233,40 @@ pub fn step(
         .without_stage();
     }
     // 1. Neighbour search, and 2. density, boundary contributions included.
-    // In thermal-only mode nothing moves: what the first step found stays
-    // valid.
-    let moved = params.motion || !ws.positions_fixed;
+    let moved = find_neighbours;
     if moved {
         find_neighbors(p, boundary, kernel, ws);
         density::compute(
-            p,
+            density::View::of(p),
             &params.materials,
             boundary,
             kernel,
-            &ws.fluid,
-            &ws.near_boundary,
+            Neighbours {
+                fluid: &ws.fluid,
+                boundary: &ws.near_boundary,
+            },
             &mut ws.ratio,
             &mut ws.cache,
         );
-        ws.positions_fixed = !params.motion;
     }
     check!(Stage::Density, p.density.iter().all(|d| d.is_finite()));
     // 3. Heat: conduction, air, thermal state, phase changes.
-    let heat = heat::conduct(
-        p,
-        params,
+    let around = heat::Surroundings {
         boundary,
-        &ws.heat_kernel,
-        &ws.fluid,
-        &ws.near_boundary,
-        &ws.cache.neighbour_count,
+        lists: Neighbours {
+            fluid: &ws.fluid,
+            boundary: &ws.near_boundary,
+        },
+        neighbour_count: &ws.cache.neighbour_count,
+    };
+    let heat = heat::conduct(
+        heat::View::of(p),
+        params,
+        heat_kernel,
+        around,
         moved,
         dt,
         &mut ws.heat,
-        &mut ws.sph.partials,
     );
     check!(Stage::Heat, all_finite(p));
     // 4. Topology: melted particles leave the solid, frozen ones join it,
@@ -285,8 +308,9 @@ pub fn step(
         ws.rigid.extend_from_slice(&p.pinned);
     }
     let coupled = has_solid && params.coupling == Coupling::Coupled;
+    let mut view = sph::View::of(p);
     if coupled {
-        ws.pieces.build(p, params, solid, &ws.rigid);
+        ws.pieces.build(&view, params, solid, &ws.rigid);
     }
     let pairs = Pairs {
         fluid: &ws.fluid,
@@ -300,8 +324,8 @@ pub fn step(
         rigid: &ws.rigid,
         pieces: (coupled && !ws.pieces.is_empty()).then_some(&ws.pieces),
     };
-    let solver = sph::advance(p, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
-    check!(Stage::Sph, all_finite(p));
+    let solver = sph::advance(&mut view, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
+    check!(Stage::Sph, view.v.iter().all(|v| v.is_finite()));
     if !solver.converged {
         return StepReport {
             dt,
@@ -313,7 +337,7 @@ pub fn step(
             ..Default::default()
         };
     }
-    sph::boundary_forces(p, params, pairs, &mut ws.body_force);
+    sph::boundary_forces(&view, params, pairs, body_force);
     // 6. Shape matching from the same start state gives v_SM and x_SM; in
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
@@ -321,7 +345,7 @@ pub fn step(
     if has_solid {
         let liquid = if params.coupling == Coupling::Coupled {
             sph::solid_forces(
-                p,
+                &view,
                 params,
                 pairs,
                 &ws.sph.xsph_reaction,
@@ -331,13 +355,27 @@ pub fn step(
         } else {
             None
         };
-        let contact = shape_matching::Contacts {
-            boundary,
-            neighbours: &ws.fluid,
-            scratch: &mut ws.contact,
-        };
+        // In sub-steps of at most `solid_substep`, each followed by the
+        // solid's contacts, so that a resting solid has a static equilibrium.
         let start = std::time::Instant::now();
-        shape_matching::solve(p, solid, params, &ws.v_start, liquid, contact, sm, dt);
+        let sub = shape_matching::SubSteps::of(params, dt);
+        shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
+        for _ in 0..sub.count {
+            shape_matching::substep(p, solid, params, liquid, sub, sm);
+            let around = contact::Around {
+                boundary,
+                solid,
+                neighbours: &ws.fluid,
+            };
+            contact::resolve(
+                contact::Input::of(p),
+                params,
+                around,
+                &mut sm.x,
+                &mut sm.v,
+                &mut ws.contact,
+            );
+        }
         shape_matching_s = start.elapsed().as_secs_f64();
         check!(
             Stage::ShapeMatching,
@@ -346,23 +384,23 @@ pub fn step(
     }
     // 7. Blend the two motions and integrate, guard the container; then the
     // solid's contacts.
-    let clamped =
-        integrate::advance_positions(p, params, has_solid.then_some((&sm.x[..], &sm.v[..])), dt);
+    let clamped = integrate::advance_positions(
+        &mut p.x,
+        &mut p.v,
+        &p.beta,
+        params,
+        has_solid.then_some((&sm.x[..], &sm.v[..])),
+        dt,
+    );
     check!(Stage::Integrate, all_finite(p));
     let contacts = if has_solid {
-        let (mut x, mut v) = (std::mem::take(&mut p.x), std::mem::take(&mut p.v));
-        let n = contact::resolve(
-            p,
-            params,
+        let (input, x, v) = contact::Input::split(p);
+        let around = contact::Around {
             boundary,
             solid,
-            &ws.fluid,
-            &mut x,
-            &mut v,
-            &mut ws.contact,
-        );
-        (p.x, p.v) = (x, v);
-        n
+            neighbours: &ws.fluid,
+        };
+        contact::resolve(input, params, around, x, v, &mut ws.contact)
     } else {
         0
     };

@@ -29,7 +29,7 @@
 
 use super::{Pairs, Scratch};
 use crate::params::{DfsphParams, Params};
-use crate::particles::Particles;
+use super::View;
 use crate::reduce;
 use rayon::prelude::*;
 
@@ -64,7 +64,7 @@ fn at_free_surface(pairs: &Pairs, i: usize) -> bool {
 }
 
 /// The DFSPH factor `α_i` of every particle ([BK17] eq. (8)).
-pub fn compute_factors(p: &Particles, pairs: Pairs, factor: &mut Vec<f32>) {
+pub fn compute_factors(p: &View, pairs: Pairs, factor: &mut Vec<f32>) {
     factor.resize(p.len(), 0.0);
     factor.par_iter_mut().enumerate().for_each(|(i, f)| {
         if pairs.rigid[i] {
@@ -92,7 +92,7 @@ pub fn compute_factors(p: &Particles, pairs: Pairs, factor: &mut Vec<f32>) {
 
 /// `Dρ̂_i/Dt = Σ_j V_j (v_i − v_j)·∇W_ij + v_i · Σ_b V_b ∇W_ib` (1/s).
 #[inline]
-fn density_rate(p: &Particles, pairs: &Pairs, i: usize) -> f32 {
+fn density_rate(p: &View, pairs: &Pairs, i: usize) -> f32 {
     let vi = p.v[i];
     let r = pairs.fluid.range(i);
     let mut d = vi.dot(pairs.boundary_grad_sum[i]);
@@ -106,7 +106,7 @@ fn density_rate(p: &Particles, pairs: &Pairs, i: usize) -> f32 {
 }
 
 /// `v_i −= Δt (Σ_j V_j (κ_i + κ_j) ∇W_ij + κ_i Σ_b V_b ∇W_ib)`.
-fn apply_stiffness(p: &mut Particles, pairs: &Pairs, kappa: &[f32], dt: f32) {
+fn apply_stiffness(p: &mut View, pairs: &Pairs, kappa: &[f32], dt: f32) {
     p.v.par_iter_mut()
         .enumerate()
         .with_min_len(256)
@@ -137,7 +137,7 @@ fn active(pairs: &Pairs) -> usize {
 /// `Particles::held_compression`);
 /// NaN as soon as one density is NaN (so that the frame loop notices).
 pub fn mean_compression(
-    p: &Particles,
+    p: &View,
     pairs: Pairs,
     ratio: &[f32],
     partials: &mut Vec<f64>,
@@ -162,7 +162,7 @@ enum Solve {
 
 /// The shared Jacobi loop of both solves; returns (iterations, final mean error).
 fn jacobi(
-    p: &mut Particles,
+    p: &mut View,
     d: &DfsphParams,
     pairs: Pairs,
     ratio: &[f32],
@@ -176,11 +176,11 @@ fn jacobi(
         Solve::Density => (d.density_tolerance, d.min_iterations),
     };
     // Warm start with the stiffness the last step converged to.
-    let mut warm = std::mem::take(match solve {
+    let warm = std::mem::take(match solve {
         Solve::Divergence => &mut p.kappa_divergence,
         Solve::Density => &mut p.kappa_density,
     });
-    warm.resize(n, 0.0);
+    debug_assert_eq!(warm.len(), n);
     if solve == Solve::Divergence {
         // Surface particles sit out the divergence solve; they must not keep
         // a stiffness from when they were inside, or it would push them on
@@ -218,9 +218,9 @@ fn jacobi(
                 *k * WARM_START_FACTOR
             };
         });
-    apply_stiffness(p, &pairs, &warm, dt);
+    apply_stiffness(p, &pairs, warm, dt);
     if let Some(pieces) = pairs.pieces {
-        pieces.respond(p, &pairs, &warm, dt, &mut s.piece_force);
+        pieces.respond(p, &pairs, warm, dt, &mut s.piece_force);
     }
     let mut iterations = 0;
     let mean_error = loop {
@@ -261,7 +261,7 @@ fn jacobi(
 /// ratio's excess over one (density solve) or its change over `dt`
 /// (divergence solve; zero at the free surface).
 fn predicted_error(
-    p: &Particles,
+    p: &View,
     pairs: &Pairs,
     ratio: &[f32],
     dt: f32,
@@ -294,7 +294,7 @@ fn predicted_error(
 /// Make the velocity field divergence-free ([BK17] Algorithm 3); returns the
 /// number of iterations.
 pub fn correct_divergence(
-    p: &mut Particles,
+    p: &mut View,
     d: &DfsphParams,
     pairs: Pairs,
     ratio: &[f32],
@@ -307,7 +307,7 @@ pub fn correct_divergence(
 /// Correct the predicted density error ([BK17] Algorithm 4); returns the
 /// iterations and the mean predicted compression left. Writes `pressure`.
 pub fn correct_density(
-    p: &mut Particles,
+    p: &mut View,
     params: &Params,
     d: &DfsphParams,
     pairs: Pairs,
@@ -316,7 +316,7 @@ pub fn correct_density(
     dt: f32,
 ) -> (u32, f32) {
     let result = jacobi(p, d, pairs, ratio, s, dt, Solve::Density);
-    let Particles {
+    let View {
         pressure,
         kappa_density,
         kappa_divergence,

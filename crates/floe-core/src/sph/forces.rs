@@ -29,7 +29,7 @@
 use super::{rest_density, Pairs, Scratch};
 use crate::kernel::CubicSpline;
 use crate::params::{Coupling, Params};
-use crate::particles::Particles;
+use super::View;
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -38,7 +38,7 @@ use rayon::prelude::*;
 /// each moving boundary sample that is not pinned, in coupled mode (zero
 /// otherwise).
 pub fn apply(
-    p: &mut Particles,
+    p: &mut View,
     params: &Params,
     kernel: &CubicSpline,
     pairs: Pairs,
@@ -62,7 +62,7 @@ pub fn apply(
 /// Drag towards the (static) walls' velocity, implicit in time:
 /// `v_i ← v_i / (1 + Δt k s_i)` with `s_i = Σ_b V_b W_ib`, which is 0 away
 /// from walls and about 0.15 for a particle resting on one.
-fn wall_friction(p: &mut Particles, k: f32, pairs: Pairs, dt: f32) {
+fn wall_friction(p: &mut View, k: f32, pairs: Pairs, dt: f32) {
     p.v.par_iter_mut()
         .zip(pairs.boundary_weight.par_iter())
         .zip(pairs.rigid.par_iter())
@@ -79,7 +79,7 @@ fn wall_friction(p: &mut Particles, k: f32, pairs: Pairs, dt: f32) {
 /// `out_j = ε Σ_i (m_i/ρ_j)(v_i − v_j) W_ij / Δt` (gathered over its own
 /// row: deterministic).
 fn xsph(
-    p: &mut Particles,
+    p: &mut View,
     eps: f32,
     kernel: &CubicSpline,
     pairs: Pairs,
@@ -134,7 +134,7 @@ fn xsph(
 }
 
 fn viscosity_and_gravity(
-    p: &mut Particles,
+    p: &mut View,
     params: &Params,
     pairs: Pairs,
     accel: &mut Vec<Vec3>,

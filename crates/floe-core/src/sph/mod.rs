@@ -16,6 +16,49 @@ use crate::params::{Params, PressureSolver};
 use crate::particles::Particles;
 use glam::Vec3;
 
+/// What the stage reads of the particles, and the fields it writes:
+/// velocities, pressures and the DFSPH warm starts.
+pub struct View<'a> {
+    pub x: &'a [Vec3],
+    pub mass: &'a [f32],
+    pub material: &'a [u16],
+    pub density: &'a [f32],
+    pub held_compression: &'a [f32],
+    pub pinned: &'a [bool],
+    pub v: &'a mut [Vec3],
+    pub pressure: &'a mut [f32],
+    pub kappa_density: &'a mut [f32],
+    pub kappa_divergence: &'a mut [f32],
+}
+
+impl<'a> View<'a> {
+    /// The stage's view of `p`.
+    pub fn of(p: &'a mut Particles) -> Self {
+        Self {
+            x: &p.x,
+            mass: &p.mass,
+            material: &p.material,
+            density: &p.density,
+            held_compression: &p.held_compression,
+            pinned: &p.pinned,
+            v: &mut p.v,
+            pressure: &mut p.pressure,
+            kappa_density: &mut p.kappa_density,
+            kappa_divergence: &mut p.kappa_divergence,
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
+
 /// The neighbour data of one step, with the kernel values of
 /// [`crate::density::PairCache`].
 #[derive(Clone, Copy)]
@@ -82,7 +125,7 @@ pub struct SolverReport {
 
 /// Velocity update of one SPH step of length `dt` (s). `ratio` holds `ρ/ρ₀`.
 pub fn advance(
-    p: &mut Particles,
+    p: &mut View,
     params: &Params,
     kernel: &CubicSpline,
     pairs: Pairs,
@@ -136,7 +179,7 @@ pub fn advance(
 
 /// Rest density of particle `i`'s material.
 #[inline]
-pub(crate) fn rest_density(p: &Particles, params: &Params, i: usize) -> f32 {
+pub(crate) fn rest_density(p: &View, params: &Params, i: usize) -> f32 {
     params.materials[p.material[i] as usize].fluid.density
 }
 
@@ -149,7 +192,7 @@ pub(crate) fn rest_density(p: &Particles, params: &Params, i: usize) -> f32 {
 /// row, so it is deterministic. Zero for every other particle. Plus the
 /// reaction of XSPH's pull (`xsph`, from [`forces::apply`]).
 pub fn solid_forces(
-    p: &Particles,
+    p: &View,
     params: &Params,
     pairs: Pairs,
     xsph: &[Vec3],
@@ -199,7 +242,7 @@ pub(crate) fn liquid_push(
 /// `k_i` of particle `i`: the factor of its pressure acceleration's
 /// boundary term (`a_i = −k_i Σ_b V_b ∇W_ib`).
 #[inline]
-fn stiffness(p: &Particles, params: &Params, i: usize) -> f32 {
+fn stiffness(p: &View, params: &Params, i: usize) -> f32 {
     match params.solver {
         PressureSolver::Dfsph(_) => p.kappa_density[i] + p.kappa_divergence[i],
         PressureSolver::Wcsph(_) => {
@@ -214,7 +257,7 @@ fn stiffness(p: &Particles, params: &Params, i: usize) -> f32 {
 /// the boundary term of each solver's pressure acceleration, with the
 /// stiffness `k_i` = `κ_i` summed over both DFSPH solves, or
 /// `BOUNDARY_MIRROR ρ₀ p_i/ρ_i²` for WCSPH.
-pub fn boundary_forces(p: &Particles, params: &Params, pairs: Pairs, out: &mut [Vec3]) {
+pub fn boundary_forces(p: &View, params: &Params, pairs: Pairs, out: &mut [Vec3]) {
     out.fill(Vec3::ZERO);
     for i in 0..p.len() {
         let k = stiffness(p, params, i);

@@ -19,7 +19,7 @@
 
 use super::Pairs;
 use crate::params::Params;
-use crate::particles::Particles;
+use super::View;
 use crate::solid::{root, Solid};
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
@@ -51,7 +51,7 @@ impl Pieces {
     /// Find the pieces among the moving boundary samples `rigid` that are
     /// joined through `solid`'s tets; a piece with a pinned particle is
     /// held and left out.
-    pub fn build(&mut self, p: &Particles, params: &Params, solid: &Solid, rigid: &[bool]) {
+    pub fn build(&mut self, p: &View, params: &Params, solid: &Solid, rigid: &[bool]) {
         let n = p.len();
         solid.union(n, |i| rigid[i], &mut self.parent);
         // Number the pieces in the order of their first particle (the same
@@ -147,7 +147,7 @@ impl Pieces {
     }
 
     /// Add `Δt g` to the pieces' particles, as shape matching will.
-    pub fn fall(&self, p: &mut Particles, g: Vec3, dt: f32) {
+    pub fn fall(&self, p: &mut View, g: Vec3, dt: f32) {
         for &i in &self.members {
             p.v[i as usize] += g * dt;
         }
@@ -158,7 +158,7 @@ impl Pieces {
     /// `force` is scratch.
     pub fn respond(
         &self,
-        p: &mut Particles,
+        p: &mut View,
         pairs: &Pairs,
         kappa: &[f32],
         dt: f32,

@@ -16,7 +16,7 @@
 
 use super::{rest_density, Pairs};
 use crate::params::{Params, WcsphParams};
-use crate::particles::Particles;
+use super::View;
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -29,7 +29,7 @@ pub const BOUNDARY_MIRROR: f32 = 1.0;
 
 /// Tait pressures, then `v += Δt a_pressure`. `accel` is scratch.
 pub fn apply_pressure(
-    p: &mut Particles,
+    p: &mut View,
     params: &Params,
     w: &WcsphParams,
     pairs: Pairs,
@@ -39,7 +39,7 @@ pub fn apply_pressure(
 ) {
     let c2 = w.speed_of_sound * w.speed_of_sound;
     {
-        let Particles {
+        let View {
             pressure,
             material,
             held_compression,
