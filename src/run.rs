@@ -467,6 +467,7 @@ fn frame_loop(
     let start = Instant::now();
     let mut last = Instant::now();
     let mut report = floe_core::FrameReport::default();
+    let mut warned_clamped = false;
     for frame in first..=frames {
         if frame > 0 {
             report = sim.advance(1.0 / rate).map_err(|e| {
@@ -520,6 +521,16 @@ fn frame_loop(
             contacts: report.contacts,
             retried_steps: report.retried,
         };
+        if report.clamped > 0 && !warned_clamped && !quiet {
+            // The first frame whose particles reached the container guard:
+            // a warning, since a few may (a splash at a coarse resolution);
+            // more than 1% in one step stops the run (`UnstableReason::Escaping`).
+            warned_clamped = true;
+            progress.warn(&format!(
+                "frame {frame}: the container guard stopped {} particle moves (the flow outran the time step there); if it recurs, lower cfl or dt_max",
+                report.clamped
+            ));
+        }
         sim.solid.piece_labels(sim.particles.len(), &mut piece);
         let f = sink::Frame {
             index: frame,
@@ -603,6 +614,14 @@ impl Progress {
             bar.set_message(format!("t = {time:.3} s  {ms_step:.1} ms/step"));
         } else if self.plain {
             eprintln!("frame {frame}/{}  t = {time:.3} s  steps {steps}  {ms_step:.1} ms/step  ETA {eta:.0} s", self.frames);
+        }
+    }
+
+    /// A warning line above the bar (or on its own without one).
+    fn warn(&self, text: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(format!("warning: {text}")),
+            None => eprintln!("warning: {text}"),
         }
     }
 

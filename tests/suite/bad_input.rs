@@ -524,6 +524,45 @@ box = { min = [0.1, 0.0, 0.0], max = [0.2, 0.06, 0.1] }
 }
 
 #[test]
+fn a_run_whose_particles_outrun_the_boundary_stops_with_what_to_try() {
+    // WCSPH with a speed of sound of 2 m/s cannot stop a block thrown at
+    // the floor at 20 m/s: its particles pass the boundary layer and only
+    // the container guard holds them. At 5 m/s the boundary holds.
+    let scene = r#"
+[simulation]
+particle_radius = 0.02
+solver = "wcsph"
+speed_of_sound = 2.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.4, 0.4]
+[[liquid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.4, 0.2, 0.4] }
+"#;
+    for (speed, escapes) in [(5.0, false), (20.0, true)] {
+        let mut sim = super::simulation(scene);
+        for v in &mut sim.particles.v {
+            *v = floe_core::Vec3::new(0.3 * speed, -speed, 0.0);
+        }
+        match sim.advance(1.0 / 30.0) {
+            Ok(r) => {
+                assert!(!escapes, "a block at {speed} m/s ran on");
+                assert_eq!(r.clamped, 0);
+            }
+            Err(e) => {
+                assert!(escapes, "a block at {speed} m/s stopped: {e}");
+                let floe_core::UnstableReason::Escaping { clamped, particles } = e.reason else {
+                    panic!("another reason: {e}");
+                };
+                assert!(clamped as f64 > floe_core::ESCAPING * particles as f64);
+                let msg = e.to_string();
+                assert!(msg.contains("cfl") && msg.contains("speed_of_sound"), "{msg}");
+            }
+        }
+    }
+}
+
+#[test]
 fn a_step_whose_density_solve_fails_is_undone_and_taken_again_shorter() {
     // A block driven into the floor at 2 m/s, with one pressure iteration
     // per step: under a 5 ms step the solve cannot stop the compression,

@@ -85,7 +85,8 @@ pub use particles::{Particles, Phase};
 pub use sampling::{Shape, TriMesh};
 pub use setup::{LiquidBlock, Part, Setup, SetupError, SolidBlock};
 pub use simulation::{
-    FrameReport, Measures, Simulation, SolidStats, State, Unstable, UnstableReason,
+    FrameReport, Measures, Simulation, SolidStats, State, Unstable, UnstableReason, ESCAPING,
+    ESCAPING_MIN,
 };
 
 /// Test builds count the bytes each thread allocates, for the tests that

@@ -92,7 +92,19 @@ pub enum UnstableReason {
     /// `stage` is the stage of the step that first made one, when it could
     /// be found (DFSPH keeps the step's start to take it again).
     NonFinite { stage: Option<step::Stage> },
+    /// The container guard stopped more than [`ESCAPING`] of the particles
+    /// in one step: the flow outruns its time step, and would leave the
+    /// container but for the guard.
+    Escaping { clamped: u32, particles: usize },
 }
+
+/// The share of the particles the container guard may stop in one step
+/// before the run is stopped as unstable (at least [`ESCAPING_MIN`]). A
+/// healthy run stops none (the validation tests require it); a splash at a
+/// coarse resolution may stop a few.
+pub const ESCAPING: f64 = 0.01;
+/// The fewest particles stopped in one step that count as escaping.
+pub const ESCAPING_MIN: u32 = 8;
 
 impl std::fmt::Display for Unstable {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
@@ -119,6 +131,10 @@ impl std::fmt::Display for Unstable {
                     "the simulation became unstable at t = {t:.4} s: the {name} stage made positions, velocities or temperatures non-finite; {fix}"
                 )
             }
+            UnstableReason::Escaping { clamped, particles } => write!(
+                f,
+                "the simulation became unstable at t = {t:.4} s: {clamped} of {particles} particles would have left the container in one step (the guard stopped them); lower cfl or dt_max, raise speed_of_sound with WCSPH, or raise particle_radius"
+            ),
             UnstableReason::NonFinite { stage: None } => write!(
                 f,
                 "the simulation became unstable at t = {t:.4} s (non-finite positions, velocities or temperatures): lower cfl or dt_max, or raise particle_radius"
@@ -465,6 +481,13 @@ impl Simulation {
             if r.non_finite {
                 break Err(UnstableReason::NonFinite {
                     stage: r.non_finite_stage,
+                });
+            }
+            let escaping = ((ESCAPING * self.particles.len() as f64) as u32).max(ESCAPING_MIN);
+            if r.clamped > escaping {
+                break Err(UnstableReason::Escaping {
+                    clamped: r.clamped,
+                    particles: self.particles.len(),
                 });
             }
             if r.rejected {
