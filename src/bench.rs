@@ -345,7 +345,7 @@ pub fn heat_cost(
         let ns = pool.install(|| -> Result<f64, Error> {
             let mut sim = scene::build(&resolved, &src)?;
             n = sim.particles.len();
-            let dt = 0.9 * floe_core::heat::stable_dt(&sim.params, sim.heat_kernel()) as f32;
+            let dt = 0.9 * floe_core::heat::stable_dt(sim.params(), sim.heat_kernel()) as f32;
             sim.step(dt); // builds the neighbour lists once
             let start = Instant::now();
             for _ in 0..steps {
@@ -444,8 +444,8 @@ pub fn solid_cost(
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
         let stats = sim.solid_stats();
         sim.advance(0.1)?;
-        let dt = sim.params.dt_max;
-        let substeps = (dt / sim.params.solid_substep).ceil() as f64;
+        let dt = sim.params().dt_max;
+        let substeps = (dt / sim.params().solid_substep).ceil() as f64;
         let mut samples = Vec::new();
         for _ in 0..runs.max(1) {
             let mut total = 0.0;
@@ -518,7 +518,9 @@ pub fn cantilever_sag(depth: u32, kind: &str, dt_max: f64) -> Result<f64, Error>
     let start = height(&sim);
     let ramp = 40;
     for k in 1..=ramp {
-        sim.params.gravity = floe_core::Vec3::new(0.0, -9.81 * k as f32 / ramp as f32, 0.0);
+        let mut c = sim.controls();
+        c.gravity = floe_core::Vec3::new(0.0, -9.81 * k as f32 / ramp as f32, 0.0);
+        sim.set_controls(c).map_err(|e| Error(e.to_string()))?;
         sim.advance(2.0 / ramp as f64)?;
     }
     let mut sum = 0.0;
@@ -695,7 +697,7 @@ pub fn melt_cost(
     let corners = [(0.0, 0.0), (a, 0.0), (0.0, a), (a, a)];
     let inner = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)];
     let mut solid = sim.solid.clone();
-    solid.remove(p.into(), &sim.params.materials, &[0]);
+    solid.remove(p.into(), &sim.params().materials, &[0]);
     let mut time = |points: &[(f32, f32)], scale: f32| -> (f64, u64) {
         let mut samples = Vec::new();
         let mut work = Vec::new();
@@ -703,7 +705,7 @@ pub fn melt_cost(
             for &(x, z) in points {
                 let i = pick(&solid, glam::Vec3::new(x * scale, top, z * scale));
                 let start = Instant::now();
-                let change = solid.remove(p.into(), &sim.params.materials, &[i]);
+                let change = solid.remove(p.into(), &sim.params().materials, &[i]);
                 samples.push(start.elapsed().as_secs_f64() * 1e6);
                 work.push(change.work as f64);
                 // Nothing is put back: the next round melts next to it.

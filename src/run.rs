@@ -663,7 +663,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
         stats.clusters,
         stats.mean_cluster_size,
         sim.boundary.len(),
-        sim.params.solver.name(),
+        sim.params().solver.name(),
         s.frames,
         s.frame_rate,
         s.frames as f64 / s.frame_rate

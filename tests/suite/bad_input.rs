@@ -504,7 +504,7 @@ box = { min = [0.1, 0.0, 0.0], max = [0.2, 0.06, 0.1] }
     for (poison, stage, advice) in cases {
         let mut sim = super::simulation(scene);
         sim.advance(1.0 / 30.0).unwrap();
-        poison(&mut sim.params);
+        poison(sim.params_unchecked());
         let err = sim.advance(1.0 / 30.0).expect_err("must not go on");
         assert_eq!(
             err.reason,

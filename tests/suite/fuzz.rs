@@ -148,8 +148,8 @@ fn resolve_and_step(src: &Source) -> Result<bool, String> {
     };
     for _ in 0..2 {
         let (dt, _) =
-            floe_core::timestep::stable_dt(&sim.particles, &sim.params, sim.heat_kernel());
-        let r = sim.step(dt.clamp(sim.params.dt_min, sim.params.dt_max));
+            floe_core::timestep::stable_dt(&sim.particles, sim.params(), sim.heat_kernel());
+        let r = sim.step(dt.clamp(sim.params().dt_min, sim.params().dt_max));
         if r.clamped > 0 {
             return Err(format!(
                 "{} particles caught by the container guard",

@@ -41,7 +41,7 @@ fn a_gaussian_spreads_as_the_heat_equation_says() {
     );
     let result = with_threads(2, || {
         let mut sim = simulation(SCENE);
-        let m = sim.params.materials[0].heat.state.clone();
+        let m = sim.params().materials[0].heat.state.clone();
         let c = floe_core::Vec3::splat(0.12);
         let p = &mut sim.particles;
         for i in 0..p.len() {
@@ -156,7 +156,7 @@ temperature = {temperature}
 fn ledger(text: &str, steps: usize) -> (f64, f64, f64, u64) {
     with_threads(2, || {
         let mut sim = simulation(text);
-        let dt = 0.9 * floe_core::heat::stable_dt(&sim.params, sim.heat_kernel()) as f32;
+        let dt = 0.9 * floe_core::heat::stable_dt(sim.params(), sim.heat_kernel()) as f32;
         let e0 = sim.measure().total_energy_j;
         let mut changes = 0;
         for _ in 0..steps {
@@ -629,10 +629,10 @@ fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
     let text = slab(case.across, length, wall_temperature, 0.0, material);
     with_threads(2, || {
         let mut sim = simulation(&text);
-        let heat = &sim.params.materials[0].heat;
+        let heat = &sim.params().materials[0].heat;
         let m = heat.state.clone();
-        let s = sim.params.thermal_time_scale;
-        let rho = sim.params.materials[0].fluid.density as f64;
+        let s = sim.params().thermal_time_scale;
+        let rho = sim.params().materials[0].fluid.density as f64;
         assert_eq!((m.solidus, m.latent_heat), (0.0, w.latent));
         let alpha_l = s * heat.conductivity_liquid / (rho * m.specific_heat_liquid);
         let alpha_s = s * heat.conductivity_solid / (rho * m.specific_heat_solid);
@@ -657,7 +657,7 @@ fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
         for i in 0..sim.particles.len() {
             set(&mut sim.particles, i, case.ice_at);
         }
-        let stable = floe_core::heat::stable_dt(&sim.params, sim.heat_kernel());
+        let stable = floe_core::heat::stable_dt(sim.params(), sim.heat_kernel());
         let mut out = Vec::new();
         for &spacings in case.fronts {
             let exact = spacings * D;
@@ -803,7 +803,7 @@ fn freezing_emits_one_event_per_particle_that_turned_solid() {
     use floe_core::enthalpy::PhaseChange;
     with_threads(2, || {
         let mut sim = simulation(&cube_in_air(0.1, -30.0, ""));
-        let dt = 0.9 * floe_core::heat::stable_dt(&sim.params, sim.heat_kernel()) as f32;
+        let dt = 0.9 * floe_core::heat::stable_dt(sim.params(), sim.heat_kernel()) as f32;
         let mut seen = 0;
         for _ in 0..3000 {
             let r = sim.step(dt);

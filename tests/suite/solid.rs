@@ -665,8 +665,9 @@ box = { min = [0.0, 0.2, 0.0], max = [0.1, 0.26, 0.1] }
         .unwrap();
     sim.particles.latent_fraction[wax] = 0.4;
     let ratio = vec![1.0; sim.particles.len()];
+    let params = sim.params().clone();
     let mut view = floe_core::topology::View::of(&mut sim.particles);
-    floe_core::topology::update_blend(&mut view, &sim.params, &sim.solid, &ratio);
+    floe_core::topology::update_blend(&mut view, &params, &sim.solid, &ratio);
     let p = &sim.particles;
     for i in 0..p.len() {
         let expected = if p.pinned[i] {

@@ -76,7 +76,7 @@ temperature = -5.0
 "#,
     );
     let n = sim.particles.len();
-    let melted = sim.params.materials[0].heat.state.band_end() + 1000.0;
+    let melted = sim.params().materials[0].heat.state.band_end() + 1000.0;
     let mut x0 = vec![0.0f32; n];
     for i in 0..n {
         let x = sim.particles.x[i].x;
@@ -96,7 +96,7 @@ fn the_melting_cube_melts_from_its_top_edges_and_keeps_its_shape() {
         let mut sim = shipped("melting_cube.toml");
         let n = sim.particles.len();
         assert_eq!(n, 13 * 13 * 13);
-        let d = 2.0 * sim.params.particle_radius;
+        let d = 2.0 * sim.params().particle_radius;
         // Lattice coordinates 0..=12 of every particle, by id.
         let p = &sim.particles;
         let lo = p.x.iter().fold(Vec3::splat(f32::MAX), |a, &x| a.min(x));
@@ -401,7 +401,7 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
             // The middle three layers melt.
             let (mut sim, x0) = bar_cut_in_two(0.015);
             let n = sim.particles.len();
-            let frozen = sim.params.materials[0].heat.state.band_start() - 1000.0;
+            let frozen = sim.params().materials[0].heat.state.band_start() - 1000.0;
             // Turn the right half by 20° about the bar's axis (x), at rest.
             let turn = glam::Quat::from_rotation_x(20f32.to_radians());
             let axis = Vec3::new(0.0, 0.15, 0.15);
@@ -574,7 +574,9 @@ angular_velocity = [0.0, 2.0, 0.0]
         let (mut melted, mut frozen) = (0, 0);
         for frame in 0..45 {
             if frame == 20 {
-                sim.params.air_temperature = -80.0;
+                let mut c = sim.controls();
+                c.air_temperature = -80.0;
+                sim.set_controls(c).unwrap();
             }
             let r = sim.advance(1.0 / 30.0).unwrap();
             melted += r.melted;
@@ -698,7 +700,9 @@ temperature = 0.5
         top > 0.2 - 0.015,
         "the ice formed against the obstacle (top at {top} m)"
     );
-    sim.params.gravity = Vec3::new(0.0, -9.81, 0.0);
+    let mut c = sim.controls();
+    c.gravity = Vec3::new(0.0, -9.81, 0.0);
+    sim.set_controls(c).unwrap();
     let t = 0.15;
     sim.advance(t).unwrap();
     let fell = before - height(&sim);

@@ -21,7 +21,9 @@ pub struct Simulation {
     /// Tets and clusters of the solid particles (empty without a solid).
     pub solid: Solid,
     pub boundary: Boundary,
-    pub params: Params,
+    /// Fixed at construction but for the controls ([`Simulation::params`],
+    /// [`Simulation::set_controls`]).
+    params: Params,
     kernel: CubicSpline,
     /// The conduction kernel.
     heat_kernel: HeatKernel,
@@ -219,6 +221,21 @@ pub struct State<'a> {
 }
 
 impl Simulation {
+    /// The parameters: fixed at construction, but for what the controls
+    /// change ([`Simulation::set_controls`]).
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The parameters, writable without the controls' checks: for tests
+    /// that need a parameter the checks refuse (a NaN behind their back).
+    /// Changing a fixed one (the radius, the solver) leaves the kernels,
+    /// grid and solid built for the old one.
+    #[doc(hidden)]
+    pub fn params_unchecked(&mut self) -> &mut Params {
+        &mut self.params
+    }
+
     /// The controls in effect ([`crate::controls`]).
     pub fn controls(&self) -> Controls {
         Controls::of(&self.params)
