@@ -464,13 +464,22 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
 /// plate and the block above. The density solve must leave the compression
 /// such a particle's solid part holds alone: when it pushed it out, the
 /// solve could not converge, each retried step asked for a faster push,
-/// and the block blew up within 0.3 s (4,000 m/s).
+/// and the block blew up within 0.3 s (4,000 m/s). Both pressure solvers:
+/// WCSPH, a stiff spring rather than a constraint, runs it with or without
+/// the compression held (fastest 0.11 m/s either way; DFSPH 0.12).
 #[test]
 fn wax_on_a_hot_plate_softens_from_below_without_blowing_up() {
-    let mut sim = simulation(
+    for solver in ["dfsph", "wcsph"] {
+        wax_on_a_hot_plate(solver);
+    }
+}
+
+fn wax_on_a_hot_plate(solver: &str) {
+    let mut sim = simulation(&format!(
         r#"
 [simulation]
 particle_radius = 0.005
+solver = "{solver}"
 [thermal]
 time_scale = 2000.0
 [air]
@@ -482,10 +491,10 @@ max = [0.2, 0.2, 0.2]
 floor_temperature = 90.0
 [[solid]]
 material = "wax"
-box = { min = [0.05, 0.0, 0.05], max = [0.15, 0.1, 0.15] }
+box = {{ min = [0.05, 0.0, 0.05], max = [0.15, 0.1, 0.15] }}
 temperature = 40.0
-"#,
-    );
+"#
+    ));
     let mut fastest = 0.0f32;
     for frame in 0..45 {
         sim.advance(1.0 / 30.0)
@@ -504,7 +513,7 @@ temperature = 40.0
     let mean_height =
         softening.iter().map(|&i| p.x[i].y).sum::<f32>() / softening.len().max(1) as f32;
     println!(
-        "{} of {} in their range at a mean height of {mean_height:.4} m, fastest {fastest:.3} m/s",
+        "{solver}: {} of {} in their range at a mean height of {mean_height:.4} m, fastest {fastest:.3} m/s",
         softening.len(),
         p.len()
     );
