@@ -17,9 +17,9 @@
 use crate::mesh::{self, Mesh};
 use floe_core::clusters::ClusterLimits;
 use floe_core::{
-    ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, LiquidBlock as LiquidSpec, Material,
-    Params, Part, PhaseBlend, PressureSolver, Setup, Shape, Simulation, SolidBlock as SolidSpec,
-    SolidMaterial, ThermalMaterial, Vec3, WcsphParams, PRESETS,
+    ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, LiquidBlock as LiquidSpec,
+    Material, Params, Part, PhaseBlend, PressureSolver, Setup, Shape, Simulation,
+    SolidBlock as SolidSpec, SolidMaterial, ThermalMaterial, Vec3, WcsphParams, PRESETS,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

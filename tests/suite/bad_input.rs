@@ -237,10 +237,7 @@ fn overlapping_solids_are_refused_and_liquid_fills_around_them() {
     let err = floe::scene::build(&resolved, &src)
         .err()
         .expect("overlap refused");
-    assert!(
-        err.to_string().contains("overlaps solid block 1"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("overlaps solid block 1"), "{err}");
     assert_eq!(err.line, Some(18), "{err}");
     // A liquid block over a solid fills around it.
     let text = with_solid(a, "").replace("max = [0.2, 0.3, 0.4] }", "max = [0.6, 0.3, 0.4] }");
@@ -556,7 +553,10 @@ box = { min = [0.0, 0.0, 0.0], max = [0.4, 0.2, 0.4] }
                 };
                 assert!(clamped as f64 > floe_core::ESCAPING * particles as f64);
                 let msg = e.to_string();
-                assert!(msg.contains("cfl") && msg.contains("speed_of_sound"), "{msg}");
+                assert!(
+                    msg.contains("cfl") && msg.contains("speed_of_sound"),
+                    "{msg}"
+                );
             }
         }
     }

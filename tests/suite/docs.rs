@@ -54,9 +54,18 @@ fn the_readme_scene_reference_shows_the_defaults() {
     let documented: toml::Table = block.parse().expect("the reference parses as TOML");
     let table = |v: String| v.parse::<toml::Table>().unwrap();
     let defaults = [
-        ("simulation", table(toml::to_string(&SimulationSection::default()).unwrap())),
-        ("thermal", table(toml::to_string(&ThermalSection::default()).unwrap())),
-        ("air", table(toml::to_string(&AirSection::default()).unwrap())),
+        (
+            "simulation",
+            table(toml::to_string(&SimulationSection::default()).unwrap()),
+        ),
+        (
+            "thermal",
+            table(toml::to_string(&ThermalSection::default()).unwrap()),
+        ),
+        (
+            "air",
+            table(toml::to_string(&AirSection::default()).unwrap()),
+        ),
         (
             "materials.water",
             table(toml::to_string(&MaterialSection::preset("water").unwrap()).unwrap()),

@@ -217,7 +217,10 @@ fn check_round_trip(path: &Path) {
 fn the_default_scene_resolves_and_names_its_output_folder() {
     let src = floe::scene::Source::default_scene();
     let resolved = src.resolve(16 << 30).unwrap();
-    assert_eq!((resolved.file.liquid.len(), resolved.file.solid.len()), (0, 1));
+    assert_eq!(
+        (resolved.file.liquid.len(), resolved.file.solid.len()),
+        (0, 1)
+    );
     assert_eq!(floe::scene::default_out_dir(None), Path::new("out/default"));
     assert_eq!(
         floe::scene::default_out_dir(Some(Path::new("scenes/dam.toml"))),

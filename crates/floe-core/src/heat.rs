@@ -446,7 +446,8 @@ pub fn conduct(
             *h += dt * power[i] / mass[i] as f64;
             *t = m.temperature(*h);
             *f = m.latent_fraction(*h);
-            let continuous = params.materials[material[i] as usize].solid.blend == PhaseBlend::Continuous;
+            let continuous =
+                params.materials[material[i] as usize].solid.blend == PhaseBlend::Continuous;
             let (next, c) = m.next_phase(*h, *ph, continuous);
             *ph = next;
             *change = c;

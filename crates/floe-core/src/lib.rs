@@ -1,8 +1,10 @@
 //! floe-core: the simulation engine of floe. It does no I/O.
 //!
-//! Entry point: [`Simulation`], built from resolved [`Params`], the
-//! [`Particles`] (sampled with [`sampling::Lattice`]) and the static
-//! [`Boundary`]. [`Simulation::advance`] runs a frame in sub-steps; one step is
+//! Entry point: a [`Setup`] (parameters with their defaults in
+//! [`Params::default`], the material presets [`Material::water`] and
+//! [`Material::wax`], blocks of particles, obstacles), whose
+//! [`Setup::build`] samples the blocks and makes the [`Simulation`].
+//! [`Simulation::advance`] runs a frame in sub-steps; one step is
 //! [`step::step`], which calls one stage per module in the order of the
 //! project's DESIGN.md §2:
 //!
@@ -20,31 +22,41 @@
 //!
 //! Units are SI: m, s, kg, Pa, and °C for temperatures.
 //!
-//! A cube of water falling into a box, built without any scene file:
+//! A cube of water falling beside a cube of ice, built without any scene file:
 //! ```
-//! use floe_core::{sampling::Lattice, *};
+//! use floe_core::*;
 //!
-//! let r = 0.02; // particle radius (m)
-//! let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.6, 0.4));
-//! let params = Params {
-//!     particle_radius: r,
-//!     container_min: min,
-//!     container_max: max,
-//!     ..Params::default() // water, 20 °C air, DFSPH
+//! let box_of = |min: [f32; 3], max: [f32; 3]| Shape::Box { min: min.into(), max: max.into() };
+//! let setup = Setup {
+//!     params: Params {
+//!         particle_radius: 0.02, // m
+//!         container_max: Vec3::new(0.4, 0.6, 0.4),
+//!         ..Params::default() // water, 20 °C air, DFSPH, a closed box from the origin
+//!     },
+//!     liquids: vec![LiquidBlock {
+//!         material: 0, // Params::materials[0]
+//!         shape: box_of([0.2, 0.32, 0.12], [0.36, 0.48, 0.28]),
+//!         temperature: 20.0,
+//!         velocity: Vec3::ZERO,
+//!         settle: 0.0,
+//!     }],
+//!     solids: vec![SolidBlock {
+//!         material: 0,
+//!         shape: box_of([0.0, 0.0, 0.0], [0.16, 0.16, 0.16]),
+//!         temperature: -10.0,
+//!         velocity: Vec3::ZERO,
+//!         angular_velocity: Vec3::ZERO,
+//!         pinned: false,
+//!         pinned_region: None,
+//!     }],
+//!     obstacles: vec![],
 //! };
-//! let mut particles = Particles::default();
-//! let mass = 1000.0 * (2.0 * r).powi(3);
-//! Lattice::new(min, max, r).box_points(Vec3::new(0.1, 0.3, 0.1), Vec3::new(0.3, 0.5, 0.3), |x| {
-//!     particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &params.materials[0].heat.state, 20.0, Phase::Liquid)
-//! });
-//! let kernel = CubicSpline::new(params.support());
-//! let shape = ContainerShape { min, max, closed_top: true };
-//! let margin = Vec3::splat(2.0 * params.support());
-//! let boundary = Boundary::sample(&shape, &[], params.spacing(), &kernel, min - margin, max + margin);
-//! let mut sim = Simulation::new(params, particles, boundary, min - margin, max + margin);
+//! let mut sim = setup.build(None).unwrap();
+//! assert_eq!(sim.particles.len(), 2 * 4 * 4 * 4);
+//! assert!(sim.solid_stats().tets > 0);
 //! sim.advance(0.1).unwrap();
-//! assert_eq!(sim.particles.len(), 4 * 4 * 4);
-//! assert!(sim.particles.v.iter().all(|v| v.y < 0.0)); // falling
+//! let falling = (0..sim.particles.len()).filter(|&i| sim.particles.phase[i] == Phase::Liquid);
+//! assert!(falling.clone().all(|i| sim.particles.v[i].y < 0.0));
 //! ```
 
 pub mod boundary;

@@ -50,9 +50,10 @@ impl Shape {
     pub fn bounds(&self) -> (Vec3, Vec3) {
         match self {
             Shape::Box { min, max } => (*min, *max),
-            Shape::Sphere { center, radius } => {
-                (*center - Vec3::splat(*radius), *center + Vec3::splat(*radius))
-            }
+            Shape::Sphere { center, radius } => (
+                *center - Vec3::splat(*radius),
+                *center + Vec3::splat(*radius),
+            ),
             Shape::Cylinder {
                 center,
                 radius,
@@ -233,7 +234,6 @@ fn ray_x(a: Vec3, b: Vec3, c: Vec3, y: f32, z: f32) -> Option<f32> {
     }
     Some(a.x + u * (b.x - a.x) + v * (c.x - a.x))
 }
-
 
 /// The global particle lattice.
 #[derive(Clone, Copy, Debug)]

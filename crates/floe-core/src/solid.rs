@@ -534,7 +534,11 @@ impl Solid {
     /// True when tet `t` is live and grows a cluster of its own.
     fn seeds_at_tet(&self, p: &Input, solids: &[Material], t: u32) -> bool {
         let tet = self.tets[t as usize];
-        tet != DEAD && solids[p.material[tet[0] as usize] as usize].solid.cluster_kind == ClusterKind::Tet
+        tet != DEAD
+            && solids[p.material[tet[0] as usize] as usize]
+                .solid
+                .cluster_kind
+                == ClusterKind::Tet
     }
 
     /// True when this solid can belong to `n` particles: its per-particle

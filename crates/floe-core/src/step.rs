@@ -285,7 +285,10 @@ pub fn step(
     );
     let topology_s = start.elapsed().as_secs_f64();
     topology::update_blend(&mut view, params, solid, &ws.ratio);
-    check!(Stage::Topology, solid.reference().iter().all(|x| x.is_finite()));
+    check!(
+        Stage::Topology,
+        solid.reference().iter().all(|x| x.is_finite())
+    );
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {

@@ -135,11 +135,16 @@ pub fn apply_events(
     list.clear();
     let phase = p.solid.phase;
     list.extend(
-        (0..phase.len() as u32).filter(|&i| {
-            phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()
-        }),
+        (0..phase.len() as u32)
+            .filter(|&i| phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()),
     );
-    let joined = solid.attach(p.solid, &params.materials, list, neighbours, params.spacing());
+    let joined = solid.attach(
+        p.solid,
+        &params.materials,
+        list,
+        neighbours,
+        params.spacing(),
+    );
     change.absorb(joined);
     change
 }

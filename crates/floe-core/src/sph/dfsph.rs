@@ -27,9 +27,9 @@
 //! Reads: velocities, masses, density ratios, pair gradients.
 //! Writes: velocities, the two stiffness fields, pressure.
 
+use super::View;
 use super::{Pairs, Scratch};
 use crate::params::{DfsphParams, Params};
-use super::View;
 use crate::reduce;
 use rayon::prelude::*;
 
@@ -136,12 +136,7 @@ fn active(pairs: &Pairs) -> usize {
 /// (less what a melted or softening particle is allowed,
 /// `Particles::held_compression`);
 /// NaN as soon as one density is NaN (so that the frame loop notices).
-pub fn mean_compression(
-    p: &View,
-    pairs: Pairs,
-    ratio: &[f32],
-    partials: &mut Vec<f64>,
-) -> f32 {
+pub fn mean_compression(p: &View, pairs: Pairs, ratio: &[f32], partials: &mut Vec<f64>) -> f32 {
     let sum = reduce::sum(ratio.len(), partials, |i| {
         let e = ratio[i] - 1.0 - p.held_compression[i];
         if pairs.rigid[i] || e <= 0.0 {
@@ -260,14 +255,7 @@ fn jacobi(
 /// The error each particle would end the step with, per step: the density
 /// ratio's excess over one (density solve) or its change over `dt`
 /// (divergence solve; zero at the free surface).
-fn predicted_error(
-    p: &View,
-    pairs: &Pairs,
-    ratio: &[f32],
-    dt: f32,
-    solve: Solve,
-    out: &mut [f32],
-) {
+fn predicted_error(p: &View, pairs: &Pairs, ratio: &[f32], dt: f32, solve: Solve, out: &mut [f32]) {
     out.par_iter_mut()
         .enumerate()
         .with_min_len(256)

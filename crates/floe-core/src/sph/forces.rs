@@ -26,10 +26,10 @@
 //! Reads: positions, velocities, masses, densities, pair gradients.
 //! Writes: velocities (`v += Δt a`, then XSPH).
 
+use super::View;
 use super::{rest_density, Pairs, Scratch};
 use crate::kernel::CubicSpline;
 use crate::params::{Coupling, Params};
-use super::View;
 use glam::Vec3;
 use rayon::prelude::*;
 

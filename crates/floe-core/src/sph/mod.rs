@@ -191,13 +191,7 @@ pub(crate) fn rest_density(p: &View, params: &Params, i: usize) -> f32 {
 /// the solid gains). Gathered per solid particle over its own neighbour
 /// row, so it is deterministic. Zero for every other particle. Plus the
 /// reaction of XSPH's pull (`xsph`, from [`forces::apply`]).
-pub fn solid_forces(
-    p: &View,
-    params: &Params,
-    pairs: Pairs,
-    xsph: &[Vec3],
-    out: &mut Vec<Vec3>,
-) {
+pub fn solid_forces(p: &View, params: &Params, pairs: Pairs, xsph: &[Vec3], out: &mut Vec<Vec3>) {
     use rayon::prelude::*;
     out.resize(p.len(), Vec3::ZERO);
     out.par_iter_mut().enumerate().for_each(|(j, a)| {

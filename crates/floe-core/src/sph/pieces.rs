@@ -18,8 +18,8 @@
 //! Writes: the velocities of the pieces' particles.
 
 use super::Pairs;
-use crate::params::Params;
 use super::View;
+use crate::params::Params;
 use crate::solid::{root, Solid};
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;

@@ -14,9 +14,9 @@
 //!
 //! Reads: densities, masses, pair gradients. Writes: pressure, velocities.
 
+use super::View;
 use super::{rest_density, Pairs};
 use crate::params::{Params, WcsphParams};
-use super::View;
 use glam::Vec3;
 use rayon::prelude::*;
 
