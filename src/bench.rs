@@ -450,7 +450,7 @@ pub fn solid_cost(
         for _ in 0..runs.max(1) {
             let mut total = 0.0;
             for _ in 0..steps {
-                total += sim.step(dt).shape_matching_s;
+                total += sim.step(dt).times.shape_matching;
             }
             samples.push(total * 1e3 / steps as f64);
         }
@@ -793,7 +793,7 @@ pub fn frame_events(duration: f64, threads: usize) -> Result<FrameEventsRow, Err
         for _ in 0..frames {
             let r = sim.advance(1.0 / 30.0)?;
             if r.melted + r.frozen > 0 {
-                times.push(r.topology_s * 1e6);
+                times.push(r.times.topology * 1e6);
                 most = most.max(r.melted + r.frozen);
             }
         }

@@ -1,7 +1,10 @@
 //! `floe run`: the frame loop around the engine — overrides, output folder,
 //! frames, series file, stats and progress.
 
-use crate::io::{self, stats::FrameStats};
+use crate::io::{
+    self,
+    stats::{FrameStats, StageMs},
+};
 use crate::scene::{self, Format, SceneError, Source};
 use crate::{checkpoint, sink};
 use floe_core::Simulation;
@@ -504,7 +507,8 @@ fn frame_loop(
             divergence_iterations: per_step(report.divergence_iterations),
             kinetic_energy: m.kinetic_energy,
             wall_ms,
-            topology_ms: report.topology_s * 1e3,
+            topology_ms: report.times.topology * 1e3,
+            stage_ms: StageMs::of(&report.times),
             dt_min: report.min_dt,
             dt_max: report.max_dt,
             clamped: report.clamped,

@@ -27,8 +27,11 @@ pub struct FrameStats {
     pub kinetic_energy: f64,
     /// Wall time since the previous frame (ms).
     pub wall_ms: f64,
-    /// Of it, the solid's changes by melting and freezing (ms).
+    /// Of it, the topology stage: the solid's changes by melting and
+    /// freezing, and β (ms).
     pub topology_ms: f64,
+    /// Of it, each stage of the step (ms), summed over the steps.
+    pub stage_ms: StageMs,
     /// Shortest and longest time step since the previous frame (s).
     pub dt_min: f32,
     pub dt_max: f32,
@@ -58,6 +61,32 @@ pub struct FrameStats {
     /// Steps whose density solve did not converge and that were taken again
     /// shorter, since the previous frame.
     pub retried_steps: u64,
+}
+
+/// Wall time of each stage of the step (ms), summed over a frame's steps
+/// (stage 4 is `topology_ms`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageMs {
+    pub neighbours: f64,
+    pub density: f64,
+    pub heat: f64,
+    pub sph: f64,
+    pub shape_matching: f64,
+    pub integrate: f64,
+}
+
+impl StageMs {
+    /// The stages' times of `t` (s), in ms.
+    pub fn of(t: &floe_core::step::StageTimes) -> Self {
+        Self {
+            neighbours: t.neighbours * 1e3,
+            density: t.density * 1e3,
+            heat: t.heat * 1e3,
+            sph: t.sph * 1e3,
+            shape_matching: t.shape_matching * 1e3,
+            integrate: t.integrate * 1e3,
+        }
+    }
 }
 
 impl FrameStats {

@@ -28,6 +28,7 @@ fn stats(out: &Path) -> Vec<serde_json::Value> {
             let m = v.as_object_mut().unwrap();
             m.remove("wall_ms");
             m.remove("topology_ms");
+            m.remove("stage_ms");
             v
         })
         .collect()

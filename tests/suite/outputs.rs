@@ -149,6 +149,7 @@ fn run_writes_frames_series_stats_and_the_resolved_scene() {
             "kinetic_energy",
             "wall_ms",
             "topology_ms",
+            "stage_ms",
             "total_energy_j",
             "air_energy_j",
             "wall_energy_j",

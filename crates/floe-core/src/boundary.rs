@@ -200,7 +200,7 @@ impl Boundary {
         // Akinci volumes for the obstacles' particles (the container's
         // planes got theirs above).
         let mut lists = NeighborLists::default();
-        lists.build(&b.x, &b.grid, &b.x, kernel.support(), false);
+        lists.build(&b.x, &b.grid, kernel.support(), false);
         let gamma = flat_layer_calibration(spacing, spacing, kernel);
         let container_points = b.volume.len();
         for i in container_points..b.x.len() {

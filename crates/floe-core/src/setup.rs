@@ -352,7 +352,7 @@ fn median_nearest(points: &[Vec3], spacing: f32) -> f32 {
     let mut grid = Grid::new(lo - Vec3::splat(h), hi + Vec3::splat(h), h);
     grid.rebuild(points);
     let mut lists = NeighborLists::default();
-    lists.build(points, &grid, points, h, true);
+    lists.build(points, &grid, h, true);
     let mut nearest: Vec<f32> = (0..points.len())
         .map(|i| {
             lists

@@ -157,11 +157,9 @@ pub struct FrameReport {
     pub clamped: u64,
     /// Solid particle contacts resolved, summed over the steps.
     pub contacts: u64,
-    /// Wall time spent in shape matching (s), summed over the steps.
-    pub shape_matching_s: f64,
-    /// Wall time of the solid's changes (stage 4, melting and freezing;
-    /// s), summed over the steps, retried ones included (they keep them).
-    pub topology_s: f64,
+    /// Wall time of each stage (s), summed over every step taken, those
+    /// taken again shorter included.
+    pub times: step::StageTimes,
     /// Phase changes (particles that melted / froze).
     pub melted: u64,
     pub frozen: u64,
@@ -494,7 +492,7 @@ impl Simulation {
             let n = (remaining / stable.min(cap)).ceil().max(1.0);
             let dt = (remaining / n) as f32;
             let r = self.step(dt);
-            report.topology_s += r.topology_s;
+            report.times.add(&r.times);
             if r.non_finite {
                 break Err(UnstableReason::NonFinite {
                     stage: r.non_finite_stage,
@@ -532,7 +530,6 @@ impl Simulation {
             report.divergence_iterations += r.solver.divergence_iterations as u64;
             report.clamped += r.clamped as u64;
             report.contacts += r.contacts as u64;
-            report.shape_matching_s += r.shape_matching_s;
             report.melted += r.heat.melted as u64;
             report.frozen += r.heat.frozen as u64;
             report.min_dt = report.min_dt.min(dt);

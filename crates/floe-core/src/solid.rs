@@ -1785,7 +1785,7 @@ mod tests {
                         crate::neighbors::Grid::new(Vec3::splat(-3.0), Vec3::splat(10.0), 2.0);
                     grid.rebuild(&p.x);
                     let mut lists = crate::neighbors::NeighborLists::default();
-                    lists.build(&p.x, &grid, &p.x, 2.0, true);
+                    lists.build(&p.x, &grid, 2.0, true);
                     let change = solid.attach((&p).into(), &solids, &joining, &lists, 1.0);
                     froze += change.tets_added;
                 }

@@ -135,6 +135,57 @@ pub fn all_finite(p: &Particles) -> bool {
         .all(|i| p.x[i].is_finite() && p.v[i].is_finite() && p.enthalpy[i].is_finite())
 }
 
+/// Wall time (s) of each stage of a step, or summed over steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// 1: the grid and the neighbour lists.
+    pub neighbours: f64,
+    /// 2: densities and the pair cache.
+    pub density: f64,
+    /// 3: conduction, air, phase changes.
+    pub heat: f64,
+    /// 4: melting and freezing change the solid; β.
+    pub topology: f64,
+    /// 5: SPH forces and the pressure solve.
+    pub sph: f64,
+    /// 6: shape matching with its sub-steps' contacts.
+    pub shape_matching: f64,
+    /// 7: blend, integration, container guard, the solid's contacts.
+    pub integrate: f64,
+}
+
+impl StageTimes {
+    /// Add `other`'s times to these.
+    pub fn add(&mut self, other: &Self) {
+        self.neighbours += other.neighbours;
+        self.density += other.density;
+        self.heat += other.heat;
+        self.topology += other.topology;
+        self.sph += other.sph;
+        self.shape_matching += other.shape_matching;
+        self.integrate += other.integrate;
+    }
+
+    /// Their sum (s).
+    pub fn total(&self) -> f64 {
+        self.neighbours
+            + self.density
+            + self.heat
+            + self.topology
+            + self.sph
+            + self.shape_matching
+            + self.integrate
+    }
+}
+
+/// Seconds since the last lap, starting the next.
+fn lap(clock: &mut std::time::Instant) -> f64 {
+    let now = std::time::Instant::now();
+    let t = (now - *clock).as_secs_f64();
+    *clock = now;
+    t
+}
+
 /// What one step did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepReport {
@@ -147,10 +198,8 @@ pub struct StepReport {
     pub clamped: u32,
     /// Solid particles the contact stage moved.
     pub contacts: u32,
-    /// Wall time of stage 6, shape matching with its sub-steps' contacts (s).
-    pub shape_matching_s: f64,
-    /// Wall time of stage 4's changes to the solid (s).
-    pub topology_s: f64,
+    /// Wall time of each stage (s).
+    pub times: StageTimes,
     /// What stage 4 changed in the solid.
     pub topology: crate::solid::Change,
     /// True when the step stopped after stage 5 because the density solve
@@ -232,10 +281,13 @@ pub fn step(
         }
         .without_stage();
     }
+    let mut times = StageTimes::default();
+    let mut clock = std::time::Instant::now();
     // 1. Neighbour search, and 2. density, boundary contributions included.
     let moved = find_neighbours;
     if moved {
         find_neighbors(p, boundary, kernel, ws);
+        times.neighbours = lap(&mut clock);
         density::compute(
             density::View::of(p),
             &params.materials,
@@ -248,6 +300,7 @@ pub fn step(
             &mut ws.ratio,
             &mut ws.cache,
         );
+        times.density = lap(&mut clock);
     }
     check!(Stage::Density, p.density.iter().all(|d| d.is_finite()));
     // 3. Heat: conduction, air, thermal state, phase changes.
@@ -268,11 +321,11 @@ pub fn step(
         dt,
         &mut ws.heat,
     );
+    times.heat = lap(&mut clock);
     check!(Stage::Heat, all_finite(p));
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
     topology::relax_held_compression(&mut p.held_compression, dt);
-    let start = std::time::Instant::now();
     let mut view = topology::View::of(p);
     let topology_change = topology::apply_events(
         &mut view,
@@ -283,8 +336,8 @@ pub fn step(
         &ws.ratio,
         &mut ws.melted,
     );
-    let topology_s = start.elapsed().as_secs_f64();
     topology::update_blend(&mut view, params, solid, &ws.ratio);
+    times.topology = lap(&mut clock);
     check!(
         Stage::Topology,
         solid.reference().iter().all(|x| x.is_finite())
@@ -295,7 +348,7 @@ pub fn step(
             dt,
             heat,
             topology: topology_change,
-            topology_s,
+            times,
             ..Default::default()
         };
     }
@@ -329,22 +382,23 @@ pub fn step(
     };
     let solver = sph::advance(&mut view, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
     check!(Stage::Sph, view.v.iter().all(|v| v.is_finite()));
+    times.sph = lap(&mut clock);
     if !solver.converged {
         return StepReport {
             dt,
             solver,
             heat,
             topology: topology_change,
-            topology_s,
+            times,
             rejected: true,
             ..Default::default()
         };
     }
     sph::boundary_forces(&view, params, pairs, body_force);
+    times.sph += lap(&mut clock);
     // 6. Shape matching from the same start state gives v_SM and x_SM; in
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
-    let mut shape_matching_s = 0.0;
     if has_solid {
         let liquid = if params.coupling == Coupling::Coupled {
             sph::solid_forces(
@@ -360,7 +414,6 @@ pub fn step(
         };
         // In sub-steps of at most `solid_substep`, each followed by the
         // solid's contacts, so that a resting solid has a static equilibrium.
-        let start = std::time::Instant::now();
         let sub = shape_matching::SubSteps::of(params, dt);
         shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
         for _ in 0..sub.count {
@@ -379,7 +432,7 @@ pub fn step(
                 &mut ws.contact,
             );
         }
-        shape_matching_s = start.elapsed().as_secs_f64();
+        times.shape_matching = lap(&mut clock);
         check!(
             Stage::ShapeMatching,
             sm.x.iter().chain(&sm.v).all(|x| x.is_finite())
@@ -407,6 +460,7 @@ pub fn step(
     } else {
         0
     };
+    times.integrate = lap(&mut clock);
     check!(Stage::Contacts, all_finite(p));
     StepReport {
         dt,
@@ -414,9 +468,8 @@ pub fn step(
         heat,
         clamped,
         contacts,
-        shape_matching_s,
+        times,
         topology: topology_change,
-        topology_s,
         rejected: false,
         non_finite: false,
         non_finite_stage: None,
@@ -441,7 +494,6 @@ pub fn find_neighbors(
 ) {
     let h = kernel.support();
     ws.grid.rebuild(&p.x);
-    ws.fluid.build(&p.x, &ws.grid, &p.x, h, true);
-    ws.near_boundary
-        .build(&p.x, &boundary.grid, &boundary.x, h, false);
+    ws.fluid.build(&p.x, &ws.grid, h, true);
+    ws.near_boundary.build(&p.x, &boundary.grid, h, false);
 }
