@@ -265,6 +265,9 @@ pub struct MaterialSection {
     pub plastic_creep: Option<f32>,
     /// Plasticity: largest plastic strain.
     pub plastic_max: Option<f32>,
+    /// Each piece moves as one rigid body (stiffness, damping and the
+    /// deformation keys do not apply).
+    pub rigid: Option<bool>,
 }
 
 impl MaterialSection {
@@ -306,6 +309,7 @@ impl MaterialSection {
             plastic_yield: Some(s.plastic_yield),
             plastic_creep: Some(s.plastic_creep),
             plastic_max: Some(s.plastic_max),
+            rigid: Some(s.rigid),
         }
     }
 
@@ -348,6 +352,7 @@ impl MaterialSection {
                 plastic_yield: self.plastic_yield.expect(set),
                 plastic_creep: self.plastic_creep.expect(set),
                 plastic_max: self.plastic_max.expect(set),
+                rigid: self.rigid.expect(set),
             },
         }
     }
@@ -416,7 +421,8 @@ impl MaterialSection {
             linear_deformation,
             plastic_yield,
             plastic_creep,
-            plastic_max
+            plastic_max,
+            rigid
         )
     }
 }
@@ -974,7 +980,11 @@ pub fn resolve(
                 if !missing.is_empty() {
                     return Err(src.error(&at, format!("material \"{name}\" is not a preset, so it needs every key; missing: {}. Give them, or add preset = \"water\" or \"wax\" to its table (known presets: {})", missing.join(", "), PRESETS.join(", "))));
                 }
-                MaterialSection::default()
+                // Options a material of its own may leave out: off.
+                MaterialSection {
+                    rigid: Some(false),
+                    ..Default::default()
+                }
             }
             None => {
                 return Err(src.error(

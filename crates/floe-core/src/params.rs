@@ -80,6 +80,12 @@ pub struct SolidMaterial {
     pub plastic_yield: f32,
     pub plastic_creep: f32,
     pub plastic_max: f32,
+    /// Rigid: each piece of the solid moves as one rigid body (the best
+    /// rigid fit of the whole piece, [`crate::shape_matching`]) instead of
+    /// by its clusters; stiffness, damping and the deformation options do
+    /// not apply. Melting and freezing change its pieces as they do any
+    /// solid's.
+    pub rigid: bool,
 }
 
 impl SolidMaterial {
@@ -134,6 +140,7 @@ impl Material {
                 plastic_yield: 0.0,
                 plastic_creep: 0.0,
                 plastic_max: 0.5,
+                rigid: false,
             },
         }
     }

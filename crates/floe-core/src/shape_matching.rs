@@ -46,7 +46,9 @@
 //!
 //! Options per material: linear goals (`(β A' + (1 − β) R)`, [MHTG05 §4.3])
 //! and plasticity (a per-cluster plastic shape `S_p`, [MHTG05 §4.4]); see
-//! `deformed_goal`.
+//! `deformed_goal`. A rigid material skips its clusters: each piece moves
+//! as one rigid body ([`project_rigid`], [`rigid_contacts`]; DECISIONS.md,
+//! "Rigid ice").
 //!
 //! Layout: the cluster pass writes each member's gap and rigid velocity into
 //! member-aligned arrays; the particle pass sums its own entries (24 bytes
@@ -63,7 +65,7 @@ use crate::neighbors::SharedSlice;
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
-use glam::{DMat3, DQuat, Mat3, Vec3};
+use glam::{DMat3, DQuat, DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
 /// The rotation iteration stops once it turns by less than this (rad):
@@ -89,6 +91,19 @@ pub struct Scratch {
     gap: Vec<Vec3>,
     rigid: Vec<Vec3>,
     push: Vec<Vec3>,
+    /// `x_SM`, `v_SM` before the contact pass that [`rigid_contacts`]
+    /// answers.
+    before_x: Vec<Vec3>,
+    before_v: Vec<Vec3>,
+}
+
+impl Scratch {
+    /// Keep `x_SM`, `v_SM` as they are before a contact pass, for
+    /// [`rigid_contacts`].
+    pub fn before_contacts(&mut self) {
+        self.before_x.clone_from(&self.x);
+        self.before_v.clone_from(&self.v);
+    }
 }
 
 /// How a step of length `dt` is split: `count` sub-steps of `delta` (s),
@@ -150,13 +165,13 @@ pub fn substep(
     };
     match_clusters(solid, params, &s.x, &s.v, liquid, delta, out);
     let (gaps, rigids, pushes) = (&s.gap, &s.rigid, &s.push);
-    let solid = &*solid;
+    let shared = &*solid;
     s.x.par_iter_mut()
         .zip(s.v.par_iter_mut())
         .enumerate()
         .with_min_len(256)
         .for_each(|(i, (x, v))| {
-            let owners = solid.owners(i);
+            let owners = shared.owners(i);
             if owners.is_empty() {
                 return;
             }
@@ -175,15 +190,220 @@ pub fn substep(
                     push += pushes[e as usize];
                 }
             }
+            let m = &params.materials[p.material[i] as usize].solid;
+            if m.rigid {
+                // Free flight under gravity and the liquid's push; the
+                // piece's rigid fit follows (`project_rigid`).
+                let a = params.gravity + liquid.map_or(Vec3::ZERO, |l| l[i]);
+                *v += a * delta;
+                *x += *v * delta;
+                return;
+            }
             let inv = 1.0 / owners.len() as f32;
             let (gap, u, push) = (gap * inv, u * inv, push * inv);
-            let m = &params.materials[p.material[i] as usize].solid;
             let alpha = m.stiffness * scale;
             let damp = 1.0 - (-m.damping * delta).exp();
             let a = params.gravity + push;
             *v += gap * (alpha / delta) + a * delta + (u - *v) * damp;
             *x += *v * delta;
         });
+    project_rigid(p, solid, params, s);
+}
+
+/// The answer of rigid pieces to a contact pass: the contact stage moved
+/// and slowed its particles one by one (from the rigid state kept by
+/// [`Scratch::before_contacts`]); each piece then moves as one again, by
+/// the rigid motion that best fits the changes the contacts asked of the
+/// particles they touched (for velocities and for positions alike). A face
+/// resting flat is stopped and lifted in one pass, a twist against
+/// friction taken out, and the fit never asks more of a point than the
+/// contact did (a mass-splitting answer, with each contact's effective
+/// mass, turned the two cubes of a stack ever faster). Positions are
+/// answered by translation only: turned by the positional pushes as well,
+/// three stacked cubes twisted apart (a centre 68 mm off after 10 s,
+/// against 16 mm translating only). Contacts between pieces are answered
+/// by both, each for its own share; the step repeats contact and answer a
+/// few times (`step.rs`).
+pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut Scratch) {
+    if !params.materials.iter().any(|m| m.solid.rigid) {
+        return;
+    }
+    let touched = |s: &Scratch, j: usize| s.x[j] != s.before_x[j] || s.v[j] != s.before_v[j];
+    let rigid = |j: usize| params.materials[p.material[j] as usize].solid.rigid;
+    for f in 0..solid.frame_members.len() {
+        let members = &solid.frame_members[f];
+        let reference = solid.reference();
+        let member = |j: &&u32| rigid(**j as usize) && !solid.owners(**j as usize).is_empty();
+        let (mut mass, mut cx, mut c0, mut mv, mut held) =
+            (0.0f64, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, false);
+        let mut touching = 0usize;
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            mass += m;
+            cx += s.before_x[j].as_dvec3() * m;
+            c0 += reference[j].as_dvec3() * m;
+            mv += s.before_v[j].as_dvec3() * m;
+            held |= p.pinned[j];
+            touching += touched(s, j) as usize;
+        }
+        if mass == 0.0 || held || touching == 0 {
+            continue;
+        }
+        let (c, c0, vc) = (cx / mass, c0 / mass, mv / mass);
+        let (mut inertia, mut spin) = (DMat3::ZERO, DVec3::ZERO);
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            let d = s.before_x[j].as_dvec3() - c;
+            inertia += (DMat3::IDENTITY * d.length_squared()
+                - DMat3::from_cols(d * d.x, d * d.y, d * d.z))
+                * m;
+            spin += d.cross(s.before_v[j].as_dvec3() - vc) * m;
+        }
+        if inertia.determinant().abs() <= 1e-30 {
+            continue;
+        }
+        let omega = inertia.inverse() * spin;
+        // The rigid motions that best fit the changes the contacts asked of
+        // the particles they touched (mass-weighted, about their centre).
+        let (mut mc, mut xc, mut mean_dv, mut mean_dx) =
+            (0.0, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+        for &j in members
+            .iter()
+            .filter(member)
+            .filter(|j| touched(s, **j as usize))
+        {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            mc += m;
+            xc += s.before_x[j].as_dvec3() * m;
+            mean_dv += (s.v[j] - s.before_v[j]).as_dvec3() * m;
+            mean_dx += (s.x[j] - s.before_x[j]).as_dvec3() * m;
+        }
+        let (xc, mean_dv, mean_dx) = (xc / mc, mean_dv / mc, mean_dx / mc);
+        let (mut ic, mut turn_v) = (DMat3::ZERO, DVec3::ZERO);
+        for &j in members
+            .iter()
+            .filter(member)
+            .filter(|j| touched(s, **j as usize))
+        {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            let d = s.before_x[j].as_dvec3() - xc;
+            ic += (DMat3::IDENTITY * d.length_squared()
+                - DMat3::from_cols(d * d.x, d * d.y, d * d.z))
+                * m;
+            turn_v += d.cross((s.v[j] - s.before_v[j]).as_dvec3() - mean_dv) * m;
+        }
+        // A point or a line of contacts turns the piece about no axis it
+        // cannot tell: regularised by a millionth of the trace.
+        let trace = ic.x_axis.x + ic.y_axis.y + ic.z_axis.z;
+        let ic_inv = (ic + DMat3::IDENTITY * (1e-6 * trace + 1e-30)).inverse();
+        let dw = ic_inv * turn_v;
+        // The changes at the centre of mass.
+        let vc = vc + mean_dv + dw.cross(c - xc);
+        let omega = omega + dw;
+        let c = c + mean_dx;
+        let q = solid.frame_rotation[f];
+        let r = DMat3::from_quat(q);
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let d = r * (reference[j].as_dvec3() - c0);
+            s.x[j] = (c + d).as_vec3();
+            s.v[j] = (vc + omega.cross(d)).as_vec3();
+        }
+        solid.frame_rotation[f] = q;
+    }
+}
+
+/// Move every piece of a rigid material as one rigid body: the positions
+/// `x_SM` of its particles (in clusters) are put on the best rigid fit of
+/// the piece's reference positions to them, `x = c + R (x⁰ − c⁰)`, and
+/// their velocities on the rigid motion with the piece's linear and
+/// angular momentum, `v = v_c + ω × (x − c)`, `ω = I⁻¹ L`: both momenta are
+/// kept exactly. A piece with a pinned particle stays where it is. The
+/// clusters of a rigid piece take its rotation (the contact stage turns
+/// surface normals with it). Sums in f64, in each frame's member order.
+pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut Scratch) {
+    if !params.materials.iter().any(|m| m.solid.rigid) {
+        return;
+    }
+    let rigid = |j: usize| params.materials[p.material[j] as usize].solid.rigid;
+    for f in 0..solid.frame_members.len() {
+        let members = &solid.frame_members[f];
+        let reference = solid.reference();
+        let member = |j: &&u32| rigid(**j as usize) && !solid.owners(**j as usize).is_empty();
+        let (mut mass, mut cx, mut c0, mut mv, mut held) =
+            (0.0f64, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, false);
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            mass += m;
+            cx += s.x[j].as_dvec3() * m;
+            c0 += reference[j].as_dvec3() * m;
+            mv += s.v[j].as_dvec3() * m;
+            held |= p.pinned[j];
+        }
+        if mass == 0.0 {
+            continue;
+        }
+        if held {
+            for &j in members.iter().filter(member) {
+                let j = j as usize;
+                s.x[j] = p.x[j];
+                s.v[j] = Vec3::ZERO;
+            }
+            continue;
+        }
+        let (c, c0, vc) = (cx / mass, c0 / mass, mv / mass);
+        let (mut a, mut spin) = (DMat3::ZERO, DVec3::ZERO);
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            let (d, d0) = (s.x[j].as_dvec3() - c, reference[j].as_dvec3() - c0);
+            a += DMat3::from_cols(d * (m * d0.x), d * (m * d0.y), d * (m * d0.z));
+            spin += d.cross(s.v[j].as_dvec3() - vc) * m;
+        }
+        let mut q = solid.frame_rotation[f];
+        extract_rotation_f64(a, &mut q, MAX_ROTATION_ITERATIONS);
+        let r = DMat3::from_quat(q);
+        let mut inertia = DMat3::ZERO;
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let d = r * (reference[j].as_dvec3() - c0);
+            let m = p.mass[j] as f64;
+            inertia += (DMat3::IDENTITY * d.length_squared()
+                - DMat3::from_cols(d * d.x, d * d.y, d * d.z))
+                * m;
+        }
+        let omega = if inertia.determinant().abs() > 1e-30 {
+            inertia.inverse() * spin
+        } else {
+            DVec3::ZERO
+        };
+        for &j in members.iter().filter(member) {
+            let j = j as usize;
+            let d = r * (reference[j].as_dvec3() - c0);
+            s.x[j] = (c + d).as_vec3();
+            s.v[j] = (vc + omega.cross(d)).as_vec3();
+        }
+        solid.frame_rotation[f] = q;
+    }
+    // The clusters of rigid pieces turn with them.
+    for c in 0..solid.rotation.len() {
+        if solid.len[c] == 0
+            || !params.materials[solid.cluster_material[c] as usize]
+                .solid
+                .rigid
+        {
+            continue;
+        }
+        let f = solid.frame[solid.members[solid.start[c] as usize] as usize];
+        if let Some(&q) = solid.frame_rotation.get(f as usize) {
+            solid.rotation[c] = q;
+        }
+    }
 }
 
 /// Best rigid fit of every cluster to positions `x` and velocities `v`.
@@ -236,6 +456,9 @@ fn match_clusters(
             let r = start[c] as usize..(start[c] + len[c]) as usize;
             if r.is_empty() {
                 return; // a free slot
+            }
+            if params.materials[cluster_material[c] as usize].solid.rigid {
+                return; // its piece moves as one (`project_rigid`)
             }
             let members = &members[r.clone()];
             let w = &weight[r.clone()];
@@ -384,7 +607,11 @@ fn deformed_goal(
 /// is a small torque against the spin in every sub-step: a cube spinning
 /// for 2 s lost 1.6% of its angular momentum in f32, under 0.1% in f64.
 pub fn extract_rotation(a: &Mat3, q: &mut DQuat, iterations: u32) -> u32 {
-    let mut a = a.as_dmat3();
+    extract_rotation_f64(a.as_dmat3(), q, iterations)
+}
+
+/// [`extract_rotation`] of an f64 matrix.
+fn extract_rotation_f64(mut a: DMat3, q: &mut DQuat, iterations: u32) -> u32 {
     let size = a.to_cols_array().iter().fold(0.0f64, |m, e| m.max(e.abs()));
     if size == 0.0 {
         return 0;

@@ -157,10 +157,14 @@ pub struct Solid {
     /// in the frame of the piece it belongs to (`frame`, [`NONE`] outside
     /// the solid); `frame_members` lists each frame's particles and
     /// `frame_slot` a particle's place in that list.
-    frame: Vec<u32>,
+    pub(crate) frame: Vec<u32>,
     frame_slot: Vec<u32>,
-    frame_members: Vec<Vec<u32>>,
+    pub(crate) frame_members: Vec<Vec<u32>>,
     free_frames: Vec<u32>,
+    /// Per frame: the rotation from its rest frame to the world found by
+    /// the last rigid fit of its piece (rigid materials,
+    /// [`crate::shape_matching`]), the next fit's warm start.
+    pub(crate) frame_rotation: Vec<DQuat>,
     #[serde(skip)]
     grower: Grower,
     /// The members of the cluster being grown.
@@ -378,9 +382,13 @@ impl Solid {
     /// A new, empty frame.
     fn new_frame(&mut self) -> u32 {
         match self.free_frames.pop() {
-            Some(f) => f,
+            Some(f) => {
+                self.frame_rotation[f as usize] = DQuat::IDENTITY;
+                f
+            }
             None => {
                 self.frame_members.push(Vec::new());
+                self.frame_rotation.push(DQuat::IDENTITY);
                 (self.frame_members.len() - 1) as u32
             }
         }
@@ -1023,6 +1031,11 @@ impl Solid {
         }
         for &r in &closed {
             let f = self.new_frame();
+            // The piece keeps its references, so its pose is its old frame's.
+            let old = self.frame[sp.visited[r as usize][0] as usize];
+            if old != NONE {
+                self.frame_rotation[f as usize] = self.frame_rotation[old as usize];
+            }
             for k2 in 0..sp.visited[r as usize].len() {
                 let v = sp.visited[r as usize][k2];
                 self.leave_frame(v);

@@ -216,6 +216,13 @@ pub struct StepReport {
     pub non_finite_stage: Option<Stage>,
 }
 
+/// Contact passes per shape-matching sub-step when a material is rigid,
+/// each answered by the rigid pieces (`shape_matching::rigid_contacts`):
+/// contacts between pieces are resolved half each, so a stack needs a few.
+/// Three 8³ cubes stacked on the floor drift by 79, 48 and 16 mm in 10 s
+/// with 1, 2 and 4 passes (a single cube dropped flat rests with any).
+const RIGID_CONTACT_PASSES: u32 = 4;
+
 /// What a step reads and never changes: the boundary, the parameters and
 /// the kernels.
 #[derive(Clone, Copy)]
@@ -415,6 +422,11 @@ pub fn step(
         // In sub-steps of at most `solid_substep`, each followed by the
         // solid's contacts, so that a resting solid has a static equilibrium.
         let sub = shape_matching::SubSteps::of(params, dt);
+        let rigid_passes = if params.materials.iter().any(|m| m.solid.rigid) {
+            RIGID_CONTACT_PASSES
+        } else {
+            0
+        };
         shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
         for _ in 0..sub.count {
             shape_matching::substep(p, solid, params, liquid, sub, sm);
@@ -423,6 +435,9 @@ pub fn step(
                 solid,
                 neighbours: &ws.fluid,
             };
+            if rigid_passes > 0 {
+                sm.before_contacts();
+            }
             contact::resolve(
                 contact::Input::of(p),
                 params,
@@ -431,6 +446,26 @@ pub fn step(
                 &mut sm.v,
                 &mut ws.contact,
             );
+            for pass in 0..rigid_passes {
+                shape_matching::rigid_contacts(p, solid, params, sm);
+                if pass + 1 == rigid_passes {
+                    break;
+                }
+                sm.before_contacts();
+                let around = contact::Around {
+                    boundary,
+                    solid,
+                    neighbours: &ws.fluid,
+                };
+                contact::resolve(
+                    contact::Input::of(p),
+                    params,
+                    around,
+                    &mut sm.x,
+                    &mut sm.v,
+                    &mut ws.contact,
+                );
+            }
         }
         times.shape_matching = lap(&mut clock);
         check!(

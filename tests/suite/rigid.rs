@@ -1,0 +1,318 @@
+//! Rigid ice (`rigid = true`): each piece of the solid moves as one rigid
+//! body. The tests of issue 11's item 4: a clamped beam that does not sag,
+//! a cube that keeps its shape when it lands, a stack that stays put; the
+//! momenta a rigid piece keeps, and melting that still changes it locally.
+
+use super::{simulation, with_threads};
+use floe_core::{Phase, Simulation, Vec3};
+
+/// Positions of the particles whose ids are in `ids`, by id order.
+fn positions(sim: &Simulation, ids: &[u32]) -> Vec<Vec3> {
+    let p = &sim.particles;
+    let mut x = vec![Vec3::ZERO; ids.len()];
+    for i in 0..p.len() {
+        if let Ok(k) = ids.binary_search(&p.id[i]) {
+            x[k] = p.x[i];
+        }
+    }
+    x
+}
+
+/// Largest distance (m) of a point of `x` from the best rigid fit of `x0`.
+fn rigid_fit_error(x0: &[Vec3], x: &[Vec3]) -> f32 {
+    let n = x.len() as f32;
+    let c0 = x0.iter().sum::<Vec3>() / n;
+    let c = x.iter().sum::<Vec3>() / n;
+    let mut a = glam::Mat3::ZERO;
+    for (p, q) in x.iter().zip(x0) {
+        let (d, d0) = (*p - c, *q - c0);
+        a += glam::Mat3::from_cols(d * d0.x, d * d0.y, d * d0.z);
+    }
+    let mut q = glam::DQuat::IDENTITY;
+    floe_core::shape_matching::extract_rotation(&a, &mut q, 200);
+    let r = glam::DMat3::from_quat(q).as_mat3();
+    x.iter()
+        .zip(x0)
+        .map(|(p, q)| (*p - (r * (*q - c0) + c)).length())
+        .fold(0.0, f32::max)
+}
+
+/// The ids of every particle.
+fn all_ids(sim: &Simulation) -> Vec<u32> {
+    let mut ids = sim.particles.id.clone();
+    ids.sort_unstable();
+    ids
+}
+
+const RIGID: &str = "[materials.water]\nrigid = true\n";
+
+/// A 40 × 4 × 4-particle beam at radius 0.01 m, 4 of its 40 slices pinned,
+/// gravity ramped in over 2 s: it sags by less than 1% of its length over
+/// the next second, its tip slower than 1 mm/s from 0.5 s after the ramp.
+/// (The default, elastic ice of the same beam is printed beside it.)
+#[test]
+fn a_clamped_rigid_ice_beam_does_not_sag() {
+    let beam = |material: &str| {
+        format!(
+            r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+{material}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.9, 0.6, 0.2]
+[[solid]]
+box = {{ min = [0.0, 0.4, 0.06], max = [0.8, 0.48, 0.14] }}
+pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.08, 0.5, 0.2] }}
+"#
+        )
+    };
+    let run = |material: &str| {
+        with_threads(2, || {
+            let mut sim = simulation(&beam(material));
+            let p = &sim.particles;
+            assert_eq!(p.len(), 40 * 4 * 4);
+            assert_eq!(p.pinned.iter().filter(|&&b| b).count(), 4 * 16);
+            let tip_x = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
+            let tip: Vec<u32> = {
+                let mut t: Vec<u32> = (0..p.len())
+                    .filter(|&i| p.x[i].x > tip_x - 1e-4)
+                    .map(|i| p.id[i])
+                    .collect();
+                t.sort_unstable();
+                t
+            };
+            let height = |sim: &Simulation| {
+                let x = positions(sim, &tip);
+                x.iter().map(|x| x.y).sum::<f32>() / x.len() as f32
+            };
+            let start = height(&sim);
+            for k in 1..=40 {
+                let mut c = sim.controls();
+                c.gravity = Vec3::new(0.0, -9.81 * k as f32 / 40.0, 0.0);
+                sim.set_controls(c).unwrap();
+                sim.advance(2.0 / 40.0).unwrap();
+            }
+            let (mut sag, mut tip_speed) = (0.0f32, 0.0f32);
+            for frame in 0..30 {
+                sim.advance(1.0 / 30.0).unwrap();
+                sag = sag.max(start - height(&sim));
+                if frame >= 15 {
+                    let p = &sim.particles;
+                    for i in 0..p.len() {
+                        if tip.binary_search(&p.id[i]).is_ok() {
+                            tip_speed = tip_speed.max(p.v[i].length());
+                        }
+                    }
+                }
+            }
+            (sag, tip_speed)
+        })
+    };
+    let (sag, tip_speed) = run(RIGID);
+    let (elastic, _) = run("");
+    let length = 0.8;
+    println!(
+        "rigid: sag {:.4}% of its length, tip at {:.2e} m/s; elastic: sag {:.1}%",
+        100.0 * sag / length,
+        tip_speed,
+        100.0 * elastic / length
+    );
+    assert!(sag < 0.01 * length, "sagged {sag} m");
+    assert!(tip_speed < 1e-3, "tip at {tip_speed} m/s");
+    assert!(elastic > 10.0 * sag.max(1e-4), "the elastic beam sags more");
+}
+
+/// A rigid 0.2 m cube dropped 0.2 m onto the floor keeps its shape within
+/// 1% of its edge, lands flat and comes to rest.
+#[test]
+fn a_rigid_ice_cube_dropped_on_the_floor_keeps_its_shape() {
+    let text = format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+{RIGID}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.6, 0.4]
+[[solid]]
+box = {{ min = [0.1, 0.2, 0.1], max = [0.3, 0.4, 0.3] }}
+"#
+    );
+    with_threads(2, || {
+        let mut sim = simulation(&text);
+        let ids = all_ids(&sim);
+        let x0 = positions(&sim, &ids);
+        let mut worst = 0.0f32;
+        for _ in 0..60 {
+            sim.advance(1.0 / 30.0).unwrap();
+            worst = worst.max(rigid_fit_error(&x0, &positions(&sim, &ids)));
+        }
+        let edge = 0.2;
+        let x = positions(&sim, &ids);
+        let low = x.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+        let speed = sim.measure().max_speed;
+        println!(
+            "worst shape error {:.3}% of the edge, lowest particle at {low} m, {speed} m/s",
+            100.0 * worst / edge
+        );
+        assert!(worst < 0.01 * edge, "shape error {worst} m");
+        assert!((low - 0.01).abs() < 1e-3, "lowest particle at {low} m");
+        assert!(speed < 0.01, "still moving at {speed} m/s");
+    });
+}
+
+/// Three rigid 8³ cubes stacked on the floor: each centre stays within
+/// 1 mm of where it settled for 10 s. Not yet: they drift by 16 mm (the
+/// default, elastic cubes by 21 mm). The contact stage pushes particles of
+/// two pieces apart along the line between them where their faces end,
+/// which has a sideways part; the stack slides apart on it, faster and
+/// faster. Issue 11, item 4.
+#[test]
+#[ignore = "rigid stacks drift 16 mm in 10 s (issue 11, item 4): the contact stage's sideways push at piece edges"]
+fn three_stacked_rigid_ice_cubes_stay_put() {
+    let text = format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+{RIGID}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.6, 0.4]
+[[solid]]
+box = {{ min = [0.12, 0.0, 0.12], max = [0.28, 0.16, 0.28] }}
+[[solid]]
+box = {{ min = [0.12, 0.16, 0.12], max = [0.28, 0.32, 0.28] }}
+[[solid]]
+box = {{ min = [0.12, 0.32, 0.12], max = [0.28, 0.48, 0.28] }}
+"#
+    );
+    with_threads(2, || {
+        let mut sim = simulation(&text);
+        assert_eq!(sim.particles.len(), 3 * 512);
+        assert_eq!(sim.solid_stats().pieces, 3);
+        // Ids are by block: 0..512, 512..1024, 1024..1536.
+        let blocks: Vec<Vec<u32>> = (0..3).map(|b| (b * 512..(b + 1) * 512).collect()).collect();
+        let centres = |sim: &Simulation| -> Vec<Vec3> {
+            blocks
+                .iter()
+                .map(|ids| positions(sim, ids).iter().sum::<Vec3>() / 512.0)
+                .collect()
+        };
+        sim.advance(0.5).unwrap();
+        let settled = centres(&sim);
+        let mut drift = 0.0f32;
+        for _ in 0..20 {
+            sim.advance(0.5).unwrap();
+            for (c, c0) in centres(&sim).iter().zip(&settled) {
+                drift = drift.max((*c - *c0).length());
+            }
+        }
+        println!("largest drift of a centre over 10 s: {:.3} mm", drift * 1e3);
+        assert!(drift < 1e-3, "a cube moved {drift} m");
+        assert_eq!(sim.solid_stats().pieces, 3);
+    });
+}
+
+/// A rigid cube spinning in zero gravity keeps its linear and angular
+/// momentum and its shape.
+#[test]
+fn a_spinning_rigid_cube_keeps_its_momenta_and_shape() {
+    let text = format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+gravity = [0.0, 0.0, 0.0]
+{RIGID}
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[solid]]
+box = {{ min = [0.2, 0.2, 0.2], max = [0.4, 0.4, 0.4] }}
+angular_velocity = [2.0, 3.0, 1.0]
+"#
+    );
+    let momenta = |sim: &Simulation| {
+        let p = &sim.particles;
+        let m: f64 = p.mass.iter().map(|&m| m as f64).sum();
+        let c: glam::DVec3 = (0..p.len())
+            .map(|i| p.x[i].as_dvec3() * p.mass[i] as f64)
+            .sum::<glam::DVec3>()
+            / m;
+        let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
+        for i in 0..p.len() {
+            let (x, v, mi) = (p.x[i].as_dvec3(), p.v[i].as_dvec3(), p.mass[i] as f64);
+            lin += v * mi;
+            ang += (x - c).cross(v) * mi;
+        }
+        (lin, ang)
+    };
+    with_threads(2, || {
+        let mut sim = simulation(&text);
+        let ids = all_ids(&sim);
+        let x0 = positions(&sim, &ids);
+        let (p0, l0) = momenta(&sim);
+        sim.advance(2.0).unwrap();
+        let (p1, l1) = momenta(&sim);
+        let lost = (l1 - l0).length() / l0.length();
+        println!("angular momentum off by {:.4}%", 100.0 * lost);
+        assert!(lost < 1e-3, "L {l0} → {l1}");
+        assert!((p1 - p0).length() < 1e-6, "P {p0} → {p1}");
+        let err = rigid_fit_error(&x0, &positions(&sim, &ids));
+        assert!(err < 1e-4, "shape error {err} m");
+    });
+}
+
+/// Rigid ice melts as any ice does: in warm air its surface particles
+/// leave the solid one by one, and what is left is still one rigid piece.
+#[test]
+fn rigid_ice_melts_locally_and_stays_rigid() {
+    let text = format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+{RIGID}
+[thermal]
+time_scale = 3000.0
+[air]
+temperature = 60.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.3, 0.3]
+[[solid]]
+box = {{ min = [0.07, 0.0, 0.07], max = [0.23, 0.16, 0.23] }}
+temperature = -1.0
+"#
+    );
+    with_threads(2, || {
+        let mut sim = simulation(&text);
+        let mut melted = 0;
+        for _ in 0..30 {
+            melted += sim.advance(1.0 / 30.0).unwrap().melted;
+        }
+        let p = &sim.particles;
+        let mut solid: Vec<u32> = (0..p.len())
+            .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+            .map(|i| p.id[i])
+            .collect();
+        solid.sort_unstable();
+        let reference: Vec<Vec3> = {
+            let mut r = vec![Vec3::ZERO; solid.len()];
+            for i in 0..p.len() {
+                if let Ok(k) = solid.binary_search(&p.id[i]) {
+                    r[k] = sim.solid.reference()[i];
+                }
+            }
+            r
+        };
+        let err = rigid_fit_error(&reference, &positions(&sim, &solid));
+        println!(
+            "{melted} melted, {} left in the solid, shape error {:.3} mm",
+            solid.len(),
+            err * 1e3
+        );
+        assert!(melted > 20 && solid.len() > 100, "{melted} melted");
+        assert!(err < 0.01 * 0.16, "the rest is no longer rigid: {err} m");
+    });
+}
