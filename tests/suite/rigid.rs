@@ -164,13 +164,8 @@ box = {{ min = [0.1, 0.2, 0.1], max = [0.3, 0.4, 0.3] }}
 }
 
 /// Three rigid 8³ cubes stacked on the floor: each centre stays within
-/// 1 mm of where it settled for 10 s. Not yet: they drift by 16 mm (the
-/// default, elastic cubes by 21 mm). The contact stage pushes particles of
-/// two pieces apart along the line between them where their faces end,
-/// which has a sideways part; the stack slides apart on it, faster and
-/// faster. Issue 11, item 4.
+/// 1 mm of where it settled for 10 s (measured: 0.46 mm).
 #[test]
-#[ignore = "rigid stacks drift 16 mm in 10 s (issue 11, item 4): the contact stage's sideways push at piece edges"]
 fn three_stacked_rigid_ice_cubes_stay_put() {
     let text = format!(
         r#"

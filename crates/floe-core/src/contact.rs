@@ -135,17 +135,25 @@ pub fn resolve(
                         continue;
                     }
                     let l = l2.sqrt();
-                    // The direction: the two pieces' surface normals where
-                    // they face each other (n_j ≈ −n_i), n_j − n_i. It stays
-                    // upright for a block resting on another whatever their
-                    // particles' lateral offset, where the line between the
-                    // two particles tilts with it: a stack of spheres, from
-                    // which the upper block slid into the hollows of the
-                    // lower one. Elsewhere (edges, corners) that line.
+                    // The direction: the difference of the two pieces'
+                    // surface normals, n_j − n_i, when it is clear (over
+                    // half a unit) and within 60° of the line between the
+                    // particles; otherwise that line. It stays upright for
+                    // a block resting on another whatever their particles'
+                    // lateral offset, where the line tilts with it: with
+                    // the line, the upper block of a stack slid into the
+                    // hollows of the lower one. Along a face's edge the
+                    // normals are diagonal but their difference is still
+                    // upright: taking the line there too (only normals
+                    // facing within 60° counted) pushed offset edges
+                    // further apart, and three stacked 8³ cubes slid apart
+                    // by 21 mm in 10 s (2.1 mm now; rigid ones 16 and
+                    // 0.46 mm).
                     let (ni, nj) = (solid.surface_normal(i), solid.surface_normal(ju));
-                    let facing = nj.dot(-ni) > 0.5;
-                    let normal = if facing && (nj - ni).dot(xij) > 0.0 {
-                        (nj - ni).normalize()
+                    let n = nj - ni;
+                    let len = n.length();
+                    let normal = if len > 0.5 && n.dot(xij) > 0.5 * len * l {
+                        n / len
                     } else {
                         xij / l
                     };

@@ -219,8 +219,10 @@ pub struct StepReport {
 /// Contact passes per shape-matching sub-step when a material is rigid,
 /// each answered by the rigid pieces (`shape_matching::rigid_contacts`):
 /// contacts between pieces are resolved half each, so a stack needs a few.
-/// Three 8³ cubes stacked on the floor drift by 79, 48 and 16 mm in 10 s
-/// with 1, 2 and 4 passes (a single cube dropped flat rests with any).
+/// Three 8³ cubes stacked on the floor, 10 s: with 4 passes their centres
+/// stay within 0.46 mm and their fastest particle is at 3.8 cm/s (a
+/// contact's residue of each sub-step), with 8 passes 0.22 mm and 1.5 cm/s
+/// at 1.6 times the cost (a single cube dropped flat rests with any).
 const RIGID_CONTACT_PASSES: u32 = 4;
 
 /// What a step reads and never changes: the boundary, the parameters and
