@@ -42,3 +42,24 @@ pub fn scratch_dir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&dir).expect("scratch folder");
     dir
 }
+
+/// Largest distance (m) of a particle from the best rigid fit of the
+/// positions `x` to the reference positions `x0` (both by id order).
+pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {
+    use floe_core::Vec3;
+    let n = x.len() as f32;
+    let c0 = x0.iter().sum::<Vec3>() / n;
+    let c = x.iter().sum::<Vec3>() / n;
+    let mut a = glam::Mat3::ZERO;
+    for (p, q) in x.iter().zip(x0) {
+        let (d, d0) = (*p - c, *q - c0);
+        a += glam::Mat3::from_cols(d * d0.x, d * d0.y, d * d0.z);
+    }
+    let mut q = glam::DQuat::IDENTITY;
+    floe_core::shape_matching::extract_rotation(&a, &mut q, 200);
+    let r = glam::DMat3::from_quat(q).as_mat3();
+    x.iter()
+        .zip(x0)
+        .map(|(p, q)| (*p - (r * (*q - c0) + c)).length())
+        .fold(0.0, f32::max)
+}

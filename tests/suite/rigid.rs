@@ -3,7 +3,7 @@
 //! a cube that keeps its shape when it lands, a stack that stays put; the
 //! momenta a rigid piece keeps, and melting that still changes it locally.
 
-use super::{simulation, with_threads};
+use super::{rigid_fit_error, simulation, with_threads};
 use floe_core::{Phase, Simulation, Vec3};
 
 /// Positions of the particles whose ids are in `ids`, by id order.
@@ -16,25 +16,6 @@ fn positions(sim: &Simulation, ids: &[u32]) -> Vec<Vec3> {
         }
     }
     x
-}
-
-/// Largest distance (m) of a point of `x` from the best rigid fit of `x0`.
-fn rigid_fit_error(x0: &[Vec3], x: &[Vec3]) -> f32 {
-    let n = x.len() as f32;
-    let c0 = x0.iter().sum::<Vec3>() / n;
-    let c = x.iter().sum::<Vec3>() / n;
-    let mut a = glam::Mat3::ZERO;
-    for (p, q) in x.iter().zip(x0) {
-        let (d, d0) = (*p - c, *q - c0);
-        a += glam::Mat3::from_cols(d * d0.x, d * d0.y, d * d0.z);
-    }
-    let mut q = glam::DQuat::IDENTITY;
-    floe_core::shape_matching::extract_rotation(&a, &mut q, 200);
-    let r = glam::DMat3::from_quat(q).as_mat3();
-    x.iter()
-        .zip(x0)
-        .map(|(p, q)| (*p - (r * (*q - c0) + c)).length())
-        .fold(0.0, f32::max)
 }
 
 /// The ids of every particle.

@@ -5,7 +5,7 @@
 //! runs in seconds; every assertion is a physical law or a measured
 //! property with its tolerance stated.
 
-use super::{simulation, with_threads};
+use super::{rigid_fit_error, simulation, with_threads};
 use floe_core::{Simulation, Vec3};
 
 /// Σ m v and Σ m x × v of all particles.
@@ -52,26 +52,6 @@ fn a_cantilever_sags_less_as_clusters_grow_and_the_same_at_two_time_steps() {
         sags[1],
         fine
     );
-}
-
-/// Largest distance (m) of a particle from the best rigid fit of the
-/// positions `x` to the reference positions `x0` (both by id order).
-fn rigid_fit_error(x0: &[Vec3], x: &[Vec3]) -> f32 {
-    let n = x.len() as f32;
-    let c0 = x0.iter().sum::<Vec3>() / n;
-    let c = x.iter().sum::<Vec3>() / n;
-    let mut a = glam::Mat3::ZERO;
-    for (p, q) in x.iter().zip(x0) {
-        let (d, d0) = (*p - c, *q - c0);
-        a += glam::Mat3::from_cols(d * d0.x, d * d0.y, d * d0.z);
-    }
-    let mut q = glam::DQuat::IDENTITY;
-    floe_core::shape_matching::extract_rotation(&a, &mut q, 200);
-    let r = glam::DMat3::from_quat(q).as_mat3();
-    x.iter()
-        .zip(x0)
-        .map(|(p, q)| (*p - (r * (*q - c0) + c)).length())
-        .fold(0.0, f32::max)
 }
 
 /// Positions ordered by id.

@@ -210,6 +210,50 @@ pub fn substep(
     project_rigid(p, solid, params, s);
 }
 
+/// The rigid members of a piece at positions `x` and velocities `v`: their
+/// centre of mass, rest centre (of the reference positions) and mean
+/// velocity, and whether one is pinned.
+struct Piece {
+    c: DVec3,
+    c0: DVec3,
+    vc: DVec3,
+    held: bool,
+}
+
+impl Piece {
+    /// `None` for a piece without rigid members.
+    fn of<'a>(
+        p: &Particles,
+        members: impl Iterator<Item = &'a u32>,
+        x: &[Vec3],
+        v: &[Vec3],
+        reference: &[Vec3],
+    ) -> Option<Self> {
+        let (mut mass, mut cx, mut c0, mut mv, mut held) =
+            (0.0f64, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, false);
+        for &j in members {
+            let j = j as usize;
+            let m = p.mass[j] as f64;
+            mass += m;
+            cx += x[j].as_dvec3() * m;
+            c0 += reference[j].as_dvec3() * m;
+            mv += v[j].as_dvec3() * m;
+            held |= p.pinned[j];
+        }
+        (mass > 0.0).then(|| Self {
+            c: cx / mass,
+            c0: c0 / mass,
+            vc: mv / mass,
+            held,
+        })
+    }
+}
+
+/// The inertia tensor `m (|d|² I − d dᵀ)` of a point mass `m` at `d`.
+fn point_inertia(d: DVec3, m: f64) -> DMat3 {
+    (DMat3::IDENTITY * d.length_squared() - DMat3::from_cols(d * d.x, d * d.y, d * d.z)) * m
+}
+
 /// The answer of rigid pieces to a contact pass: the contact stage moved
 /// and slowed its particles one by one (from the rigid state kept by
 /// [`Scratch::before_contacts`]); each piece then moves as one again, by
@@ -234,31 +278,29 @@ pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut
         let members = &solid.frame_members[f];
         let reference = solid.reference();
         let member = |j: &&u32| rigid(**j as usize) && !solid.owners(**j as usize).is_empty();
-        let (mut mass, mut cx, mut c0, mut mv, mut held) =
-            (0.0f64, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, false);
-        let mut touching = 0usize;
-        for &j in members.iter().filter(member) {
-            let j = j as usize;
-            let m = p.mass[j] as f64;
-            mass += m;
-            cx += s.before_x[j].as_dvec3() * m;
-            c0 += reference[j].as_dvec3() * m;
-            mv += s.before_v[j].as_dvec3() * m;
-            held |= p.pinned[j];
-            touching += touched(s, j) as usize;
-        }
-        if mass == 0.0 || held || touching == 0 {
+        let touching = members
+            .iter()
+            .filter(member)
+            .filter(|j| touched(s, **j as usize))
+            .count();
+        let Some(Piece { c, c0, vc, held }) = Piece::of(
+            p,
+            members.iter().filter(member),
+            &s.before_x,
+            &s.before_v,
+            reference,
+        ) else {
+            continue;
+        };
+        if held || touching == 0 {
             continue;
         }
-        let (c, c0, vc) = (cx / mass, c0 / mass, mv / mass);
         let (mut inertia, mut spin) = (DMat3::ZERO, DVec3::ZERO);
         for &j in members.iter().filter(member) {
             let j = j as usize;
             let m = p.mass[j] as f64;
             let d = s.before_x[j].as_dvec3() - c;
-            inertia += (DMat3::IDENTITY * d.length_squared()
-                - DMat3::from_cols(d * d.x, d * d.y, d * d.z))
-                * m;
+            inertia += point_inertia(d, m);
             spin += d.cross(s.before_v[j].as_dvec3() - vc) * m;
         }
         if inertia.determinant().abs() <= 1e-30 {
@@ -291,9 +333,7 @@ pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut
             let j = j as usize;
             let m = p.mass[j] as f64;
             let d = s.before_x[j].as_dvec3() - xc;
-            ic += (DMat3::IDENTITY * d.length_squared()
-                - DMat3::from_cols(d * d.x, d * d.y, d * d.z))
-                * m;
+            ic += point_inertia(d, m);
             turn_v += d.cross((s.v[j] - s.before_v[j]).as_dvec3() - mean_dv) * m;
         }
         // A point or a line of contacts turns the piece about no axis it
@@ -334,20 +374,12 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
         let members = &solid.frame_members[f];
         let reference = solid.reference();
         let member = |j: &&u32| rigid(**j as usize) && !solid.owners(**j as usize).is_empty();
-        let (mut mass, mut cx, mut c0, mut mv, mut held) =
-            (0.0f64, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, false);
-        for &j in members.iter().filter(member) {
-            let j = j as usize;
-            let m = p.mass[j] as f64;
-            mass += m;
-            cx += s.x[j].as_dvec3() * m;
-            c0 += reference[j].as_dvec3() * m;
-            mv += s.v[j].as_dvec3() * m;
-            held |= p.pinned[j];
-        }
-        if mass == 0.0 {
+        let Some(Piece {
+            c, c0, vc, held, ..
+        }) = Piece::of(p, members.iter().filter(member), &s.x, &s.v, reference)
+        else {
             continue;
-        }
+        };
         if held {
             for &j in members.iter().filter(member) {
                 let j = j as usize;
@@ -356,7 +388,6 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
             }
             continue;
         }
-        let (c, c0, vc) = (cx / mass, c0 / mass, mv / mass);
         let (mut a, mut spin) = (DMat3::ZERO, DVec3::ZERO);
         for &j in members.iter().filter(member) {
             let j = j as usize;
@@ -372,10 +403,7 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
         for &j in members.iter().filter(member) {
             let j = j as usize;
             let d = r * (reference[j].as_dvec3() - c0);
-            let m = p.mass[j] as f64;
-            inertia += (DMat3::IDENTITY * d.length_squared()
-                - DMat3::from_cols(d * d.x, d * d.y, d * d.z))
-                * m;
+            inertia += point_inertia(d, p.mass[j] as f64);
         }
         let omega = if inertia.determinant().abs() > 1e-30 {
             inertia.inverse() * spin
