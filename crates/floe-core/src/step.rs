@@ -432,28 +432,12 @@ pub fn step(
         shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
         for _ in 0..sub.count {
             shape_matching::substep(p, solid, params, liquid, sub, sm);
-            let around = contact::Around {
-                boundary,
-                solid,
-                neighbours: &ws.fluid,
-            };
-            if rigid_passes > 0 {
-                sm.before_contacts();
-            }
-            contact::resolve(
-                contact::Input::of(p),
-                params,
-                around,
-                &mut sm.x,
-                &mut sm.v,
-                &mut ws.contact,
-            );
-            for pass in 0..rigid_passes {
-                shape_matching::rigid_contacts(p, solid, params, sm);
-                if pass + 1 == rigid_passes {
-                    break;
+            // Rigid pieces answer each contact pass as rigid bodies.
+            let rigid = rigid_passes > 0;
+            for _ in 0..rigid_passes.max(1) {
+                if rigid {
+                    sm.before_contacts();
                 }
-                sm.before_contacts();
                 let around = contact::Around {
                     boundary,
                     solid,
@@ -467,6 +451,9 @@ pub fn step(
                     &mut sm.v,
                     &mut ws.contact,
                 );
+                if rigid {
+                    shape_matching::rigid_contacts(p, solid, params, sm);
+                }
             }
         }
         times.shape_matching = lap(&mut clock);
