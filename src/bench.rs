@@ -590,6 +590,10 @@ pub struct Table1Row {
     /// Wall time per simulated 1/30 s (ms).
     pub ms_per_frame: f64,
     pub paper_ms_per_step: f64,
+    /// Wall time of each stage (s), summed over the run's steps.
+    pub stages: floe_core::step::StageTimes,
+    /// Pressure and divergence iterations per step.
+    pub iterations: (f64, f64),
 }
 
 /// Run each of [`TABLE1_SCENES`] for `duration` simulated seconds from its
@@ -603,11 +607,17 @@ pub fn table1(duration: f64, threads: usize) -> Result<Vec<Table1Row>, Error> {
             let mut sim = scene::build(&resolved, &src)?;
             let frames = (duration * 30.0).ceil().max(1.0) as usize;
             let start = Instant::now();
-            let mut steps = 0u64;
+            let (mut steps, mut pressure, mut divergence) = (0u64, 0u64, 0u64);
+            let mut stages = floe_core::step::StageTimes::default();
             for _ in 0..frames {
-                steps += sim.advance(1.0 / 30.0)?.steps as u64;
+                let r = sim.advance(1.0 / 30.0)?;
+                steps += r.steps as u64;
+                pressure += r.pressure_iterations;
+                divergence += r.divergence_iterations;
+                stages.add(&r.times);
             }
             let ms = start.elapsed().as_secs_f64() * 1e3;
+            let per_step = |n: u64| n as f64 / steps.max(1) as f64;
             Ok(Table1Row {
                 name,
                 particles: sim.particles.len(),
@@ -615,6 +625,8 @@ pub fn table1(duration: f64, threads: usize) -> Result<Vec<Table1Row>, Error> {
                 ms_per_step: ms / steps.max(1) as f64,
                 ms_per_frame: ms / frames as f64,
                 paper_ms_per_step: paper,
+                stages,
+                iterations: (per_step(pressure), per_step(divergence)),
             })
         })?;
         rows.push(row);
@@ -634,6 +646,27 @@ pub fn table1_table(rows: &[Table1Row], duration: f64, threads: usize) -> String
         s.push_str(&format!(
             "{:<26}  {:>9}  {:>5}  {:>7.1}  {:>13.1}  {:>13.1}\n",
             r.name, r.particles, r.steps, r.ms_per_step, r.ms_per_frame, r.paper_ms_per_step
+        ));
+    }
+    s.push_str("where a step's time goes (ms per step; stats.jsonl's stage_ms), and the pressure solve's iterations
+");
+    s.push_str("experiment                  neighbours  density   heat  topology    sph  shape matching  integrate  iterations
+");
+    for r in rows {
+        let t = &r.stages;
+        let ms = |v: f64| 1e3 * v / r.steps.max(1) as f64;
+        s.push_str(&format!(
+            "{:<26}  {:>10.2}  {:>7.2}  {:>5.2}  {:>8.2}  {:>5.2}  {:>14.2}  {:>9.2}  {:>5.1} + {:.1}\n",
+            r.name,
+            ms(t.neighbours),
+            ms(t.density),
+            ms(t.heat),
+            ms(t.topology),
+            ms(t.sph),
+            ms(t.shape_matching),
+            ms(t.integrate),
+            r.iterations.0,
+            r.iterations.1
         ));
     }
     s
