@@ -2,7 +2,10 @@
 //! the engine (which does no I/O).
 //!
 //! - [`scene`] — TOML scene files: parse, resolve defaults, validate, build a [`floe_core::Simulation`]
-//! - [`run`] — the frame loop of `floe run`: output folder, frames, stats, progress
+//! - [`run`] — `floe run`/`floe check`: output folder, the frame loop, resume, Ctrl-C, progress
+//! - [`sink`] — the frame loop's outputs (VTU + series, PLY, stats)
+//! - [`checkpoint`] — checkpoint files
+//! - [`mesh`] — OBJ/PLY readers for mesh and point-cloud blocks
 //! - [`io`] — `.vtu`/`.pvd` (ParaView), `.ply` (Blender, Houdini), `stats.jsonl`
 //! - [`bench`] — `floe bench`
 //! - [`cli`] — argument parsing

@@ -1,5 +1,5 @@
 //! Reading triangle meshes and point clouds (OBJ, PLY) for `[[solid]]`
-//! blocks into the core's [`TriMesh`] (which fills a closed mesh with
+//! blocks into the core's [`TriMesh`](floe_core::TriMesh) (which fills a closed mesh with
 //! lattice particles, `floe_core::sampling`).
 //!
 //! Readers: OBJ (`v` and `f` lines; `f a/b/c …` index forms; negative

@@ -1,5 +1,6 @@
-//! `floe run`: the frame loop around the engine — overrides, output folder,
-//! frames, series file, stats and progress.
+//! `floe run` and `floe check`: overrides, output folder, the frame loop
+//! handing each frame to the sinks (`sink.rs`), checkpoints, Ctrl-C,
+//! `--resume`, progress.
 
 use crate::io::{
     self,

@@ -9,7 +9,9 @@
 //! to a complete `scene.toml` that parses to the same scene — and the
 //! engine's typed [`Setup`], meshes read, blocks placed. Every default comes
 //! from the core ([`Params::default`], the material presets
-//! [`Material::preset`]) except the run's own (frames, threads). [`build`]
+//! [`Material::preset`]) except the file's own (frame_rate, frames,
+//! threads, max_steps_per_frame, the output format, a solid block's
+//! temperature, WCSPH's speed of sound). [`build`]
 //! hands the setup to the core, which samples the blocks and builds the
 //! [`floe_core::Simulation`]. The reference of every key, with units, is in
 //! README.md ("Scene files").
@@ -357,7 +359,6 @@ impl MaterialSection {
         }
     }
 
-    /// `self` with every unset key taken from `base`.
     /// The keys a material without a preset must give (a melting point,
     /// or a solidus and a liquidus, for the phase change).
     fn missing_keys(&self) -> Vec<&'static str> {
@@ -395,6 +396,7 @@ impl MaterialSection {
         missing
     }
 
+    /// `self` with every unset key taken from `base`.
     fn over(self, base: Self) -> Self {
         macro_rules! pick {
             ($($f:ident),*) => { Self { preset: None, $($f: self.$f.or(base.$f)),* } };
@@ -1551,7 +1553,7 @@ pub fn build(scene: &Scene, src: &Source) -> Result<Simulation, SceneError> {
 }
 
 /// [`build`], settling with `progress` told the settled time (s), or not
-/// settling for `None` (`floe check` only validates). The core's errors
+/// settling for `None` (`floe check`, `--resume`, the benches). The core's errors
 /// are placed at the key of the block or control they are about.
 pub fn build_with(
     scene: &Scene,

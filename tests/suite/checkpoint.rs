@@ -256,7 +256,7 @@ fn ctrl_c_stops_at_the_end_of_a_frame_with_a_checkpoint() {
     let dir = scratch_dir("checkpoint_ctrl_c");
     let scene = scene_in(&dir);
     let out = dir.join("out");
-    let child = Command::new(env!("CARGO_BIN_EXE_floe"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_floe"))
         .arg(&scene)
         .args(["--frames", "100000", "--out"])
         .arg(&out)
@@ -270,8 +270,14 @@ fn ctrl_c_stops_at_the_end_of_a_frame_with_a_checkpoint() {
             .map(|s| s.lines().count())
             .unwrap_or(0)
     };
+    // Bounded waits: a run that dies early or ignores Ctrl-C fails the test
+    // instead of hanging it (the run was asked for 100,000 frames).
     let start = std::time::Instant::now();
-    while lines() < 3 && start.elapsed().as_secs() < 60 {
+    while lines() < 3 {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before it was interrupted: {status}");
+        }
+        assert!(start.elapsed().as_secs() < 60, "no 3 frames within 60 s");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let pid = child.id().to_string();
@@ -280,6 +286,14 @@ fn ctrl_c_stops_at_the_end_of_a_frame_with_a_checkpoint() {
         .status()
         .unwrap();
     assert!(sent.success());
+    let stopping = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if stopping.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            panic!("Ctrl-C did not stop the run within 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     let result = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(130), "{stderr}");

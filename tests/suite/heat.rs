@@ -633,7 +633,9 @@ fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
         let m = heat.state.clone();
         let s = sim.params().thermal_time_scale;
         let rho = sim.params().materials[0].fluid.density as f64;
-        assert_eq!((m.solidus, m.latent_heat), (0.0, w.latent));
+        // Water's numbers, pinned: the analytic solutions take them from the preset.
+        assert_eq!((m.solidus, m.latent_heat), (0.0, 334_000.0));
+        assert_eq!(m.specific_heat_liquid, 4186.0);
         let alpha_l = s * heat.conductivity_liquid / (rho * m.specific_heat_liquid);
         let alpha_s = s * heat.conductivity_solid / (rho * m.specific_heat_solid);
         let nu = (alpha_l / alpha_s).sqrt();

@@ -63,3 +63,18 @@ pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {
         .map(|(p, q)| (*p - (r * (*q - c0) + c)).length())
         .fold(0.0, f32::max)
 }
+
+/// Linear and angular momentum (about the centre of mass) and mass.
+pub fn momenta(sim: &Simulation) -> (glam::DVec3, glam::DVec3, f64) {
+    let p = &sim.particles;
+    let m: f64 = p.mass.iter().map(|&m| m as f64).sum();
+    let at = |i: usize| (p.x[i].as_dvec3(), p.v[i].as_dvec3(), p.mass[i] as f64);
+    let c = (0..p.len()).map(|i| at(i).0 * at(i).2).sum::<glam::DVec3>() / m;
+    let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
+    for i in 0..p.len() {
+        let (x, v, mi) = at(i);
+        lin += v * mi;
+        ang += (x - c).cross(v) * mi;
+    }
+    (lin, ang, m)
+}

@@ -3,7 +3,7 @@
 //! a cube that keeps its shape when it lands, a stack that stays put; the
 //! momenta a rigid piece keeps, and melting that still changes it locally.
 
-use super::{rigid_fit_error, simulation, with_threads};
+use super::{momenta, rigid_fit_error, simulation, with_threads};
 use floe_core::{Phase, Simulation, Vec3};
 
 /// Positions of the particles whose ids are in `ids`, by id order.
@@ -209,28 +209,13 @@ box = {{ min = [0.2, 0.2, 0.2], max = [0.4, 0.4, 0.4] }}
 angular_velocity = [2.0, 3.0, 1.0]
 "#
     );
-    let momenta = |sim: &Simulation| {
-        let p = &sim.particles;
-        let m: f64 = p.mass.iter().map(|&m| m as f64).sum();
-        let c: glam::DVec3 = (0..p.len())
-            .map(|i| p.x[i].as_dvec3() * p.mass[i] as f64)
-            .sum::<glam::DVec3>()
-            / m;
-        let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
-        for i in 0..p.len() {
-            let (x, v, mi) = (p.x[i].as_dvec3(), p.v[i].as_dvec3(), p.mass[i] as f64);
-            lin += v * mi;
-            ang += (x - c).cross(v) * mi;
-        }
-        (lin, ang)
-    };
     with_threads(2, || {
         let mut sim = simulation(&text);
         let ids = all_ids(&sim);
         let x0 = positions(&sim, &ids);
-        let (p0, l0) = momenta(&sim);
+        let (p0, l0, _) = momenta(&sim);
         sim.advance(2.0).unwrap();
-        let (p1, l1) = momenta(&sim);
+        let (p1, l1, _) = momenta(&sim);
         let lost = (l1 - l0).length() / l0.length();
         println!("angular momentum off by {:.4}%", 100.0 * lost);
         assert!(lost < 1e-3, "L {l0} → {l1}");
@@ -240,10 +225,10 @@ angular_velocity = [2.0, 3.0, 1.0]
     });
 }
 
-/// Rigid ice melts as any ice does: in warm air its surface particles
-/// leave the solid one by one, and what is left is still one rigid piece.
+/// Rigid ice melts as any ice does (the solid's local update): in warm air
+/// its particles leave the solid, and what is left is still rigid.
 #[test]
-fn rigid_ice_melts_locally_and_stays_rigid() {
+fn rigid_ice_melts_and_what_is_left_stays_rigid() {
     let text = format!(
         r#"
 [simulation]

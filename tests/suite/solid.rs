@@ -382,7 +382,9 @@ fn an_ice_cube_dropped_into_water_sinks_keeps_its_shape_and_displaces_its_volume
     // density here, so it sinks to the floor; the water then stands higher
     // than in the same tank without the cube by the cube's volume over the
     // tank's area (1.67 cm). The tank alone is the control: a free surface
-    // sampled on a lattice settles by a fraction of a spacing.
+    // sampled on a lattice settles by a fraction of a spacing. Rigid ice
+    // (`rigid = true`) as well, which takes the liquid's push as a rigid
+    // body and keeps its shape to 0.1% of its edge.
     let tank = r#"
 [simulation]
 particle_radius = 0.01
@@ -393,10 +395,22 @@ max = [0.3, 0.4, 0.2]
 box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
 "#;
     let cube = "[[solid]]\nbox = { min = [0.1, 0.2, 0.06], max = [0.2, 0.3, 0.16] }\n";
-    with_threads(2, || {
+    let control = with_threads(2, || {
         let mut control = simulation(tank);
         control.advance(2.0).unwrap();
-        let mut sim = simulation(&format!("{tank}{cube}"));
+        water_level(&control)
+    });
+    for (material, shape_tolerance) in [("", 0.05), ("[materials.water]\nrigid = true\n", 0.001)] {
+        dropped_into_water(&format!("{tank}{cube}{material}"), control, shape_tolerance);
+    }
+}
+
+/// [`an_ice_cube_dropped_into_water_sinks_keeps_its_shape_and_displaces_its_volume`]
+/// for one scene: the water's level in the tank alone is `control`; the
+/// cube keeps its shape to `shape_tolerance` of its edge.
+fn dropped_into_water(scene: &str, control: f32, shape_tolerance: f32) {
+    with_threads(2, || {
+        let mut sim = simulation(scene);
         let solid: Vec<bool> = sim
             .particles
             .phase
@@ -421,13 +435,13 @@ box = { min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.2] }
         ice.sort_by_key(|e| e.0);
         let ice: Vec<Vec3> = ice.into_iter().map(|e| e.1).collect();
         let err = rigid_fit_error(&ice0, &ice);
-        assert!(err < 0.05 * 0.1, "the cube deformed by {err} m");
+        assert!(err < shape_tolerance * 0.1, "the cube deformed by {err} m");
         let low = ice.iter().map(|x| x.y).fold(f32::INFINITY, f32::min);
         assert!(
             low < 0.03,
             "the cube did not sink: lowest particle at {low} m"
         );
-        let rise = water_level(&sim) - water_level(&control);
+        let rise = water_level(&sim) - control;
         eprintln!("water level rise over the control: {rise} m; cube shape error {err} m");
         assert!(
             (rise - 0.0167).abs() < 0.005,

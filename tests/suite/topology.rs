@@ -2,7 +2,7 @@
 //! 1, an ice cube melting in warm air (`scenes/melting_cube.toml`, run as
 //! shipped), and water freezing onto a spinning cold cube.
 
-use super::{simulation, with_threads};
+use super::{momenta, simulation, with_threads};
 use floe::scene::{self, Source};
 use floe_core::particles::Phase;
 use floe_core::shape_matching::extract_rotation;
@@ -421,20 +421,29 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
                 }
             }
             sim.advance(0.1).unwrap();
-            let half = |right: bool| -> Vec<usize> {
+            // By id: the steps reorder the particles' slots.
+            let half = |right: bool| -> Vec<u32> {
                 (0..n)
                     .filter(|&i| {
                         let x = x0[sim.particles.id[i] as usize];
                         (if right { x > 0.29 } else { x < 0.21 })
                             && !sim.solid.tets_of(i).is_empty()
                     })
+                    .map(|i| sim.particles.id[i])
+                    .collect()
+            };
+            let slots = |sim: &Simulation, ids: &[u32]| -> Vec<usize> {
+                (0..sim.particles.len())
+                    .filter(|&i| ids.contains(&sim.particles.id[i]))
                     .collect()
             };
             let (l, r) = (half(false), half(true));
-            let before = (fit(&sim, &l).2, fit(&sim, &r).2);
+            let turn =
+                |sim: &Simulation| (fit(sim, &slots(sim, &l)).2, fit(sim, &slots(sim, &r)).2);
+            let before = turn(&sim);
             let pieces = sim.solid_stats().pieces;
             sim.advance(1.0).unwrap();
-            let after = (fit(&sim, &l).2, fit(&sim, &r).2);
+            let after = turn(&sim);
             let angle = |a: DQuat, b: DQuat| (a.inverse() * b).to_axis_angle().1.to_degrees();
             (pieces, angle(before.0, after.0), angle(before.1, after.1))
         })
@@ -527,21 +536,6 @@ temperature = 40.0
         fastest < 0.5,
         "a block softening in place, not flying apart"
     );
-}
-
-/// Linear and angular momentum (about the centre of mass) and mass.
-fn momenta(sim: &Simulation) -> (glam::DVec3, glam::DVec3, f64) {
-    let p = &sim.particles;
-    let m: f64 = p.mass.iter().map(|&m| m as f64).sum();
-    let at = |i: usize| (p.x[i].as_dvec3(), p.v[i].as_dvec3(), p.mass[i] as f64);
-    let c = (0..p.len()).map(|i| at(i).0 * at(i).2).sum::<glam::DVec3>() / m;
-    let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
-    for i in 0..p.len() {
-        let (x, v, mi) = at(i);
-        lin += v * mi;
-        ang += (x - c).cross(v) * mi;
-    }
-    (lin, ang, m)
 }
 
 /// An 8³ ice cube spinning at 2 rad/s in zero gravity melts in 80 °C air
@@ -694,17 +688,24 @@ temperature = 0.5
     );
     sim.advance(2.0).unwrap();
     let p = &sim.particles;
-    let ice: Vec<usize> = (0..p.len())
+    // By id: the steps reorder the particles' slots.
+    let ice: std::collections::HashSet<u32> = (0..p.len())
         .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .map(|i| p.id[i])
         .collect();
     let height = |sim: &Simulation| {
-        ice.iter()
-            .map(|&i| sim.particles.x[i].y as f64)
+        let p = &sim.particles;
+        (0..p.len())
+            .filter(|&i| ice.contains(&p.id[i]))
+            .map(|i| p.x[i].y as f64)
             .sum::<f64>()
             / ice.len() as f64
     };
     let before = height(&sim);
-    let top = ice.iter().map(|&i| p.x[i].y).fold(0.0f32, f32::max);
+    let top = (0..p.len())
+        .filter(|&i| ice.contains(&p.id[i]))
+        .map(|i| p.x[i].y)
+        .fold(0.0f32, f32::max);
     assert!(
         top > 0.2 - 0.015,
         "the ice formed against the obstacle (top at {top} m)"

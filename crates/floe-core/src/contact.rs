@@ -1,4 +1,5 @@
-//! Stage 7 of the step (DESIGN.md §2), second half: contacts of the solid.
+//! Stage 7 of the step (DESIGN.md §2), second half, and after every
+//! shape-matching sub-step of stage 6: contacts of the solid.
 //!
 //! Shape matching alone does not see the ground: without this stage ice
 //! would fall through the floor in blend mode. Every solid particle (β < 1,
@@ -10,11 +11,12 @@
 //! - at least one spacing `d` from every solid particle it shares no tet
 //!   with: another piece, or a part of its own solid it is not joined to.
 //!   Particles of one piece are held at their distance by shape matching;
-//!   a touching but separate piece is a contact. Where the two surfaces face
-//!   each other the push is along their normals ([`Solid::surface_normal`]),
-//!   not the line between the two particles: along that line a block on a
-//!   block is a stack of spheres, and the upper one slid into the hollows of
-//!   the lower one's top layer.
+//!   a touching but separate piece is a contact. The push is along the
+//!   difference of their surface normals ([`Solid::surface_normal`]) when
+//!   it is clear and within 60° of the line between the two particles (on
+//!   faces and along their edges), along that line otherwise: along the
+//!   line everywhere a block on a block is a stack of spheres, and the
+//!   upper one slid into the hollows of the lower one's top layer.
 //!
 //! Each contact moves the particle onto the allowed side, removes the
 //! approaching normal velocity (inelastic) and takes off tangential

@@ -16,7 +16,8 @@
 //! reused by every pass of the pressure solver. Every `reorder_interval`
 //! steps the particles themselves are permuted along a Morton (Z-order) curve
 //! of their cells so that neighbours sit close in memory; see
-//! [`crate::particles::Particles::permute`] for what survives a reorder.
+//! [`crate::step::reorder`] (`Particles::permute`, `Solid::remap`) for what
+//! survives a reorder.
 //!
 //! Reads: positions. Writes: the grid, the fluid–fluid and fluid–boundary
 //! neighbour lists, and (when reordering) the order of every particle array.

@@ -350,6 +350,11 @@ impl Params {
         4.0 * self.particle_radius
     }
 
+    /// True when a material is rigid ([`SolidMaterial::rigid`]).
+    pub fn has_rigid(&self) -> bool {
+        self.materials.iter().any(|m| m.solid.rigid)
+    }
+
     /// The longest time step (s) explicit heat exchange allows at these
     /// parameters (conduction, the air), whatever the particles do.
     pub fn heat_dt(&self) -> f64 {

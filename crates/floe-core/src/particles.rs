@@ -4,7 +4,8 @@
 //! neighbour stage reorders particles along a space-filling curve for cache
 //! locality. `id` is the stable identity that survives every reorder: outputs
 //! carry it, and anything that must refer to a particle across steps either
-//! stores the id or is remapped in [`Particles::permute`].
+//! stores the id, is permuted in [`Particles::permute`], or is remapped
+//! right after it by `Solid::remap` (`step::reorder`).
 
 pub use crate::enthalpy::Phase;
 use crate::enthalpy::ThermalMaterial;

@@ -57,7 +57,8 @@
 //! 10k ice-cube step slower here, 45 → 60 ms: the conversions cost more
 //! than the lanes save.)
 //!
-//! Reads: positions and start velocities ([`begin`]), materials, pins, the
+//! Reads: positions and start velocities ([`begin`]); of the particles,
+//! masses, materials, pins and (a pinned rigid piece) positions; the
 //! solid. Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]), the solid's
 //! warm-start rotations and plastic states.
 
@@ -249,6 +250,35 @@ impl Piece {
     }
 }
 
+/// A piece's rigid motion: centre `c` and rest centre `c0`, rotation `r`
+/// from the rest frame, velocity `vc` of the centre, angular velocity
+/// `omega`.
+struct RigidMotion {
+    c: DVec3,
+    c0: DVec3,
+    r: DMat3,
+    vc: DVec3,
+    omega: DVec3,
+}
+
+impl RigidMotion {
+    /// Put the particles `members` (with their reference positions) on
+    /// the motion: `x = c + R (x⁰ − c⁰)`, `v = v_c + ω × (x − c)`.
+    fn place<'a>(
+        &self,
+        members: impl Iterator<Item = &'a u32>,
+        reference: &[Vec3],
+        s: &mut Scratch,
+    ) {
+        for &j in members {
+            let j = j as usize;
+            let d = self.r * (reference[j].as_dvec3() - self.c0);
+            s.x[j] = (self.c + d).as_vec3();
+            s.v[j] = (self.vc + self.omega.cross(d)).as_vec3();
+        }
+    }
+}
+
 /// The inertia tensor `m (|d|² I − d dᵀ)` of a point mass `m` at `d`.
 fn point_inertia(d: DVec3, m: f64) -> DMat3 {
     (DMat3::IDENTITY * d.length_squared() - DMat3::from_cols(d * d.x, d * d.y, d * d.z)) * m
@@ -269,7 +299,7 @@ fn point_inertia(d: DVec3, m: f64) -> DMat3 {
 /// by both, each for its own share; the step repeats contact and answer a
 /// few times (`step.rs`).
 pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut Scratch) {
-    if !params.materials.iter().any(|m| m.solid.rigid) {
+    if !params.has_rigid() {
         return;
     }
     let touched = |s: &Scratch, j: usize| s.x[j] != s.before_x[j] || s.v[j] != s.before_v[j];
@@ -345,15 +375,15 @@ pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut
         let vc = vc + mean_dv + dw.cross(c - xc);
         let omega = omega + dw;
         let c = c + mean_dx;
-        let q = solid.frame_rotation[f];
-        let r = DMat3::from_quat(q);
-        for &j in members.iter().filter(member) {
-            let j = j as usize;
-            let d = r * (reference[j].as_dvec3() - c0);
-            s.x[j] = (c + d).as_vec3();
-            s.v[j] = (vc + omega.cross(d)).as_vec3();
-        }
-        solid.frame_rotation[f] = q;
+        let r = DMat3::from_quat(solid.frame_rotation[f]);
+        let motion = RigidMotion {
+            c,
+            c0,
+            r,
+            vc,
+            omega,
+        };
+        motion.place(members.iter().filter(member), reference, s);
     }
 }
 
@@ -366,7 +396,7 @@ pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut
 /// clusters of a rigid piece take its rotation (the contact stage turns
 /// surface normals with it). Sums in f64, in each frame's member order.
 pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut Scratch) {
-    if !params.materials.iter().any(|m| m.solid.rigid) {
+    if !params.has_rigid() {
         return;
     }
     let rigid = |j: usize| params.materials[p.material[j] as usize].solid.rigid;
@@ -410,12 +440,14 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
         } else {
             DVec3::ZERO
         };
-        for &j in members.iter().filter(member) {
-            let j = j as usize;
-            let d = r * (reference[j].as_dvec3() - c0);
-            s.x[j] = (c + d).as_vec3();
-            s.v[j] = (vc + omega.cross(d)).as_vec3();
-        }
+        let motion = RigidMotion {
+            c,
+            c0,
+            r,
+            vc,
+            omega,
+        };
+        motion.place(members.iter().filter(member), reference, s);
         solid.frame_rotation[f] = q;
     }
     // The clusters of rigid pieces turn with them.

@@ -442,8 +442,11 @@ impl Simulation {
     /// time step ([`crate::timestep`]), ending exactly `duration` later; then
     /// refresh densities so that the state is consistent for output. A step
     /// whose density solve does not converge is taken again at half the
-    /// length (and the steps after it grow back by half each). Fails, at a
-    /// consistent state, when the step would have to fall below `dt_min`.
+    /// length (and the steps after it grow back by half each). Fails
+    /// ([`Unstable`]) when the step would have to fall below `dt_min`, the
+    /// density solve fails even at `dt_min`, a value is not finite, or the
+    /// container guard stops more than [`ESCAPING`] of the particles in one
+    /// step.
     pub fn advance(&mut self, duration: f64) -> Result<FrameReport, Unstable> {
         let end = self.time + duration;
         let mut report = FrameReport {

@@ -12,7 +12,9 @@ use crate::sph::{self, Pairs, SolverReport};
 use crate::{contact, density, integrate, shape_matching, topology};
 use glam::Vec3;
 
-/// Scratch memory of the step: everything that is recomputed each step.
+/// Scratch memory of the step: everything that is recomputed each step
+/// (in thermal-only mode the lists, densities and heat volumes of the
+/// fixed positions are kept; `Simulation` says whether they are current).
 /// Sized on the first step, then reused (no allocation in a warm step).
 #[derive(Clone, Debug)]
 pub struct Workspace {
@@ -79,7 +81,7 @@ pub enum Stage {
     Topology,
     /// 5: SPH forces and the pressure solve.
     Sph,
-    /// 6: shape matching.
+    /// 6: shape matching with its sub-steps' contacts.
     ShapeMatching,
     /// 7: blending, integration and the container guard.
     Integrate,
@@ -109,7 +111,7 @@ impl Stage {
             ),
             Stage::ShapeMatching => (
                 "shape matching",
-                "lower the materials' stiffness or damping, or solid_substep",
+                "lower the materials' stiffness, damping or friction, or solid_substep",
             ),
             Stage::Integrate => ("integration", "lower cfl or dt_max"),
             Stage::Contacts => ("solid contact", "lower the materials' friction, or cfl"),
@@ -164,17 +166,6 @@ impl StageTimes {
         self.sph += other.sph;
         self.shape_matching += other.shape_matching;
         self.integrate += other.integrate;
-    }
-
-    /// Their sum (s).
-    pub fn total(&self) -> f64 {
-        self.neighbours
-            + self.density
-            + self.heat
-            + self.topology
-            + self.sph
-            + self.shape_matching
-            + self.integrate
     }
 }
 
@@ -424,7 +415,7 @@ pub fn step(
         // In sub-steps of at most `solid_substep`, each followed by the
         // solid's contacts, so that a resting solid has a static equilibrium.
         let sub = shape_matching::SubSteps::of(params, dt);
-        let rigid_passes = if params.materials.iter().any(|m| m.solid.rigid) {
+        let rigid_passes = if params.has_rigid() {
             RIGID_CONTACT_PASSES
         } else {
             0

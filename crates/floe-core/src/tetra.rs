@@ -1,6 +1,6 @@
 //! Tetrahedra over the solid's particles (the solid's structure, paper
-//! §2.2; DESIGN.md §1.2), built when a scene is set up
-//! ([`crate::Simulation::set_tets`]): [`lattice_tetrahedra`] for particles on
+//! §2.2; DESIGN.md §1.2), built by `Setup::sample` (handed to
+//! [`crate::Simulation::set_tets`]) and, for freezing, by `Solid::attach`: [`lattice_tetrahedra`] for particles on
 //! the lattice, [`delaunay_tetrahedra`] for any other point set.
 //!
 //! Every lattice cube whose eight corners are all particles of the same

@@ -78,7 +78,7 @@ pub struct Pairs<'a> {
     /// Body of each boundary particle.
     pub boundary_body: &'a [u16],
     /// Per particle: true when the solver treats it as a moving boundary
-    /// sample (a β = 0 solid particle in blend mode, or a pinned one): it
+    /// sample (a β = 0 solid particle, in either mode, or a pinned one): it
     /// counts in its neighbours' density and pushes them with their own
     /// pressure mirrored, as a boundary particle does, but its velocity is
     /// left as it is (DESIGN.md §1.6; DECISIONS.md, "Solid and liquid").
