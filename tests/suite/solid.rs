@@ -376,6 +376,41 @@ fn water_level(sim: &Simulation) -> f32 {
 }
 
 #[test]
+fn a_piece_resting_on_a_film_of_water_keeps_the_coupled_solve_converging() {
+    // The cold cube of the melt-and-freeze scene stands on the hot plate in
+    // the water it melts, each film particle squeezed between the floor and
+    // the piece. Every film particle closes its own error as if the piece
+    // stood still and the piece answers all of them at once: before each
+    // piece's answer was limited (`sph::pieces::Pieces::limit`) the
+    // divergence solve there grew its error 400-fold every two iterations
+    // and this run, advanced in 2 ms chunks, stopped at t = 0.21 s with
+    // non-finite velocities. Now it runs through the melt at the speeds of
+    // a falling drop (at most 2.7 m/s; 4 allowed), every density solve
+    // converging well inside its iteration limit (at most 10 per step,
+    // 20 allowed, of 100).
+    with_threads(2, || {
+        let mut sim = simulation(super::determinism::MELT_AND_FREEZE);
+        let (mut fastest, mut iterations) = (0.0f32, 0u32);
+        while sim.time() < 0.3 {
+            let r = sim
+                .advance(0.002)
+                .unwrap_or_else(|e| panic!("at t = {:.3} s: {e}", sim.time()));
+            iterations = iterations.max((r.pressure_iterations / r.steps.max(1) as u64) as u32);
+            fastest = fastest.max(sim.measure().max_speed);
+        }
+        assert!(fastest < 4.0, "fastest particle {fastest} m/s");
+        let floe_core::PressureSolver::Dfsph(d) = &sim.params().solver else {
+            panic!("the scene runs DFSPH");
+        };
+        let limit = d.max_iterations;
+        assert!(
+            iterations < limit / 5,
+            "{iterations} density iterations per step of {limit}"
+        );
+    });
+}
+
+#[test]
 fn an_ice_cube_dropped_into_water_sinks_keeps_its_shape_and_displaces_its_volume() {
     // Coupled mode (the default): a 0.1 m cube (5³ particles) falls 0.1 m
     // into a 0.1 m deep tank 0.3 × 0.2 m. Ice and water share one rest

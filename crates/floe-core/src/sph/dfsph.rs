@@ -44,7 +44,7 @@ const MIN_NEIGHBOURS_FOR_DIVERGENCE: usize = 20;
 /// column 25 particles deep; ω = 0.5 (the value IISPH uses) converges
 /// (measured: 6–11 iterations a step in the benchmark dam breaks, 31 in a
 /// resting 20-layer column, 63 at 40 layers).
-const RELAXATION: f32 = 0.5;
+pub(crate) const RELAXATION: f32 = 0.5;
 
 /// Share of last step's stiffness a particle starts the step with (where it
 /// is kept at all, see `jacobi`). A solve stops with its tolerance's worth
@@ -215,7 +215,7 @@ fn jacobi(
         });
     apply_stiffness(p, &pairs, warm, dt);
     if let Some(pieces) = pairs.pieces {
-        pieces.respond(p, &pairs, warm, dt, &mut s.piece_force);
+        pieces.respond(p, &pairs, warm, dt, &s.piece_share, &mut s.piece_force);
     }
     let mut iterations = 0;
     let mean_error = loop {
@@ -241,7 +241,14 @@ fn jacobi(
             });
         apply_stiffness(p, &pairs, &s.kappa_step, dt);
         if let Some(pieces) = pairs.pieces {
-            pieces.respond(p, &pairs, &s.kappa_step, dt, &mut s.piece_force);
+            pieces.respond(
+                p,
+                &pairs,
+                &s.kappa_step,
+                dt,
+                &s.piece_share,
+                &mut s.piece_force,
+            );
         }
         iterations += 1;
     };

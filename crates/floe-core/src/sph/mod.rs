@@ -98,6 +98,10 @@ pub struct Scratch {
     pub partials: Vec<f64>,
     /// The liquid's force on each particle of the solid's pieces.
     pub piece_force: Vec<Vec3>,
+    /// Per piece: the share of its rigid answer the solves apply
+    /// ([`pieces::Pieces::limit`]); scratch of that.
+    pub piece_share: Vec<f32>,
+    pub piece_seen: Vec<u32>,
     /// XSPH's force per unit mass on each solid particle (coupled mode).
     pub xsph_reaction: Vec<Vec3>,
 }
@@ -138,6 +142,16 @@ pub fn advance(
             // [BK17] Algorithm 2: divergence first (on the velocities the last
             // step produced), then non-pressure forces, then density.
             dfsph::compute_factors(p, pairs, &mut s.factor);
+            if let Some(pieces) = pairs.pieces {
+                pieces.limit(
+                    p,
+                    &pairs,
+                    &s.factor,
+                    dfsph::RELAXATION,
+                    &mut s.piece_share,
+                    &mut s.piece_seen,
+                );
+            }
             let divergence_iterations = dfsph::correct_divergence(p, d, pairs, ratio, s, dt);
             forces::apply(p, params, kernel, pairs, s, dt);
             if let Some(pieces) = pairs.pieces {

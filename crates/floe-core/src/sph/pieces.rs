@@ -40,6 +40,7 @@ pub struct Pieces {
     inverse_inertia: Vec<Mat3>,
     /// Per particle: rest density of its material (kg/m³).
     rest: Vec<f32>,
+
     /// Scratch of `build`.
     parent: Vec<u32>,
     id: Vec<u32>,
@@ -141,6 +142,67 @@ impl Pieces {
         );
     }
 
+    /// How much of its rigid answer each piece may give in the Jacobi
+    /// solves, from the DFSPH factors `factor` of this step.
+    ///
+    /// Each liquid neighbour `i` of a piece raises its stiffness to close
+    /// its own error as if the piece stood still, and the piece answers
+    /// the sum of them all. In a solve's error, that answer is the operator
+    /// `ω Σ_i m_i α_i (c_i c_iᵀ / M + (r_i × c_i)(r_i × c_i)ᵀ I⁻¹)` with
+    /// `c_i = Σ_{j ∈ piece} V_j ∇W_ij` (how `i`'s error follows the piece's
+    /// velocity), `r_i` its offset from the piece's centre, `M`, `I` the
+    /// piece's mass and inertia. Its largest eigenvalue is at most its
+    /// trace `λ`. Under a floating cube `λ` is well below 1; under a piece
+    /// resting on a thin film of water on the floor each film particle's
+    /// `α_i` is large (walls on both sides) and `λ` reached hundreds: the
+    /// Jacobi iteration then grew its error 400-fold every two iterations
+    /// until the velocities overflowed. A piece gives `min(1, 1/λ)` of its
+    /// answer (as if heavier within the solve; shape matching moves it with
+    /// its true mass afterwards), which keeps the iteration contracting.
+    /// Writes one share per piece into `share`; `seen` is scratch.
+    pub fn limit(
+        &self,
+        p: &View,
+        pairs: &Pairs,
+        factor: &[f32],
+        relaxation: f32,
+        share: &mut Vec<f32>,
+        seen: &mut Vec<u32>,
+    ) {
+        seen.clear();
+        seen.resize(p.len(), NONE);
+        share.clear();
+        for k in 0..self.mass.len() {
+            let (mass, centre, inv_inertia) =
+                (self.mass[k], self.centre[k], self.inverse_inertia[k]);
+            let mut gain = 0.0f64;
+            for &j in &self.members[self.start[k] as usize..self.start[k + 1] as usize] {
+                for &i in &pairs.fluid.index[pairs.fluid.range(j as usize)] {
+                    let i = i as usize;
+                    if pairs.rigid[i] || seen[i] == k as u32 {
+                        continue;
+                    }
+                    seen[i] = k as u32;
+                    let r = pairs.fluid.range(i);
+                    let mut c = Vec3::ZERO;
+                    for (g, &j) in pairs.fluid_grad[r.clone()]
+                        .iter()
+                        .zip(&pairs.fluid.index[r])
+                    {
+                        if self.piece[j as usize] == k as u32 {
+                            c += *g;
+                        }
+                    }
+                    let turn = (p.x[i] - centre).cross(c);
+                    let response = c.length_squared() / mass + turn.dot(inv_inertia * turn);
+                    gain += (p.mass[i] * factor[i] * response) as f64;
+                }
+            }
+            let gain = relaxation as f64 * gain;
+            share.push(if gain > 1.0 { (1.0 / gain) as f32 } else { 1.0 });
+        }
+    }
+
     /// True when there is no free piece.
     pub fn is_empty(&self) -> bool {
         self.mass.is_empty()
@@ -154,14 +216,15 @@ impl Pieces {
     }
 
     /// The pieces' rigid answer to the liquid's stiffness increment
-    /// `kappa` over a step `dt`, added to their particles' velocities.
-    /// `force` is scratch.
+    /// `kappa` over a step `dt`, each its `share` ([`Pieces::limit`]),
+    /// added to their particles' velocities. `force` is scratch.
     pub fn respond(
         &self,
         p: &mut View,
         pairs: &Pairs,
         kappa: &[f32],
         dt: f32,
+        share: &[f32],
         force: &mut Vec<Vec3>,
     ) {
         // The liquid's force on each member (in parallel), summed per piece
@@ -183,8 +246,9 @@ impl Pieces {
                 total += *f;
                 torque += (p.x[j as usize] - self.centre[k]).cross(*f);
             }
-            let dv = total * (dt / self.mass[k]);
-            let dw = self.inverse_inertia[k] * torque * dt;
+            let share = share[k];
+            let dv = total * (share * dt / self.mass[k]);
+            let dw = self.inverse_inertia[k] * torque * (share * dt);
             for &j in &self.members[range] {
                 let j = j as usize;
                 p.v[j] += dv + dw.cross(p.x[j] - self.centre[k]);
