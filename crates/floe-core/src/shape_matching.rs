@@ -50,19 +50,24 @@
 //! as one rigid body ([`project_rigid`], [`rigid_contacts`]; DECISIONS.md,
 //! "Rigid ice").
 //!
-//! Layout: the cluster pass writes each member's gap and rigid velocity into
-//! member-aligned arrays; the particle pass sums its own entries (24 bytes
-//! each) in a fixed order. Cluster sums are taken relative to the cluster's
-//! first member. (glam's SIMD `Vec3A`/`Mat3A` in the cluster pass made the
-//! 10k ice-cube step slower here, 45 → 60 ms: the conversions cost more
-//! than the lanes save.)
+//! Layout, three passes per sub-step, each in parallel and in a fixed order:
+//! every particle of the solid writes its terms of the cluster sums
+//! ([`Moments`], 28 f64); every cluster adds its members' terms, fits its
+//! rotation and writes its [`Fit`] (18 f64); every particle adds the fits
+//! of its clusters and evaluates them once at its own position. Neither sum
+//! reads a member's offset: the clusters' overlap (each particle is in ~60
+//! at depth 2) costs one add of a few cache lines per membership. Before,
+//! each cluster took a dozen products of every member's offsets and wrote
+//! each member's gap and rigid velocity to member-aligned arrays for the
+//! particle pass: 0.6× the speed on a resting 10k cube. (glam's SIMD
+//! `Vec3A`/`Mat3A` in that older cluster pass made the step slower, 45 →
+//! 60 ms: the conversions cost more than the lanes saved.)
 //!
 //! Reads: positions and start velocities ([`begin`]); of the particles,
 //! masses, materials, pins and (a pinned rigid piece) positions; the
 //! solid. Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]), the solid's
 //! warm-start rotations and plastic states.
 
-use crate::neighbors::SharedSlice;
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
@@ -85,13 +90,14 @@ pub struct Scratch {
     pub x: Vec<Vec3>,
     /// `v_SM` (m/s), the same.
     pub v: Vec<Vec3>,
-    /// Per cluster member, from the last match: the gap `g − x` (m), the
-    /// cluster's rigid velocity there (m/s) and, in coupled mode, its rigid
-    /// response to the liquid's force (m/s²). Member-aligned, so the
-    /// per-particle gather reads 24–36 bytes per cluster it belongs to.
-    gap: Vec<Vec3>,
-    rigid: Vec<Vec3>,
-    push: Vec<Vec3>,
+    /// Per particle of a cluster: its terms of the cluster sums
+    /// ([`Moments`]); in coupled mode also those of the liquid's force.
+    moments: Vec<Moments>,
+    liquid_moments: Vec<LiquidMoments>,
+    /// Per cluster slot, from the last match: its fit ([`Fit`]), and in
+    /// coupled mode its rigid response to the liquid's force.
+    fit: Vec<Fit>,
+    liquid_fit: Vec<LiquidMoments>,
     /// `x_SM`, `v_SM` before the contact pass that [`rigid_contacts`]
     /// answers.
     before_x: Vec<Vec3>,
@@ -137,10 +143,13 @@ pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, coupled: bool, s: &mut Scra
     s.x.extend_from_slice(x);
     s.v.clear();
     s.v.extend_from_slice(v0);
-    let members = solid.members.len();
-    s.gap.resize(members, Vec3::ZERO);
-    s.rigid.resize(members, Vec3::ZERO);
-    s.push.resize(if coupled { members } else { 0 }, Vec3::ZERO);
+    let (n, clusters) = (x.len(), solid.rotation.len());
+    s.moments.resize(n, Moments::default());
+    s.fit.resize(clusters, Fit::default());
+    s.liquid_moments
+        .resize(if coupled { n } else { 0 }, LiquidMoments::default());
+    s.liquid_fit
+        .resize(if coupled { clusters } else { 0 }, LiquidMoments::default());
 }
 
 /// One sub-step of shape matching on `x_SM`, `v_SM` in `s`; `liquid` is
@@ -159,14 +168,35 @@ pub fn substep(
         return;
     }
     let SubSteps { delta, scale, .. } = sub;
-    let out = Matched {
-        gap: SharedSlice::new(&mut s.gap),
-        rigid: SharedSlice::new(&mut s.rigid),
-        push: SharedSlice::new(&mut s.push),
-    };
-    match_clusters(solid, params, &s.x, &s.v, liquid, delta, out);
-    let (gaps, rigids, pushes) = (&s.gap, &s.rigid, &s.push);
+    // Each particle's terms of the cluster sums, once per sub-step.
+    {
+        let (x, v, reference, shared) = (&s.x, &s.v, solid.reference(), &*solid);
+        let weight = &shared.weight;
+        s.moments
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(512)
+            .for_each(|(i, m)| {
+                if let Some(&e) = shared.owners(i).first() {
+                    *m = Moments::of(weight[e as usize], x[i], reference[i], v[i]);
+                }
+            });
+        if let Some(l) = liquid {
+            s.liquid_moments
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(512)
+                .for_each(|(i, m)| {
+                    if let Some(&e) = shared.owners(i).first() {
+                        *m = LiquidMoments::of(weight[e as usize], x[i], l[i]);
+                    }
+                });
+        }
+    }
+    match_clusters(solid, params, s, delta);
+    let (fits, liquid_fits) = (&s.fit, &s.liquid_fit);
     let shared = &*solid;
+    let (member_cluster, reference) = (&shared.member_cluster, shared.reference());
     s.x.par_iter_mut()
         .zip(s.v.par_iter_mut())
         .enumerate()
@@ -180,17 +210,6 @@ pub fn substep(
                 *v = Vec3::ZERO;
                 return;
             }
-            // The gap g − x to the goal and the rigid velocity u, averaged.
-            let (mut gap, mut u, mut push) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
-            for &e in owners {
-                gap += gaps[e as usize];
-                u += rigids[e as usize];
-            }
-            if !pushes.is_empty() {
-                for &e in owners {
-                    push += pushes[e as usize];
-                }
-            }
             let m = &params.materials[p.material[i] as usize].solid;
             if m.rigid {
                 // Free flight under gravity and the liquid's push; the
@@ -200,8 +219,24 @@ pub fn substep(
                 *x += *v * delta;
                 return;
             }
-            let inv = 1.0 / owners.len() as f32;
-            let (gap, u, push) = (gap * inv, u * inv, push * inv);
+            // The gaps g − x to the goals, the rigid velocities u and the
+            // liquid's rigid push, averaged over the clusters.
+            let mut sum = Fit::default();
+            for &e in owners {
+                sum.add(&fits[member_cluster[e as usize] as usize]);
+            }
+            let (xi, inv) = (x.as_dvec3(), 1.0 / owners.len() as f64);
+            let (gap, u) = sum.at(xi, reference[i].as_dvec3(), owners.len());
+            let (gap, u) = ((gap * inv).as_vec3(), (u * inv).as_vec3());
+            let push = if liquid_fits.is_empty() {
+                Vec3::ZERO
+            } else {
+                let mut sum = LiquidMoments::default();
+                for &e in owners {
+                    sum.add(&liquid_fits[member_cluster[e as usize] as usize]);
+                }
+                (sum.at(xi) * inv).as_vec3()
+            };
             let alpha = m.stiffness * scale;
             let damp = 1.0 - (-m.damping * delta).exp();
             let a = params.gravity + push;
@@ -466,144 +501,278 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
     }
 }
 
-/// Best rigid fit of every cluster to positions `x` and velocities `v`.
-/// Where [`match_clusters`] writes, per member (each cluster its own range).
-struct Matched {
-    gap: SharedSlice<Vec3>,
-    rigid: SharedSlice<Vec3>,
-    push: SharedSlice<Vec3>,
+/// A particle's terms of the sums over a cluster, in f64: with member
+/// weights `w = m/n` that are the same in every cluster of the particle,
+/// `Σ w (x − c)(x⁰ − c⁰)ᵀ`, the second moment and the angular momentum of
+/// a cluster expand into sums of per-particle terms and the cluster's
+/// centres (`c = Σ w x / Σ w`, `c⁰` likewise):
+///
+/// `A = Σ w x x⁰ᵀ − W c c⁰ᵀ`, `S = Σ w x xᵀ − W c cᵀ`,
+/// `L = Σ w x × v − c × Σ w v`.
+///
+/// A cluster then adds 28 numbers per member (a loop the compiler turns
+/// into vector adds) where it took a dozen products of each member's
+/// offsets. f64, because the expanded sums cancel: a cluster 2 cm across
+/// at 0.3 m from the origin loses three digits, and in f32 that bias of A
+/// spun a free cube up. The particle's own terms are summed once per
+/// sub-step; every cluster it belongs to reads them (the overlap of
+/// neighbouring clusters, the paper's open problem, taken as a saving).
+#[derive(Clone, Copy, Debug)]
+struct Moments([f64; MOMENTS]);
+
+/// `w`, `w x`, `w x⁰`, `w v`, `w x x⁰ᵀ` (by columns), `w x xᵀ` (xx, yy,
+/// zz, xy, xz, yz), `w x × v`.
+const MOMENTS: usize = 28;
+
+impl Default for Moments {
+    fn default() -> Self {
+        Self([0.0; MOMENTS])
+    }
 }
 
-/// With `liquid`, also the cluster's share of the liquid's force: the
-/// linear acceleration `Σ w a / Σ w` and angular acceleration `I⁻¹ Σ w r × a`.
-/// `delta` is the sub-step (s), for plastic creep.
-fn match_clusters(
-    solid: &mut Solid,
-    params: &Params,
-    x: &[Vec3],
-    v: &[Vec3],
-    liquid: Option<&[Vec3]>,
-    delta: f32,
-    out: Matched,
-) {
+impl Moments {
+    /// The terms of a particle of weight `w` at `x`, reference `x0`,
+    /// velocity `v`.
+    fn of(w: f32, x: Vec3, x0: Vec3, v: Vec3) -> Self {
+        let (w, x, x0, v) = (w as f64, x.as_dvec3(), x0.as_dvec3(), v.as_dvec3());
+        let (wx, wv) = (x * w, v * w);
+        let l = wx.cross(v);
+        Self([
+            w,
+            wx.x,
+            wx.y,
+            wx.z,
+            w * x0.x,
+            w * x0.y,
+            w * x0.z,
+            wv.x,
+            wv.y,
+            wv.z,
+            wx.x * x0.x,
+            wx.y * x0.x,
+            wx.z * x0.x,
+            wx.x * x0.y,
+            wx.y * x0.y,
+            wx.z * x0.y,
+            wx.x * x0.z,
+            wx.y * x0.z,
+            wx.z * x0.z,
+            wx.x * x.x,
+            wx.y * x.y,
+            wx.z * x.z,
+            wx.x * x.y,
+            wx.x * x.z,
+            wx.y * x.z,
+            l.x,
+            l.y,
+            l.z,
+        ])
+    }
+
+    #[inline]
+    fn add(&mut self, other: &Self) {
+        for (a, b) in self.0.iter_mut().zip(&other.0) {
+            *a += b;
+        }
+    }
+
+    fn vec(&self, k: usize) -> DVec3 {
+        DVec3::new(self.0[k], self.0[k + 1], self.0[k + 2])
+    }
+}
+
+/// A particle's terms of the liquid's force on a cluster, `w a` and
+/// `w x × a`; a cluster's rigid response to it, as `(α, a_c − α × c)`
+/// for a linear acceleration `a_c` at its centre and angular `α`.
+#[derive(Clone, Copy, Debug, Default)]
+struct LiquidMoments([f64; 6]);
+
+impl LiquidMoments {
+    fn of(w: f32, x: Vec3, a: Vec3) -> Self {
+        let wa = a.as_dvec3() * w as f64;
+        let t = x.as_dvec3().cross(wa);
+        Self([wa.x, wa.y, wa.z, t.x, t.y, t.z])
+    }
+
+    #[inline]
+    fn add(&mut self, other: &Self) {
+        for (a, b) in self.0.iter_mut().zip(&other.0) {
+            *a += b;
+        }
+    }
+
+    fn vec(&self, k: usize) -> DVec3 {
+        DVec3::new(self.0[k], self.0[k + 1], self.0[k + 2])
+    }
+
+    /// Summed over `n` clusters, the summed push at `x`.
+    fn at(&self, x: DVec3) -> DVec3 {
+        self.vec(3) + self.vec(0).cross(x)
+    }
+}
+
+/// A cluster's fit, in a form a particle sums over its clusters before it
+/// evaluates: the goal map `G`, `b = G c⁰ − c`, the angular velocity `ω`
+/// and `k = v_c − ω × c`, so that at a member `x` with reference `x⁰`
+/// the gap is `g − x = G x⁰ − b − x` and the rigid velocity `k + ω × x`.
+#[derive(Clone, Copy, Debug)]
+struct Fit([f64; 18]);
+
+impl Default for Fit {
+    fn default() -> Self {
+        Self([0.0; 18])
+    }
+}
+
+impl Fit {
+    fn new(goal: DMat3, c: DVec3, c0: DVec3, vc: DVec3, spin: DVec3) -> Self {
+        let g = goal.to_cols_array();
+        let b = goal * c0 - c;
+        let k = vc - spin.cross(c);
+        let mut f = [0.0; 18];
+        f[..9].copy_from_slice(&g);
+        f[9..].copy_from_slice(&[b.x, b.y, b.z, spin.x, spin.y, spin.z, k.x, k.y, k.z]);
+        Self(f)
+    }
+
+    #[inline]
+    fn add(&mut self, other: &Self) {
+        for (a, b) in self.0.iter_mut().zip(&other.0) {
+            *a += b;
+        }
+    }
+
+    /// Summed over `n` clusters: the summed gap and rigid velocity of a
+    /// particle at `x` with reference `x0`.
+    fn at(&self, x: DVec3, x0: DVec3, n: usize) -> (DVec3, DVec3) {
+        let f = &self.0;
+        let g = DMat3::from_cols_slice(&f[..9]);
+        let b = DVec3::new(f[9], f[10], f[11]);
+        let spin = DVec3::new(f[12], f[13], f[14]);
+        let k = DVec3::new(f[15], f[16], f[17]);
+        (g * x0 - b - x * n as f64, k + spin.cross(x))
+    }
+}
+
+/// Best rigid fit of every cluster to the particles' terms in `s`, into
+/// `s.fit`; in coupled mode also the cluster's share of the liquid's
+/// force, the linear acceleration `Σ w a / Σ w` and angular acceleration
+/// `I⁻¹ Σ w r × a`, into `s.liquid_fit`. `delta` is the sub-step (s), for
+/// plastic creep.
+fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, delta: f32) {
     let Solid {
         start,
         len,
         members,
-        rest_offset,
-        weight,
-        total_weight,
         rotation,
         plastic,
         rest_moment_inv,
         cluster_material,
         ..
     } = solid;
-    let (start, len, members, rest_offset, weight, total_weight) = (
-        &*start,
-        &*len,
-        &*members,
-        &*rest_offset,
-        &*weight,
-        &*total_weight,
-    );
+    let (start, len, members) = (&*start, &*len, &*members);
+    let (moments, liquid_moments) = (&s.moments, &s.liquid_moments);
+    let coupled = !liquid_moments.is_empty();
+    let mut no_liquid = Vec::new();
+    let liquid_fit = if coupled {
+        &mut s.liquid_fit[..]
+    } else {
+        no_liquid.resize(rotation.len(), LiquidMoments::default());
+        &mut no_liquid[..]
+    };
     rotation
         .par_iter_mut()
         .zip(plastic.par_iter_mut())
+        .zip(s.fit.par_iter_mut().zip(liquid_fit.par_iter_mut()))
         .enumerate()
         .with_min_len(64)
-        .for_each(|(c, (q, sp))| {
+        .for_each(|(c, ((q, sp), (fit, liquid_fit)))| {
             let r = start[c] as usize..(start[c] + len[c]) as usize;
             if r.is_empty() {
                 return; // a free slot
             }
-            if params.materials[cluster_material[c] as usize].solid.rigid {
+            let m = &params.materials[cluster_material[c] as usize].solid;
+            if m.rigid {
                 return; // its piece moves as one (`project_rigid`)
             }
-            let members = &members[r.clone()];
-            let w = &weight[r.clone()];
-            let d0 = &rest_offset[r.clone()];
-            // One pass of sums relative to the first member (small numbers,
-            // little f32 round-off): A needs no centre (Σ w d⁰ = 0), the
-            // second moment and angular momentum move to the centre by the
-            // parallel-axis rule.
-            let origin = x[members[0] as usize];
-            let (mut sx, mut sv) = (Vec3::ZERO, Vec3::ZERO);
-            let mut a = Mat3::ZERO;
-            let mut second = Mat3::ZERO; // Σ w r rᵀ
-            let mut turning = Vec3::ZERO; // Σ w r × v
-            let (mut force, mut torque) = (Vec3::ZERO, Vec3::ZERO);
-            for ((&j, &wj), d) in members.iter().zip(w).zip(d0) {
-                let rel = x[j as usize] - origin;
-                let vj = v[j as usize];
-                let wr = rel * wj;
-                sx += wr;
-                sv += vj * wj;
-                a += Mat3::from_cols(wr * d.x, wr * d.y, wr * d.z);
-                second += Mat3::from_cols(wr * rel.x, wr * rel.y, wr * rel.z);
-                turning += wr.cross(vj);
-                if let Some(l) = liquid {
-                    force += l[j as usize] * wj;
-                    torque += wr.cross(l[j as usize]);
-                }
+            let members = &members[r];
+            let mut sum = Moments::default();
+            for &j in members {
+                sum.add(&moments[j as usize]);
             }
-            let total = total_weight[c];
+            let f = &sum.0;
+            let total = f[0];
             let inv_w = 1.0 / total;
-            let (centre, velocity) = (sx * inv_w, sv * inv_w);
-            let second = second
-                - Mat3::from_cols(
-                    centre * (total * centre.x),
-                    centre * (total * centre.y),
-                    centre * (total * centre.z),
+            let (centre, rest_centre, velocity) =
+                (sum.vec(1) * inv_w, sum.vec(4) * inv_w, sum.vec(7) * inv_w);
+            let a = DMat3::from_cols(sum.vec(10), sum.vec(13), sum.vec(16))
+                - DMat3::from_cols(
+                    centre * (total * rest_centre.x),
+                    centre * (total * rest_centre.y),
+                    centre * (total * rest_centre.z),
                 );
-            let momentum = turning - centre.cross(velocity) * total;
-            let torque = torque - centre.cross(force);
-            let inertia = Mat3::from_diagonal(Vec3::splat(
-                second.x_axis.x + second.y_axis.y + second.z_axis.z,
-            )) - second;
-            let m = &params.materials[cluster_material[c] as usize].solid;
+            // The second moment about the centre, and the inertia.
+            let sc = centre * total;
+            let (xx, yy, zz) = (
+                f[19] - sc.x * centre.x,
+                f[20] - sc.y * centre.y,
+                f[21] - sc.z * centre.z,
+            );
+            let (xy, xz, yz) = (
+                f[22] - sc.x * centre.y,
+                f[23] - sc.x * centre.z,
+                f[24] - sc.y * centre.z,
+            );
+            let inertia = DMat3::from_cols(
+                DVec3::new(yy + zz, -xy, -xz),
+                DVec3::new(-xy, xx + zz, -yz),
+                DVec3::new(-xz, -yz, xx + yy),
+            );
+            let momentum = sum.vec(25) - centre.cross(sum.vec(7));
             let deforms = m.deforms();
             // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
-            let a_plastic = if deforms { a * sp.transpose() } else { a };
-            extract_rotation(&a_plastic, q, MAX_ROTATION_ITERATIONS);
-            let rot = DMat3::from_quat(*q).as_mat3();
+            let a_plastic = if deforms {
+                a * sp.transpose().as_dmat3()
+            } else {
+                a
+            };
+            extract_rotation_f64(a_plastic, q, MAX_ROTATION_ITERATIONS);
+            let rot = DMat3::from_quat(*q);
             let goal = if deforms {
-                deformed_goal(m, a, rest_moment_inv[c], rot, sp, delta)
+                let g = deformed_goal(
+                    m,
+                    a.as_mat3(),
+                    rest_moment_inv[c],
+                    rot.as_mat3(),
+                    sp,
+                    delta,
+                );
+                g.as_dmat3()
             } else {
                 rot
             };
             // A cluster on a line has a singular inertia: no spin then.
-            let det = inertia.determinant();
             let scale = inertia
                 .to_cols_array()
                 .iter()
-                .map(|e| e.abs())
-                .fold(0.0, f32::max);
-            let (spin, twist) = if det.abs() > 1e-6 * scale * scale * scale {
-                let inv = inertia.inverse();
-                (inv * momentum, inv * torque)
-            } else {
-                (Vec3::ZERO, Vec3::ZERO)
-            };
-            // Gaps, rigid velocities (and pushes) of the members, in the
-            // small coordinates relative to the first member: absolute f32
-            // positions round to 3·10⁻⁸ m at 0.3 m, a bias that made a
-            // spinning cube drift.
-            // SAFETY: cluster c writes only its own member range.
-            let gaps = unsafe { out.gap.slice_mut(r.clone()) };
-            let rigids = unsafe { out.rigid.slice_mut(r.clone()) };
-            let push = force * inv_w;
-            for (k, (&j, d)) in members.iter().zip(d0).enumerate() {
-                let rel = x[j as usize] - origin - centre;
-                gaps[k] = goal * *d - rel;
-                rigids[k] = velocity + spin.cross(rel);
-            }
-            if liquid.is_some() {
-                let pushes = unsafe { out.push.slice_mut(r.clone()) };
-                for (k, &j) in members.iter().enumerate() {
-                    let rel = x[j as usize] - origin - centre;
-                    pushes[k] = push + twist.cross(rel);
+                .fold(0.0f64, |m, e| m.max(e.abs()));
+            let inverse = (inertia.determinant().abs() > 1e-6 * scale * scale * scale)
+                .then(|| inertia.inverse());
+            let spin = inverse.map_or(DVec3::ZERO, |inv| inv * momentum);
+            *fit = Fit::new(goal, centre, rest_centre, velocity, spin);
+            if !fit.0.iter().all(|v| v.is_finite()) || !q.is_finite() { eprintln!("NONFINITE cluster {c} len {} total {total} q {q:?} a {a:?} inertia {inertia:?}", members.len()); }
+            if coupled {
+                let mut l = LiquidMoments::default();
+                for &j in members {
+                    l.add(&liquid_moments[j as usize]);
                 }
+                let force = l.vec(0);
+                let torque = l.vec(3) - centre.cross(force);
+                let twist = inverse.map_or(DVec3::ZERO, |inv| inv * torque);
+                let linear = force * inv_w - twist.cross(centre);
+                *liquid_fit = LiquidMoments([
+                    twist.x, twist.y, twist.z, linear.x, linear.y, linear.z,
+                ]);
             }
         });
 }
@@ -680,9 +849,13 @@ fn extract_rotation_f64(mut a: DMat3, q: &mut DQuat, iterations: u32) -> u32 {
     for k in 0..iterations {
         let r = DMat3::from_quat(*q);
         let num = r.x_axis.cross(a.x_axis) + r.y_axis.cross(a.y_axis) + r.z_axis.cross(a.z_axis);
-        let den = (r.x_axis.dot(a.x_axis) + r.y_axis.dot(a.y_axis) + r.z_axis.dot(a.z_axis)).abs()
-            + 1.0e-9;
-        let omega = num / den;
+        let trace = r.x_axis.dot(a.x_axis) + r.y_axis.dot(a.y_axis) + r.z_axis.dot(a.z_axis);
+        let safe = num / (trace.abs() + 1.0e-9);
+        // Newton's step where it is safe, and no more than four times the
+        // plain one.
+        let omega = newton_turn(r, a, num, trace)
+            .filter(|w| w.length_squared() < 16.0 * safe.length_squared())
+            .unwrap_or(safe);
         let w = omega.length();
         if w < CONVERGED {
             return k;
@@ -697,6 +870,31 @@ fn extract_rotation_f64(mut a: DMat3, q: &mut DQuat, iterations: u32) -> u32 {
         *q = (turn * *q).normalize();
     }
     iterations
+}
+
+/// The Newton step of the rotation iteration at `r`: the turn `ω` that
+/// zeroes the torque `τ = Σ_k r_k × a_k` to first order. Turning `r` by a
+/// small `ω` changes the torque by `(R Aᵀ − tr(Rᵀ A) I) ω`, so
+/// `ω = (tr(Rᵀ A) I − sym(R Aᵀ))⁻¹ τ`. [MBCM16]'s step divides by the trace
+/// alone: near a rotation, where `R Aᵀ ≈ s I`, it turns by two thirds of the
+/// way and closes only two thirds of the gap per iteration (11 iterations
+/// per match on a resting cube; 2–3 with this step). `None` where the
+/// matrix is not positive definite (a cluster far from its warm start, or
+/// inverted) or the step is large: [MBCM16]'s step is the safe one there.
+fn newton_turn(r: DMat3, a: DMat3, torque: DVec3, trace: f64) -> Option<DVec3> {
+    if trace <= 0.0 {
+        return None;
+    }
+    let ra = r * a.transpose();
+    let sym = (ra + ra.transpose()) * 0.5;
+    let m = DMat3::from_diagonal(DVec3::splat(trace)) - sym;
+    // Positive definite: the leading minors are positive.
+    let minor2 = m.x_axis.x * m.y_axis.y - m.x_axis.y * m.y_axis.x;
+    let det = m.determinant();
+    if m.x_axis.x <= 0.0 || minor2 <= 0.0 || det <= 1e-12 * trace * trace * trace {
+        return None;
+    }
+    Some(m.inverse() * torque)
 }
 
 /// `Σ m (x − c)(x⁰ − c⁰)ᵀ` for positions `x` around `c` and rest positions

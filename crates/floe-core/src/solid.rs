@@ -105,8 +105,6 @@ pub struct Solid {
     /// The cluster slot of each particle's seed and each tet's ([`NONE`]).
     particle_cluster: Vec<u32>,
     tet_cluster: Vec<u32>,
-    /// Per cluster: `Σ w` (kg).
-    pub(crate) total_weight: Vec<f32>,
     /// Per cluster: the rotation of the last shape match (warm start).
     pub(crate) rotation: Vec<DQuat>,
     /// Per cluster: its material (that of its first member).
@@ -569,7 +567,6 @@ impl Solid {
             self.start.len(),
             self.len.len(),
             self.cap.len(),
-            self.total_weight.len(),
             self.rotation.len(),
             self.cluster_material.len(),
             self.rest_moment_inv.len(),
@@ -659,7 +656,6 @@ impl Solid {
                 self.start.push(self.members.len() as u32);
                 self.len.push(0);
                 self.cap.push(0);
-                self.total_weight.push(0.0);
                 self.rotation.push(DQuat::IDENTITY);
                 self.cluster_material.push(0);
                 self.rest_moment_inv.push(Mat3::IDENTITY);
@@ -799,7 +795,7 @@ impl Solid {
         self.free_clusters.push(c as u32);
     }
 
-    /// Member weights, rest centre, rest offsets, `A_qq⁻¹` and `Σ w` of
+    /// Member weights, rest centre, rest offsets and `A_qq⁻¹` of
     /// cluster slot `c`, from the reference positions and each member's
     /// current cluster count.
     fn rest_shape(&mut self, p: &Input, c: usize) {
@@ -838,7 +834,6 @@ impl Solid {
         } else {
             Mat3::IDENTITY
         };
-        self.total_weight[c] = sw;
     }
 
     /// Particle `i`'s outward direction from its member entries' offsets.
