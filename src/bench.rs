@@ -100,6 +100,30 @@ pub struct BenchRow {
     pub ms_per_simulated_s: f64,
     pub pressure_iterations: f64,
     pub divergence_iterations: f64,
+    /// The SPH stage's time per particle and solver iteration (both
+    /// solves'), ns: what stays flat from 10k to 1M when the passes
+    /// over the pairs stream.
+    pub ns_per_particle_iteration: f64,
+    /// The whole step's time per particle, ns.
+    pub ns_per_particle_step: f64,
+    /// Peak resident memory of the process over the size's runs, per
+    /// particle (bytes); None where the system does not tell.
+    pub peak_bytes_per_particle: Option<f64>,
+}
+
+/// Peak resident memory of this process (bytes) since the last
+/// [`reset_peak_memory`], from /proc/self/status (Linux); None elsewhere.
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Start measuring [`peak_memory`] afresh (Linux: writing 5 to
+/// /proc/self/clear_refs resets the peak to the current size).
+pub fn reset_peak_memory() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -121,10 +145,12 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
     let mut rows = Vec::new();
     for &size in &opts.sizes {
         let (mut ms_step, mut ms_sim, mut pit, mut dit) = (vec![], vec![], vec![], vec![]);
+        let (mut per_iteration, mut per_step) = (vec![], vec![]);
         let mut steps = 0;
         let mut particles = 0;
+        reset_peak_memory();
         for run in 0..opts.runs.max(1) {
-            let (s, wall, pi, di) = pool.install(|| -> Result<_, Error> {
+            let (s, wall, pi, di, sph) = pool.install(|| -> Result<_, Error> {
                 let mut sim = dam_break(size, &opts.solver)?;
                 particles = sim.particles.len();
                 let start = Instant::now();
@@ -134,8 +160,13 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                     start.elapsed().as_secs_f64(),
                     r.pressure_iterations,
                     r.divergence_iterations,
+                    r.times.sph,
                 ))
             })?;
+            let particle_steps = (particles as f64 * s.max(1) as f64).max(1.0);
+            per_iteration
+                .push(sph * 1e9 / (particle_steps * ((pi + di) as f64 / s.max(1) as f64).max(1.0)));
+            per_step.push(wall * 1e9 / particle_steps);
             eprintln!(
                 "  {particles} particles, run {}/{}: {s} steps in {wall:.2} s",
                 run + 1,
@@ -155,6 +186,9 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
             ms_per_simulated_s: median(ms_sim),
             pressure_iterations: median(pit),
             divergence_iterations: median(dit),
+            ns_per_particle_iteration: median(per_iteration),
+            ns_per_particle_step: median(per_step),
+            peak_bytes_per_particle: peak_memory().map(|b| b as f64 / particles.max(1) as f64),
         });
     }
     Ok(rows)
@@ -366,17 +400,23 @@ pub fn table(rows: &[BenchRow], opts: &BenchOptions) -> String {
         opts.duration,
         opts.runs.max(1)
     );
-    s.push_str("particles  threads  steps  ms/step  ms/simulated s  pressure it/step  divergence it/step\n");
+    s.push_str("particles  threads  steps  ms/step  ms/simulated s  pressure it/step  divergence it/step  ns/particle-step  SPH ns/particle-iteration  peak bytes/particle\n");
     for r in rows {
+        let peak = r
+            .peak_bytes_per_particle
+            .map_or("n/a".to_string(), |b| format!("{b:.0}"));
         s.push_str(&format!(
-            "{:>9}  {:>7}  {:>5}  {:>7.2}  {:>14.0}  {:>16.2}  {:>18.2}\n",
+            "{:>9}  {:>7}  {:>5}  {:>7.2}  {:>14.0}  {:>16.2}  {:>18.2}  {:>16.0}  {:>25.1}  {:>19}\n",
             r.particles,
             r.threads,
             r.steps,
             r.ms_per_step,
             r.ms_per_simulated_s,
             r.pressure_iterations,
-            r.divergence_iterations
+            r.divergence_iterations,
+            r.ns_per_particle_step,
+            r.ns_per_particle_iteration,
+            peak
         ));
     }
     s
@@ -423,6 +463,9 @@ pub struct SolidRow {
     pub ms_per_substep: f64,
     /// Tip sag (m) of the cantilever of [`cantilever_scene`] with these clusters.
     pub cantilever_sag: f64,
+    /// Peak resident memory of the process over the build and the steps,
+    /// per particle (bytes); None where the system does not tell.
+    pub peak_bytes_per_particle: Option<f64>,
 }
 
 /// Shape-matching cost on [`ice_cube_scene`]: the stage's wall time inside
@@ -439,6 +482,7 @@ pub fn solid_cost(
     let pool = pool(threads)?;
     let (src, resolved) = resolved("<bench ice cube>", ice_cube_scene(particles, depth, kind))?;
     pool.install(|| {
+        reset_peak_memory();
         let start = Instant::now();
         let mut sim = scene::build(&resolved, &src)?;
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -455,6 +499,7 @@ pub fn solid_cost(
             samples.push(total * 1e3 / steps as f64);
         }
         let ms_per_step = median(samples);
+        let peak = peak_memory().map(|b| b as f64 / sim.particles.len().max(1) as f64);
         Ok(SolidRow {
             particles: sim.particles.len(),
             depth,
@@ -465,6 +510,7 @@ pub fn solid_cost(
             ms_per_step,
             ms_per_substep: ms_per_step / substeps,
             cantilever_sag: cantilever_sag(depth, kind, 0.004)?,
+            peak_bytes_per_particle: peak,
         })
     })
 }
@@ -536,10 +582,13 @@ pub fn solid_table(rows: &[SolidRow], threads: usize) -> String {
     let mut s = format!(
         "shape matching in the step (ice cube resting on the floor, 5 ms steps of 3 sub-steps, contacts included), {threads} threads, median\n"
     );
-    s.push_str("particles  n      kind  clusters/particle  mean size  build ms  ms/step  ms/sub-step  ns/particle-sub-step  cantilever sag m\n");
+    s.push_str("particles  n      kind  clusters/particle  mean size  build ms  ms/step  ms/sub-step  ns/particle-sub-step  cantilever sag m  peak bytes/particle\n");
     for r in rows {
+        let peak = r
+            .peak_bytes_per_particle
+            .map_or("n/a".to_string(), |b| format!("{b:.0}"));
         s.push_str(&format!(
-            "{:>9}  {}  {:>8}  {:>17.2}  {:>9.1}  {:>8.0}  {:>7.2}  {:>11.2}  {:>20.0}  {:>16.4}\n",
+            "{:>9}  {}  {:>8}  {:>17.2}  {:>9.1}  {:>8.0}  {:>7.2}  {:>11.2}  {:>20.0}  {:>16.4}  {:>19}\n",
             r.particles,
             r.depth,
             r.kind,
@@ -549,7 +598,8 @@ pub fn solid_table(rows: &[SolidRow], threads: usize) -> String {
             r.ms_per_step,
             r.ms_per_substep,
             r.ms_per_substep * 1e6 / r.particles as f64,
-            r.cantilever_sag
+            r.cantilever_sag,
+            peak
         ));
     }
     s

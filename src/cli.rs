@@ -82,6 +82,172 @@ struct BenchArgs {
     /// seconds (0 = skip). 0.01 s takes about four minutes on 2 cores.
     #[arg(long, default_value_t = 0.0)]
     fine: f64,
+    /// Only these tables, comma-separated: dam-break, heat, solid, table1,
+    /// melt, events [default: all].
+    #[arg(long, value_delimiter = ',', value_name = "TABLES")]
+    only: Option<Vec<String>>,
+}
+
+/// The tables of `floe bench`, in the order they print.
+const BENCH_TABLES: [&str; 6] = ["dam-break", "heat", "solid", "table1", "melt", "events"];
+
+/// Particle counts `floe bench` takes: a dam break of 100 particles is
+/// mostly walls, and 20 million would not fit this kind of machine.
+const BENCH_SIZES: std::ops::RangeInclusive<usize> = 100..=20_000_000;
+
+/// The longest run `floe bench` takes (simulated s): a 10k dam break
+/// runs about 4 s per simulated second here.
+const MAX_BENCH_SECONDS: f64 = 3600.0;
+
+/// Above this particle count the solid table times only the default
+/// clusters (n = 2 over particles): the other seven rows would take hours.
+const SOLID_SWEEP_MAX: usize = 200_000;
+
+/// `floe bench`: check the options, then print the tables asked for.
+fn bench_command(a: BenchArgs) -> Result<(), run::Error> {
+    let sizes = a
+        .sizes
+        .iter()
+        .map(|s| parse_size(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if sizes.is_empty() {
+        return Err(run::Error(
+            "--sizes: give at least one particle count".into(),
+        ));
+    }
+    if a.solver != "dfsph" && a.solver != "wcsph" {
+        return Err(run::Error(format!(
+            "--solver: unknown solver \"{}\": use dfsph or wcsph",
+            a.solver
+        )));
+    }
+    if !a.fine.is_finite() || a.fine < 0.0 || a.fine > MAX_BENCH_SECONDS {
+        return Err(run::Error(format!(
+            "--fine must be 0 (skip) or simulated seconds up to {MAX_BENCH_SECONDS}, got {}",
+            a.fine
+        )));
+    }
+    if !a.duration.is_finite() || a.duration <= 0.0 || a.duration > MAX_BENCH_SECONDS {
+        return Err(run::Error(format!(
+            "--duration must be a positive number of simulated seconds up to {MAX_BENCH_SECONDS}, got {}",
+            a.duration
+        )));
+    }
+    if a.runs == 0 {
+        return Err(run::Error("--runs must be at least 1".into()));
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if a.threads > 4 * cores {
+        return Err(run::Error(format!(
+            "--threads {}: this machine has {cores} cores; use at most {} (0 = one per core)",
+            a.threads,
+            4 * cores
+        )));
+    }
+    let only = match &a.only {
+        None => BENCH_TABLES.to_vec(),
+        Some(list) => {
+            for t in list {
+                if !BENCH_TABLES.contains(&t.as_str()) {
+                    return Err(run::Error(format!(
+                        "--only: unknown table \"{t}\": use {}",
+                        BENCH_TABLES.join(", ")
+                    )));
+                }
+            }
+            BENCH_TABLES
+                .into_iter()
+                .filter(|t| list.iter().any(|x| x == t))
+                .collect()
+        }
+    };
+    let opts = BenchOptions {
+        sizes,
+        runs: a.runs,
+        duration: a.duration,
+        threads: a.threads,
+        solver: a.solver,
+    };
+    let threads = bench::thread_count(opts.threads);
+    for table in only {
+        match table {
+            "dam-break" => {
+                let rows = bench::bench(&opts)?;
+                print!("{}", bench::table(&rows, &opts));
+            }
+            "heat" => {
+                println!(
+                    "\nheat stage (conduction, air, hot floor; thermal-only cube), median of {} runs",
+                    opts.runs
+                );
+                println!("particles  threads  ns per particle-step");
+                for &size in &opts.sizes {
+                    let steps = (2_000_000 / size.max(1)).clamp(5, 200);
+                    let (n, ns) = bench::heat_cost(size, opts.runs, steps, opts.threads)?;
+                    println!("{n:>9}  {threads:>7}  {ns:>20.1}");
+                }
+            }
+            "solid" => {
+                println!();
+                let mut rows = Vec::new();
+                for &size in &opts.sizes {
+                    let sweep: Vec<(&'static str, u32)> = if size <= SOLID_SWEEP_MAX {
+                        ["particle", "tet"]
+                            .into_iter()
+                            .flat_map(|k| (1..=4).map(move |d| (k, d)))
+                            .collect()
+                    } else {
+                        vec![("particle", 2)]
+                    };
+                    for (kind, depth) in sweep {
+                        let steps = (200_000 / size.max(1)).clamp(3, 20);
+                        rows.push(bench::solid_cost(
+                            size,
+                            depth,
+                            kind,
+                            opts.runs,
+                            steps,
+                            opts.threads,
+                        )?);
+                    }
+                }
+                print!("{}", bench::solid_table(&rows, threads));
+            }
+            "table1" => {
+                println!();
+                let rows = bench::table1(a.duration, opts.threads)?;
+                print!("{}", bench::table1_table(&rows, a.duration, threads));
+            }
+            "melt" => {
+                println!();
+                // Default clusters at every size; deep ones (n = 1..4, up
+                // to 1000 particles) at the smallest.
+                let mut rows = opts
+                    .sizes
+                    .iter()
+                    .map(|&size| bench::melt_cost(size, opts.runs.max(5), 2, 64))
+                    .collect::<Result<Vec<_>, _>>()?;
+                if let Some(&size) = opts.sizes.iter().min() {
+                    for depth in 1..=4 {
+                        rows.push(bench::melt_cost(size, opts.runs.max(5), depth, 1000)?);
+                    }
+                }
+                print!("{}", bench::melt_table(&rows));
+            }
+            "events" => {
+                let events = bench::frame_events(6.0, opts.threads)?;
+                print!("{}", bench::frame_events_table(&events, threads));
+            }
+            _ => unreachable!("checked above"),
+        }
+    }
+    if a.fine > 0.0 {
+        let radii = [0.71e-3, 0.36e-3, 0.18e-3];
+        let rows = bench::fine_resolution(&radii, a.fine, opts.threads)?;
+        println!();
+        print!("{}", bench::fine_table(&rows, a.fine, threads));
+    }
+    Ok(())
 }
 
 fn parse_size(s: &str) -> Result<usize, run::Error> {
@@ -93,15 +259,24 @@ fn parse_size(s: &str) -> Result<usize, run::Error> {
             None => (t.as_str(), 1.0),
         },
     };
-    num.parse::<f64>()
+    let n = num
+        .parse::<f64>()
         .ok()
-        .filter(|v| *v > 0.0)
-        .map(|v| (v * mult) as usize)
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .map(|v| (v * mult).round())
         .ok_or_else(|| {
             run::Error(format!(
-                "--sizes: \"{s}\" is not a particle count (e.g. 10k, 100000)"
+                "--sizes: \"{s}\" is not a particle count (e.g. 10k, 100000, 1m)"
             ))
-        })
+        })?;
+    if n < *BENCH_SIZES.start() as f64 || n > *BENCH_SIZES.end() as f64 {
+        return Err(run::Error(format!(
+            "--sizes: {s} is outside what the benchmark takes ({} to {} particles)",
+            BENCH_SIZES.start(),
+            BENCH_SIZES.end()
+        )));
+    }
+    Ok(n as usize)
 }
 
 /// `floe SCENE …` is `floe run SCENE …`: insert `run` when the first
@@ -147,104 +322,7 @@ pub fn main() -> i32 {
             })
         }
         Command::Check { scene } => run::check(&scene).map(|s| println!("{s}")),
-        Command::Bench(a) => {
-            (|| {
-                let sizes = a
-                    .sizes
-                    .iter()
-                    .map(|s| parse_size(s))
-                    .collect::<Result<Vec<_>, _>>()?;
-                if a.solver != "dfsph" && a.solver != "wcsph" {
-                    return Err(run::Error(format!(
-                        "--solver: unknown solver \"{}\": use dfsph or wcsph",
-                        a.solver
-                    )));
-                }
-                if a.fine.is_nan() || a.fine < 0.0 {
-                    return Err(run::Error(
-                        "--fine must be 0 (skip) or positive (simulated seconds)".into(),
-                    ));
-                }
-                if a.duration.is_nan() || a.duration <= 0.0 {
-                    return Err(run::Error(
-                        "--duration must be positive (simulated seconds)".into(),
-                    ));
-                }
-                let opts = BenchOptions {
-                    sizes,
-                    runs: a.runs,
-                    duration: a.duration,
-                    threads: a.threads,
-                    solver: a.solver,
-                };
-                let rows = bench::bench(&opts)?;
-                print!("{}", bench::table(&rows, &opts));
-                println!("\nheat stage (conduction, air, hot floor; thermal-only cube), median of {} runs", opts.runs.max(1));
-                println!("particles  threads  ns per particle-step");
-                for &size in &opts.sizes {
-                    let steps = (2_000_000 / size.max(1)).clamp(5, 200);
-                    let (n, ns) = bench::heat_cost(size, opts.runs, steps, opts.threads)?;
-                    let threads = bench::thread_count(opts.threads);
-                    println!("{n:>9}  {threads:>7}  {ns:>20.1}");
-                }
-                println!();
-                let mut rows = Vec::new();
-                for &size in &opts.sizes {
-                    for kind in ["particle", "tet"] {
-                        for depth in 1..=4 {
-                            let steps = (200_000 / size.max(1)).clamp(3, 20);
-                            rows.push(bench::solid_cost(
-                                size,
-                                depth,
-                                kind,
-                                opts.runs,
-                                steps,
-                                opts.threads,
-                            )?);
-                        }
-                    }
-                }
-                print!(
-                    "{}",
-                    bench::solid_table(&rows, bench::thread_count(opts.threads))
-                );
-                println!();
-                let rows = bench::table1(a.duration, opts.threads)?;
-                print!(
-                    "{}",
-                    bench::table1_table(&rows, a.duration, bench::thread_count(opts.threads))
-                );
-                println!();
-                // Default clusters at every size; deep ones (n = 1..4, up
-                // to 1000 particles) at the smallest.
-                let mut rows = opts
-                    .sizes
-                    .iter()
-                    .map(|&size| bench::melt_cost(size, opts.runs.max(5), 2, 64))
-                    .collect::<Result<Vec<_>, _>>()?;
-                if let Some(&size) = opts.sizes.iter().min() {
-                    for depth in 1..=4 {
-                        rows.push(bench::melt_cost(size, opts.runs.max(5), depth, 1000)?);
-                    }
-                }
-                print!("{}", bench::melt_table(&rows));
-                let events = bench::frame_events(6.0, opts.threads)?;
-                print!(
-                    "{}",
-                    bench::frame_events_table(&events, bench::thread_count(opts.threads))
-                );
-                if a.fine > 0.0 {
-                    let radii = [0.71e-3, 0.36e-3, 0.18e-3];
-                    let rows = bench::fine_resolution(&radii, a.fine, opts.threads)?;
-                    println!();
-                    print!(
-                        "{}",
-                        bench::fine_table(&rows, a.fine, bench::thread_count(opts.threads))
-                    );
-                }
-                Ok(())
-            })()
-        }
+        Command::Bench(a) => bench_command(a),
     };
     match result {
         Ok(()) => 0,

@@ -315,6 +315,37 @@ fn floe(args: &[&str], dir: &std::path::Path) -> std::process::Output {
 }
 
 #[test]
+fn bench_refuses_sizes_threads_and_durations_that_make_no_sense() {
+    // Each is refused before anything runs, with the option and the fix.
+    let dir = scratch_dir("bad_input_bench");
+    let too_many =
+        (4 * std::thread::available_parallelism().map_or(1, |n| n.get()) + 1).to_string();
+    let cases: [(&[&str], &str); 11] = [
+        (&["--sizes", "0"], "--sizes"),
+        (&["--sizes", "inf"], "--sizes"),
+        (&["--sizes=-5k"], "--sizes"),
+        (&["--sizes", "10"], "100 to"),
+        (&["--sizes", "1e12"], "100 to"),
+        (&["--threads", &too_many], "use at most"),
+        (&["--duration", "0"], "--duration"),
+        (&["--duration", "inf"], "--duration"),
+        (&["--duration", "nan"], "--duration"),
+        (&["--runs", "0"], "--runs"),
+        (&["--only", "everything"], "dam-break, heat"),
+    ];
+    for (args, says) in cases {
+        let mut all = vec!["bench"];
+        all.extend_from_slice(args);
+        let out = floe(&all, &dir);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(out.stdout.is_empty(), "{args:?} printed a table");
+    }
+}
+
+#[test]
 fn the_program_exits_non_zero_without_panicking_or_writing_frames() {
     let dir = scratch_dir("bad_input_cli");
     let cases = [
