@@ -300,6 +300,10 @@ pub fn conduct(
         },
         neighbour_count,
     } = around;
+    if isothermal(&p, params) {
+        events.clear();
+        return HeatReport::default();
+    }
     let conductivity = |i: usize, p: &View| {
         let m = &params.materials[p.material[i] as usize].heat;
         match p.phase[i] {
@@ -465,6 +469,26 @@ pub fn conduct(
     report.air_energy_j = air_energy_j;
     report.wall_energy_j = wall_energy_j;
     report
+}
+
+/// Every particle, the air (when it exchanges heat) and every held body at
+/// one temperature: nothing flows, and the stage has nothing to do (a
+/// pass over the temperatures instead of the stage's three over the
+/// pairs; the default dam break spent 12% of its step here).
+fn isothermal(p: &View, params: &Params) -> bool {
+    let Some(&t0) = p.temperature.first() else {
+        return true;
+    };
+    let air =
+        params.thermal_time_scale * params.air_heat_transfer == 0.0 || params.air_temperature == t0;
+    air && params
+        .body_temperature
+        .iter()
+        .all(|t| t.is_none_or(|t| t == t0))
+        && p.temperature
+            .par_iter()
+            .with_min_len(4096)
+            .all(|&t| t == t0)
 }
 
 /// The largest time step explicit conduction and air exchange are stable at (s).
