@@ -118,7 +118,7 @@ pub fn compute(
             // SAFETY: the rows of a neighbour list are disjoint ranges.
             let grads = unsafe { fluid_rows.slice_mut(r.clone()) };
             let mut sum = mass[i] * kernel.w_zero();
-            for (g, &j) in grads.iter_mut().zip(&fluid.index[r]) {
+            for (g, &j) in grads.iter_mut().zip(fluid.of(i)) {
                 let d = xi - x[j as usize];
                 let len = d.length();
                 let m = mass[j as usize];
@@ -130,7 +130,7 @@ pub fn compute(
             // SAFETY: as above.
             let grads = unsafe { boundary_rows.slice_mut(r.clone()) };
             let (mut wsum, mut gsum) = (0.0, Vec3::ZERO);
-            for (g, &b) in grads.iter_mut().zip(&near_boundary.index[r]) {
+            for (g, &b) in grads.iter_mut().zip(near_boundary.of(i)) {
                 let b = b as usize;
                 close += ((xi - boundary.x[b]).length() < near) as u32;
                 let d = xi - boundary.pressure_x[b];

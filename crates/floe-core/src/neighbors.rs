@@ -155,9 +155,14 @@ impl Grid {
 /// `index[offsets[i]..offsets[i + 1]]`, in a deterministic order.
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
+    /// Where each row starts in the pairs (`offsets[i]..offsets[i + 1]`):
+    /// the index of per-pair arrays such as the gradient cache.
     pub offsets: Vec<u32>,
-    pub index: Vec<u32>,
-    /// One buffer per chunk of query points, reused across builds.
+    /// The rows themselves, one buffer per chunk of [`BUILD_CHUNK`] query
+    /// points (reused across builds): chunk `c` holds the pairs from
+    /// `offsets[c · BUILD_CHUNK]` on. Kept where the search wrote them
+    /// rather than copied into one buffer: the copy was a pass of its own
+    /// and, with the buffers kept for the next build, 4 more bytes per pair.
     chunks: Vec<Vec<u32>>,
 }
 
@@ -168,7 +173,17 @@ impl NeighborLists {
     /// The neighbours of query point `i`.
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.index[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+        let (start, end) = (self.offsets[i], self.offsets[i + 1]);
+        let c = i / BUILD_CHUNK;
+        // SAFETY: `build` made `offsets` (a row of chunk c lies within
+        // `chunks[c]`, from `offsets[c · BUILD_CHUNK]` on) and nothing else
+        // writes either; `i + 1` was checked above, so `c` is in range.
+        unsafe {
+            let base = *self.offsets.get_unchecked(c * BUILD_CHUNK);
+            self.chunks
+                .get_unchecked(c)
+                .get_unchecked((start - base) as usize..(end - base) as usize)
+        }
     }
 
     /// The range of `index` (and of any per-pair array) that belongs to `i`.
@@ -179,7 +194,7 @@ impl NeighborLists {
 
     /// Total number of pairs.
     pub fn pairs(&self) -> usize {
-        self.index.len()
+        self.offsets.last().map_or(0, |&n| n as usize)
     }
 
     /// For every query point `query[i]`, the points `j` of `grid` (built
@@ -189,7 +204,8 @@ impl NeighborLists {
         let h2 = h * h;
         let n = query.len();
         // One pass over the candidates: each chunk of query points collects
-        // its rows into its own buffer and records each row's length...
+        // its rows into its own buffer and records each row's length; the
+        // lengths, summed, are the rows' offsets.
         self.chunks.resize_with(n.div_ceil(BUILD_CHUNK), Vec::new);
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
@@ -209,17 +225,6 @@ impl NeighborLists {
         for i in 1..=n {
             self.offsets[i] += self.offsets[i - 1];
         }
-        // ...then the buffers are copied into place.
-        self.index.clear();
-        self.index.resize(self.offsets[n] as usize, 0);
-        let out = SharedSlice::new(&mut self.index);
-        let offsets = &self.offsets;
-        self.chunks.par_iter().enumerate().for_each(|(c, buf)| {
-            let start = offsets[c * BUILD_CHUNK] as usize;
-            // SAFETY: chunk c owns the rows of its query points, a range
-            // disjoint from every other chunk's.
-            unsafe { out.slice_mut(start..start + buf.len()) }.copy_from_slice(buf);
-        });
     }
 }
 

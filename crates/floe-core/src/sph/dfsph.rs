@@ -74,10 +74,7 @@ pub fn compute_factors(p: &View, pairs: Pairs, factor: &mut Vec<f32>) {
         let mut g = pairs.boundary_grad_sum[i];
         let mut s = 0.0;
         let r = pairs.fluid.range(i);
-        for (t, &j) in pairs.fluid_grad[r.clone()]
-            .iter()
-            .zip(&pairs.fluid.index[r])
-        {
+        for (t, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
             g += *t;
             // A rigid neighbour does not move: like a boundary particle it
             // enters the first sum only.
@@ -96,10 +93,7 @@ fn density_rate(p: &View, pairs: &Pairs, i: usize) -> f32 {
     let vi = p.v[i];
     let r = pairs.fluid.range(i);
     let mut d = vi.dot(pairs.boundary_grad_sum[i]);
-    for (g, &j) in pairs.fluid_grad[r.clone()]
-        .iter()
-        .zip(&pairs.fluid.index[r])
-    {
+    for (g, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
         d += (vi - p.v[j as usize]).dot(*g);
     }
     d
@@ -117,10 +111,7 @@ fn apply_stiffness(p: &mut View, pairs: &Pairs, kappa: &[f32], dt: f32) {
             let ki = kappa[i];
             let r = pairs.fluid.range(i);
             let mut a = pairs.boundary_grad_sum[i] * ki;
-            for (g, &j) in pairs.fluid_grad[r.clone()]
-                .iter()
-                .zip(&pairs.fluid.index[r])
-            {
+            for (g, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
                 a += *g * (ki + kappa[j as usize]);
             }
             *vi -= a * dt;

@@ -170,10 +170,7 @@ fn viscosity_and_gravity(
                 let (xi, vi) = (pr.x[i], pr.v[i]);
                 let mut sum = Vec3::ZERO;
                 let r = pairs.fluid.range(i);
-                for (gw, &j) in pairs.fluid_grad[r.clone()]
-                    .iter()
-                    .zip(&pairs.fluid.index[r])
-                {
+                for (gw, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
                     let j = j as usize;
                     let xij = xi - pr.x[j];
                     let vij = vi - pr.v[j];

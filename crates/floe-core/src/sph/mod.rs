@@ -235,10 +235,7 @@ pub(crate) fn liquid_push(
     let rho_j = rest(j);
     let r = pairs.fluid.range(j);
     let mut a = Vec3::ZERO;
-    for (g, &i) in pairs.fluid_grad[r.clone()]
-        .iter()
-        .zip(&pairs.fluid.index[r])
-    {
+    for (g, &i) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(j)) {
         let i = i as usize;
         if !pairs.rigid[i] {
             a -= *g * (k(i) * rho_j / rest(i));
@@ -275,7 +272,7 @@ pub fn boundary_forces(p: &View, params: &Params, pairs: Pairs, out: &mut [Vec3]
         let r = pairs.boundary.range(i);
         for (g, &b) in pairs.boundary_grad[r.clone()]
             .iter()
-            .zip(&pairs.boundary.index[r])
+            .zip(pairs.boundary.of(i))
         {
             let b = b as usize;
             out[pairs.boundary_body[b] as usize] += *g * (p.mass[i] * k * pairs.boundary_volume[b]);

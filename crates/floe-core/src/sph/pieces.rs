@@ -177,7 +177,7 @@ impl Pieces {
                 (self.mass[k], self.centre[k], self.inverse_inertia[k]);
             let mut gain = 0.0f64;
             for &j in &self.members[self.start[k] as usize..self.start[k + 1] as usize] {
-                for &i in &pairs.fluid.index[pairs.fluid.range(j as usize)] {
+                for &i in pairs.fluid.of(j as usize) {
                     let i = i as usize;
                     if pairs.rigid[i] || seen[i] == k as u32 {
                         continue;
@@ -185,10 +185,7 @@ impl Pieces {
                     seen[i] = k as u32;
                     let r = pairs.fluid.range(i);
                     let mut c = Vec3::ZERO;
-                    for (g, &j) in pairs.fluid_grad[r.clone()]
-                        .iter()
-                        .zip(&pairs.fluid.index[r])
-                    {
+                    for (g, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
                         if self.piece[j as usize] == k as u32 {
                             c += *g;
                         }

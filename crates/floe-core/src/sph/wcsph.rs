@@ -68,10 +68,7 @@ pub fn apply_pressure(
                 // gw = (m_j/ρ₀_i) ∇W_ij; the boundary sum already holds V_b.
                 let mut sum = pairs.boundary_grad_sum[i] * (BOUNDARY_MIRROR * rho0 * pi);
                 let r = pairs.fluid.range(i);
-                for (gw, &j) in pairs.fluid_grad[r.clone()]
-                    .iter()
-                    .zip(&pairs.fluid.index[r])
-                {
+                for (gw, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
                     let j = j as usize;
                     // A rigid sample mirrors i's pressure, as the boundary does.
                     let pj = if pairs.rigid[j] {
