@@ -471,24 +471,40 @@ pub fn conduct(
     report
 }
 
-/// Every particle, the air (when it exchanges heat) and every held body at
-/// one temperature: nothing flows, and the stage has nothing to do (a
-/// pass over the temperatures instead of the stage's three over the
-/// pairs; the default dam break spent 12% of its step here).
+/// Every particle of one material in one thermal state (the same enthalpy,
+/// phase, temperature and latent fraction: written by this stage, or set
+/// consistently by the caller), with no phase change due, and the air (when
+/// it exchanges heat) and every held body at that temperature: nothing
+/// flows and nothing changes, and the stage has nothing to do. One pass over
+/// the particles instead of the stage's three over the pairs: the default
+/// dam break spent 12% of its step here. (A particle whose enthalpy was set
+/// alone, as a test melts part of a bar, is not in that state.)
 fn isothermal(p: &View, params: &Params) -> bool {
-    let Some(&t0) = p.temperature.first() else {
+    let Some(&h0) = p.enthalpy.first() else {
         return true;
     };
+    let (m0, ph0) = (p.material[0], p.phase[0]);
+    let material = &params.materials[m0 as usize];
+    let state = &material.heat.state;
+    let (t0, f0) = (state.temperature(h0), state.latent_fraction(h0));
+    let continuous = material.solid.blend == PhaseBlend::Continuous;
+    if state.next_phase(h0, ph0, continuous) != (ph0, None) {
+        return false;
+    }
     let air =
         params.thermal_time_scale * params.air_heat_transfer == 0.0 || params.air_temperature == t0;
-    air && params
+    let bodies = params
         .body_temperature
         .iter()
-        .all(|t| t.is_none_or(|t| t == t0))
-        && p.temperature
-            .par_iter()
-            .with_min_len(4096)
-            .all(|&t| t == t0)
+        .all(|t| t.is_none_or(|t| t == t0));
+    air && bodies
+        && (0..p.len()).into_par_iter().with_min_len(4096).all(|i| {
+            p.material[i] == m0
+                && p.enthalpy[i] == h0
+                && p.phase[i] == ph0
+                && p.temperature[i] == t0
+                && p.latent_fraction[i] == f0
+        })
 }
 
 /// The largest time step explicit conduction and air exchange are stable at (s).
