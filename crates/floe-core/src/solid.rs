@@ -71,6 +71,8 @@ use glam::{DQuat, DVec3, Mat3, Vec3};
 const NONE: u32 = u32::MAX;
 /// Particles a frame's pose is fitted over, around the point of a join.
 const POSE_PARTICLES: usize = 32;
+/// Entries per particle reserved while a solid is built (`Solid::new`).
+const RESERVED_CLUSTER_SIZE: u32 = 128;
 /// The corners of a dissolved tet's slot.
 const DEAD: Tet = [u32::MAX; 4];
 
@@ -337,6 +339,19 @@ impl Solid {
             }
             e
         });
+        // The entries grow cluster by cluster; doubling buffers would hold
+        // up to twice what they fill at the peak of the build (a 97k cube:
+        // 360 MB resident after the build). Room for every particle's
+        // cluster at the largest size is reserved instead: address space
+        // that is never written takes no memory. (Capped, for scenes with
+        // huge `cluster_max`; past it the buffers grow as before.)
+        let largest = solids
+            .iter()
+            .map(|m| m.solid.clusters.max)
+            .max()
+            .unwrap_or(0);
+        let room = n.saturating_mul(largest.min(RESERVED_CLUSTER_SIZE) as usize);
+        s.reserve_entries(room);
         for i in 0..n as u32 {
             if s.seeds_at_particle(p, solids, i) {
                 s.add_cluster(p, solids, Seed::Particle(i));
@@ -347,6 +362,7 @@ impl Solid {
                 s.add_cluster(p, solids, Seed::Tet(t));
             }
         }
+        s.shrink_entries();
         s.refill_owners(n);
         // Free lists never need to grow while the solid changes.
         s.free_tets.reserve(s.tets.len());
@@ -375,6 +391,29 @@ impl Solid {
             s.join_frame(i as u32, frame_of_root[r]);
         }
         s
+    }
+
+    /// Room for `more` member entries in every per-entry buffer, where the
+    /// system grants the address space (where it does not, they grow).
+    fn reserve_entries(&mut self, more: usize) {
+        let _ = self.members.try_reserve(more);
+        let _ = self.rest_offset.try_reserve(more);
+        let _ = self.weight.try_reserve(more);
+        let _ = self.member_cluster.try_reserve(more);
+        let _ = self.member_scanned.try_reserve(more);
+        let _ = self.owner_pos.try_reserve(more);
+    }
+
+    /// Give back the per-entry buffers' room beyond a fifth of what they
+    /// hold (clusters that outgrow their range move to the end).
+    fn shrink_entries(&mut self) {
+        let keep = self.members.len() + self.members.len() / 5;
+        self.members.shrink_to(keep);
+        self.rest_offset.shrink_to(keep);
+        self.weight.shrink_to(keep);
+        self.member_cluster.shrink_to(keep);
+        self.member_scanned.shrink_to(keep);
+        self.owner_pos.shrink_to(keep);
     }
 
     /// A new, empty frame.
