@@ -148,8 +148,8 @@ pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, coupled: bool, s: &mut Scra
     s.fit.resize(clusters, Fit::default());
     s.liquid_moments
         .resize(if coupled { n } else { 0 }, LiquidMoments::default());
-    s.liquid_fit
-        .resize(if coupled { clusters } else { 0 }, LiquidMoments::default());
+    // (Sized in either mode, so that the cluster pass zips over it.)
+    s.liquid_fit.resize(clusters, LiquidMoments::default());
 }
 
 /// One sub-step of shape matching on `x_SM`, `v_SM` in `s`; `liquid` is
@@ -194,7 +194,7 @@ pub fn substep(
         }
     }
     match_clusters(solid, params, s, delta);
-    let (fits, liquid_fits) = (&s.fit, &s.liquid_fit);
+    let (fits, liquid_fits, coupled) = (&s.fit, &s.liquid_fit, liquid.is_some());
     let shared = &*solid;
     let (member_cluster, reference) = (&shared.member_cluster, shared.reference());
     s.x.par_iter_mut()
@@ -228,7 +228,7 @@ pub fn substep(
             let (xi, inv) = (x.as_dvec3(), 1.0 / owners.len() as f64);
             let (gap, u) = sum.at(xi, reference[i].as_dvec3(), owners.len());
             let (gap, u) = ((gap * inv).as_vec3(), (u * inv).as_vec3());
-            let push = if liquid_fits.is_empty() {
+            let push = if !coupled {
                 Vec3::ZERO
             } else {
                 let mut sum = LiquidMoments::default();
@@ -673,17 +673,10 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, delta: f3
     let (start, len, members) = (&*start, &*len, &*members);
     let (moments, liquid_moments) = (&s.moments, &s.liquid_moments);
     let coupled = !liquid_moments.is_empty();
-    let mut no_liquid = Vec::new();
-    let liquid_fit = if coupled {
-        &mut s.liquid_fit[..]
-    } else {
-        no_liquid.resize(rotation.len(), LiquidMoments::default());
-        &mut no_liquid[..]
-    };
     rotation
         .par_iter_mut()
         .zip(plastic.par_iter_mut())
-        .zip(s.fit.par_iter_mut().zip(liquid_fit.par_iter_mut()))
+        .zip(s.fit.par_iter_mut().zip(s.liquid_fit.par_iter_mut()))
         .enumerate()
         .with_min_len(64)
         .for_each(|(c, ((q, sp), (fit, liquid_fit)))| {

@@ -738,7 +738,7 @@ mod tests {
 
     /// A falling block of water beside a block of ice in warm air, on one
     /// worker thread (the allocation count is per thread).
-    fn water_and_ice() -> Simulation {
+    fn water_and_ice(coupling: crate::params::Coupling) -> Simulation {
         let r = 0.02;
         let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
         let water = Material::water().heat.state;
@@ -748,6 +748,7 @@ mod tests {
             air_temperature: 25.0,
             container_min: min,
             container_max: max,
+            coupling,
             ..Params::default()
         };
         let lattice = Lattice::new(min, max, r);
@@ -787,27 +788,34 @@ mod tests {
     }
 
     /// Once its buffers are sized, a step of the whole pipeline (liquid,
-    /// heat, a solid with contacts, reordering) allocates nothing.
+    /// heat, a solid with contacts, reordering) allocates nothing, in
+    /// either coupling.
     #[test]
     fn a_warm_step_allocates_nothing() {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
             .unwrap();
+        use crate::params::Coupling;
         pool.install(|| {
-            let start = crate::counting_alloc::bytes();
-            let mut sim = water_and_ice();
-            assert!(!sim.solid.is_empty());
-            for _ in 0..40 {
-                sim.step(0.002);
+            for coupling in [Coupling::Coupled, Coupling::Blend] {
+                let start = crate::counting_alloc::bytes();
+                let mut sim = water_and_ice(coupling);
+                assert!(!sim.solid.is_empty());
+                for _ in 0..40 {
+                    sim.step(0.002);
+                }
+                let before = crate::counting_alloc::bytes();
+                assert!(before > start, "the count sees this thread's allocations");
+                for _ in 0..24 {
+                    sim.step(0.002);
+                }
+                let bytes = crate::counting_alloc::bytes() - before;
+                assert_eq!(
+                    bytes, 0,
+                    "24 warm {coupling:?} steps allocated {bytes} bytes"
+                );
             }
-            let before = crate::counting_alloc::bytes();
-            assert!(before > start, "the count sees this thread's allocations");
-            for _ in 0..24 {
-                sim.step(0.002);
-            }
-            let bytes = crate::counting_alloc::bytes() - before;
-            assert_eq!(bytes, 0, "24 warm steps allocated {bytes} bytes");
         });
     }
 }
