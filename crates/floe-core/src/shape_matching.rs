@@ -6,7 +6,9 @@
 //! the robust iteration of Müller, Bender, Chentanez & Macklin 2016
 //! [MBCM16]: from the cluster's last rotation (a warm start), rotate `R`
 //! about `ω = Σ_k r_k × a_k / (|Σ_k r_k · a_k| + ε)` (columns `r_k` of `R`,
-//! `a_k` of `A`) by `|ω|` until it stops turning. The result is always a
+//! `a_k` of `A`) by `|ω|` until it stops turning; near the answer by
+//! Newton's step instead, which converges in one or two iterations where
+//! that one needs a dozen ([`newton_turn`]). The result is always a
 //! proper rotation, also for an inverted cluster (`det A < 0`), where a polar
 //! decomposition would return a reflection. The goals are
 //! `g_j = R (x⁰_j − c⁰) + c`. `R` comes from `A` itself, not from
