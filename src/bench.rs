@@ -500,6 +500,10 @@ pub fn solid_cost(
         }
         let ms_per_step = median(samples);
         let peak = peak_memory().map(|b| b as f64 / sim.particles.len().max(1) as f64);
+        eprintln!(
+            "  ice cube, {} particles, n = {depth}, {kind} clusters: built in {build_ms:.0} ms, shape matching {ms_per_step:.1} ms/step",
+            sim.particles.len()
+        );
         Ok(SolidRow {
             particles: sim.particles.len(),
             depth,
@@ -668,6 +672,7 @@ pub fn table1(duration: f64, threads: usize) -> Result<Vec<Table1Row>, Error> {
             }
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let per_step = |n: u64| n as f64 / steps.max(1) as f64;
+            eprintln!("  {name}: {steps} steps in {:.1} s", ms / 1e3);
             Ok(Table1Row {
                 name,
                 particles: sim.particles.len(),
