@@ -139,8 +139,8 @@ impl SubSteps {
 }
 
 /// Start shape matching of a step from positions `x` and velocities `v0`
-/// (`x_SM`, `v_SM` begin there); `coupled`: the liquid pushes the solid.
-pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, coupled: bool, s: &mut Scratch) {
+/// (`x_SM`, `v_SM` begin there).
+pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, s: &mut Scratch) {
     s.x.clear();
     s.x.extend_from_slice(x);
     s.v.clear();
@@ -148,9 +148,8 @@ pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, coupled: bool, s: &mut Scra
     let (n, clusters) = (x.len(), solid.rotation.len());
     s.moments.resize(n, Moments::default());
     s.fit.resize(clusters, Fit::default());
-    s.liquid_moments
-        .resize(if coupled { n } else { 0 }, LiquidMoments::default());
-    // (Sized in either mode, so that the cluster pass zips over it.)
+    // (Sized in either mode, so that the passes zip over them.)
+    s.liquid_moments.resize(n, LiquidMoments::default());
     s.liquid_fit.resize(clusters, LiquidMoments::default());
 }
 
@@ -176,26 +175,20 @@ pub fn substep(
         let weight = &shared.weight;
         s.moments
             .par_iter_mut()
+            .zip(s.liquid_moments.par_iter_mut())
             .enumerate()
             .with_min_len(512)
-            .for_each(|(i, m)| {
+            .for_each(|(i, (m, lm))| {
                 if let Some(&e) = shared.owners(i).first() {
-                    *m = Moments::of(weight[e as usize], x[i], reference[i], v[i]);
+                    let w = weight[e as usize];
+                    *m = Moments::of(w, x[i], reference[i], v[i]);
+                    if let Some(l) = liquid {
+                        *lm = LiquidMoments::of(w, x[i], l[i]);
+                    }
                 }
             });
-        if let Some(l) = liquid {
-            s.liquid_moments
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(512)
-                .for_each(|(i, m)| {
-                    if let Some(&e) = shared.owners(i).first() {
-                        *m = LiquidMoments::of(weight[e as usize], x[i], l[i]);
-                    }
-                });
-        }
     }
-    match_clusters(solid, params, s, delta);
+    match_clusters(solid, params, s, liquid.is_some(), delta);
     let (fits, liquid_fits, coupled) = (&s.fit, &s.liquid_fit, liquid.is_some());
     let shared = &*solid;
     let (member_cluster, reference) = (&shared.member_cluster, shared.reference());
@@ -661,7 +654,7 @@ impl Fit {
 /// force, the linear acceleration `Σ w a / Σ w` and angular acceleration
 /// `I⁻¹ Σ w r × a`, into `s.liquid_fit`. `delta` is the sub-step (s), for
 /// plastic creep.
-fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, delta: f32) {
+fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: bool, delta: f32) {
     let Solid {
         start,
         len,
@@ -674,7 +667,6 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, delta: f3
     } = solid;
     let (start, len, members) = (&*start, &*len, &*members);
     let (moments, liquid_moments) = (&s.moments, &s.liquid_moments);
-    let coupled = !liquid_moments.is_empty();
     rotation
         .par_iter_mut()
         .zip(plastic.par_iter_mut())

@@ -420,7 +420,7 @@ pub fn step(
         } else {
             0
         };
-        shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
+        shape_matching::begin(&p.x, &ws.v_start, solid, sm);
         for _ in 0..sub.count {
             shape_matching::substep(p, solid, params, liquid, sub, sm);
             // Rigid pieces answer each contact pass as rigid bodies.
