@@ -13,6 +13,9 @@
 //! (`super::liquid_push`, per increment), so that the solve sees the solid
 //! give way. Shape matching afterwards moves the solid under the final
 //! pressure as before; these velocities are only the solve's prediction.
+//! A piece gives only the share of that answer that keeps the Jacobi
+//! iteration contracting ([`Pieces::limit`]): all of it under a floating
+//! cube, a fraction on a film of water against the floor.
 //!
 //! Reads: positions, masses, materials, the solid's tets, the pair rows.
 //! Writes: the velocities of the pieces' particles.
@@ -40,7 +43,6 @@ pub struct Pieces {
     inverse_inertia: Vec<Mat3>,
     /// Per particle: rest density of its material (kg/m³).
     rest: Vec<f32>,
-
     /// Scratch of `build`.
     parent: Vec<u32>,
     id: Vec<u32>,
