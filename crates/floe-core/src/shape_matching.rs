@@ -55,7 +55,7 @@
 //! Layout, three passes per sub-step, each in parallel and in a fixed order:
 //! every particle of the solid writes its terms of the cluster sums
 //! ([`Moments`], 28 f64); every cluster adds its members' terms, fits its
-//! rotation and writes its [`Fit`] (18 f64); every particle adds the fits
+//! rotation and writes its [`Fit`] (19 f64); every particle adds the fits
 //! of its clusters and evaluates them once at its own position. Neither sum
 //! reads a member's offset: the clusters' overlap (each particle is in ~60
 //! at depth 2) costs one add of a few cache lines per membership. Before,
@@ -220,8 +220,15 @@ pub fn substep(
             for &e in owners {
                 sum.add(&fits[member_cluster[e as usize] as usize]);
             }
-            let (xi, inv) = (x.as_dvec3(), 1.0 / owners.len() as f64);
-            let (gap, u) = sum.at(xi, reference[i].as_dvec3(), owners.len());
+            let matched = sum.count();
+            if matched == 0.0 {
+                // Only in clusters of a rigid material: no goal here.
+                *v += (params.gravity + liquid.map_or(Vec3::ZERO, |l| l[i])) * delta;
+                *x += *v * delta;
+                return;
+            }
+            let (xi, inv) = (x.as_dvec3(), 1.0 / matched);
+            let (gap, u) = sum.at(xi, reference[i].as_dvec3());
             let (gap, u) = ((gap * inv).as_vec3(), (u * inv).as_vec3());
             let push = if !coupled {
                 Vec3::ZERO
@@ -600,7 +607,7 @@ impl LiquidMoments {
         DVec3::new(self.0[k], self.0[k + 1], self.0[k + 2])
     }
 
-    /// Summed over `n` clusters, the summed push at `x`.
+    /// Summed over clusters, the summed push at `x`.
     fn at(&self, x: DVec3) -> DVec3 {
         self.vec(3) + self.vec(0).cross(x)
     }
@@ -609,13 +616,17 @@ impl LiquidMoments {
 /// A cluster's fit, in a form a particle sums over its clusters before it
 /// evaluates: the goal map `G`, `b = G c⁰ − c`, the angular velocity `ω`
 /// and `k = v_c − ω × c`, so that at a member `x` with reference `x⁰`
-/// the gap is `g − x = G x⁰ − b − x` and the rigid velocity `k + ω × x`.
+/// the gap is `g − x = G x⁰ − b − x` and the rigid velocity `k + ω × x`;
+/// and a count, 1 for a matched cluster. The default, all zero, counts and
+/// adds nothing: that of a free slot or of a rigid material's cluster
+/// (which is not matched), so that a particle of another material that
+/// shares one averages over its matched clusters only.
 #[derive(Clone, Copy, Debug)]
-struct Fit([f64; 18]);
+struct Fit([f64; 19]);
 
 impl Default for Fit {
     fn default() -> Self {
-        Self([0.0; 18])
+        Self([0.0; 19])
     }
 }
 
@@ -624,9 +635,9 @@ impl Fit {
         let g = goal.to_cols_array();
         let b = goal * c0 - c;
         let k = vc - spin.cross(c);
-        let mut f = [0.0; 18];
+        let mut f = [0.0; 19];
         f[..9].copy_from_slice(&g);
-        f[9..].copy_from_slice(&[b.x, b.y, b.z, spin.x, spin.y, spin.z, k.x, k.y, k.z]);
+        f[9..].copy_from_slice(&[b.x, b.y, b.z, spin.x, spin.y, spin.z, k.x, k.y, k.z, 1.0]);
         Self(f)
     }
 
@@ -637,15 +648,20 @@ impl Fit {
         }
     }
 
-    /// Summed over `n` clusters: the summed gap and rigid velocity of a
+    /// How many matched clusters the sum holds.
+    fn count(&self) -> f64 {
+        self.0[18]
+    }
+
+    /// Summed over clusters: the summed gap and rigid velocity of a
     /// particle at `x` with reference `x0`.
-    fn at(&self, x: DVec3, x0: DVec3, n: usize) -> (DVec3, DVec3) {
+    fn at(&self, x: DVec3, x0: DVec3) -> (DVec3, DVec3) {
         let f = &self.0;
         let g = DMat3::from_cols_slice(&f[..9]);
         let b = DVec3::new(f[9], f[10], f[11]);
         let spin = DVec3::new(f[12], f[13], f[14]);
         let k = DVec3::new(f[15], f[16], f[17]);
-        (g * x0 - b - x * n as f64, k + spin.cross(x))
+        (g * x0 - b - x * self.count(), k + spin.cross(x))
     }
 }
 
@@ -680,7 +696,11 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
             }
             let m = &params.materials[cluster_material[c] as usize].solid;
             if m.rigid {
-                return; // its piece moves as one (`project_rigid`)
+                // Its piece moves as one (`project_rigid`); it counts for
+                // no particle's average.
+                *fit = Fit::default();
+                *liquid_fit = LiquidMoments::default();
+                return;
             }
             let members = &members[r];
             let mut sum = Moments::default();
@@ -974,6 +994,120 @@ mod tests {
             DMat3::from_quat(r0).as_mat3(),
             1e-5
         ));
+    }
+
+    /// A cluster 2 cm across, 0.3 m from the origin, moved and turned,
+    /// with velocities: positions, references, velocities and weights.
+    fn far_cluster() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, Vec<f32>) {
+        let base = Vec3::new(0.31, 0.27, -0.22);
+        let turn = DQuat::from_axis_angle(DVec3::new(0.2, 1.0, -0.3).normalize(), 0.4);
+        let rest: Vec<Vec3> = cluster().iter().map(|p| base + *p * 0.01).collect();
+        let x: Vec<Vec3> = rest
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                turn.as_quat() * (*p - base)
+                    + base
+                    + Vec3::new(0.05, -0.02, 0.01)
+                    + Vec3::splat(1e-4 * k as f32)
+            })
+            .collect();
+        let v: Vec<Vec3> = (0..x.len())
+            .map(|k| Vec3::new(0.3, -1.0 + 0.1 * k as f32, 0.2 * k as f32))
+            .collect();
+        let w: Vec<f32> = (0..x.len()).map(|k| 0.5 + 0.1 * k as f32).collect();
+        (x, rest, v, w)
+    }
+
+    #[test]
+    fn cluster_sums_from_per_particle_terms_match_the_direct_sums() {
+        // The expanded f64 sums against the sums over offsets from the
+        // centres, in f64: A, the inertia's second moment and the angular
+        // momentum about the centre.
+        let (x, x0, v, w) = far_cluster();
+        let mut sum = Moments::default();
+        for k in 0..x.len() {
+            sum.add(&Moments::of(w[k], x[k], x0[k], v[k]));
+        }
+        let total: f64 = w.iter().map(|&w| w as f64).sum();
+        let c = x
+            .iter()
+            .zip(&w)
+            .map(|(p, &w)| p.as_dvec3() * w as f64)
+            .sum::<DVec3>()
+            / total;
+        let c0 = x0
+            .iter()
+            .zip(&w)
+            .map(|(p, &w)| p.as_dvec3() * w as f64)
+            .sum::<DVec3>()
+            / total;
+        let (mut a, mut l) = (DMat3::ZERO, DVec3::ZERO);
+        for k in 0..x.len() {
+            let (d, d0) = (x[k].as_dvec3() - c, x0[k].as_dvec3() - c0);
+            a += DMat3::from_cols(d * d0.x, d * d0.y, d * d0.z) * w[k] as f64;
+            l += d.cross(v[k].as_dvec3()) * w[k] as f64;
+        }
+        let centre = sum.vec(1) / sum.0[0];
+        let rest_centre = sum.vec(4) / sum.0[0];
+        let expanded = DMat3::from_cols(sum.vec(10), sum.vec(13), sum.vec(16))
+            - DMat3::from_cols(
+                centre * (total * rest_centre.x),
+                centre * (total * rest_centre.y),
+                centre * (total * rest_centre.z),
+            );
+        let scale = a.to_cols_array().iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        let off = (expanded - a)
+            .to_cols_array()
+            .iter()
+            .fold(0.0f64, |m, e| m.max(e.abs()));
+        assert!(off < 1e-9 * scale, "A off by {off:e} of {scale:e}");
+        let momentum = sum.vec(25) - centre.cross(sum.vec(7));
+        assert!(
+            (momentum - l).length() < 1e-9 * l.length(),
+            "{momentum} against {l}"
+        );
+        assert!((centre - c).length() < 1e-15 && (rest_centre - c0).length() < 1e-15);
+    }
+
+    #[test]
+    fn a_fit_gives_each_member_its_gap_and_rigid_velocity_and_the_default_adds_nothing() {
+        let goal = DMat3::from_quat(DQuat::from_axis_angle(DVec3::X, 0.3));
+        let (c, c0) = (DVec3::new(0.3, 0.2, -0.1), DVec3::new(0.25, 0.21, -0.12));
+        let (vc, spin) = (DVec3::new(0.1, -0.5, 0.0), DVec3::new(0.0, 2.0, 1.0));
+        let (x, x0) = (DVec3::new(0.31, 0.19, -0.09), DVec3::new(0.26, 0.2, -0.11));
+        let mut sum = Fit::new(goal, c, c0, vc, spin);
+        // A rigid material's cluster (or a free slot) beside it.
+        sum.add(&Fit::default());
+        assert_eq!(sum.count(), 1.0);
+        let (gap, u) = sum.at(x, x0);
+        let want_gap = goal * (x0 - c0) - (x - c);
+        let want_u = vc + spin.cross(x - c);
+        assert!(
+            (gap - want_gap).length() < 1e-15,
+            "{gap} against {want_gap}"
+        );
+        assert!((u - want_u).length() < 1e-15, "{u} against {want_u}");
+    }
+
+    #[test]
+    fn a_warm_start_near_the_answer_converges_in_a_few_newton_steps() {
+        // A cluster turned by 1.2 rad, stretched 10%, warm-started 0.05 rad
+        // off: [MBCM16]'s plain step closes about two thirds of the gap per
+        // iteration (a dozen to 10⁻⁹ rad); Newton's, a few.
+        let rest = cluster();
+        let m = vec![1.0; rest.len()];
+        let r0 = DQuat::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 1.2);
+        let stretch = Mat3::from_diagonal(Vec3::new(1.1, 1.0, 0.95));
+        let x: Vec<Vec3> = rest.iter().map(|p| r0.as_quat() * (stretch * *p)).collect();
+        let c0 = rest.iter().sum::<Vec3>() / rest.len() as f32;
+        let c = x.iter().sum::<Vec3>() / x.len() as f32;
+        let a = moment_matrix(&x, &rest, &m, c, c0);
+        let mut q = (DQuat::from_axis_angle(DVec3::Z, 0.05) * r0).normalize();
+        let steps = extract_rotation(&a, &mut q, 100);
+        assert!(steps <= 4, "{steps} iterations");
+        let mut again = q;
+        assert_eq!(extract_rotation(&a, &mut again, 100), 0, "converged");
     }
 
     #[test]
