@@ -26,7 +26,8 @@ enum Command {
         /// The scene file (TOML).
         scene: PathBuf,
     },
-    /// Time a dam break at several particle counts.
+    /// Time the dam break, the heat stage, shape matching and the paper's
+    /// experiments (see --only).
     Bench(BenchArgs),
 }
 
