@@ -113,7 +113,7 @@ pub struct BenchRow {
 
 /// Peak resident memory of this process (bytes) since the last
 /// [`reset_peak_memory`], from /proc/self/status (Linux); None elsewhere.
-pub fn peak_memory() -> Option<u64> {
+fn peak_memory() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
@@ -122,7 +122,7 @@ pub fn peak_memory() -> Option<u64> {
 
 /// Start measuring [`peak_memory`] afresh (Linux: writing 5 to
 /// /proc/self/clear_refs resets the peak to the current size).
-pub fn reset_peak_memory() {
+fn reset_peak_memory() {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 

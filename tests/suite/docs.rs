@@ -91,3 +91,41 @@ fn the_readme_scene_reference_shows_the_defaults() {
     }
     assert!(compared > 40, "only {compared} keys compared");
 }
+
+/// ARCHITECTURE.md's first invariant: the engine does no I/O. No print,
+/// file or stdio call in `crates/floe-core/src` outside its test modules
+/// (everything after a file's `#[cfg(test)]`).
+#[test]
+fn the_engine_does_no_io() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/floe-core/src");
+    let mut files = vec![];
+    for dir in [root.clone(), root.join("sph")] {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let path = e.unwrap().path();
+            if path.extension().is_some_and(|x| x == "rs") {
+                files.push(path);
+            }
+        }
+    }
+    let banned = [
+        "println!",
+        "eprintln!",
+        "print!(",
+        "eprint!(",
+        "dbg!(",
+        "std::fs",
+        "std::io",
+    ];
+    let mut found = vec![];
+    for path in files {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let body = text.split("#[cfg(test)]").next().unwrap();
+        for (n, line) in body.lines().enumerate() {
+            let code = line.split("//").next().unwrap();
+            if banned.iter().any(|b| code.contains(b)) {
+                found.push(format!("{}:{}: {}", path.display(), n + 1, line.trim()));
+            }
+        }
+    }
+    assert!(found.is_empty(), "I/O in the engine:\n{}", found.join("\n"));
+}

@@ -64,6 +64,28 @@ pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {
         .fold(0.0, f32::max)
 }
 
+/// Each particle's position, indexed by its id.
+pub fn by_id(sim: &Simulation) -> Vec<floe_core::Vec3> {
+    let p = &sim.particles;
+    let mut x = vec![floe_core::Vec3::ZERO; p.len()];
+    for i in 0..p.len() {
+        x[p.id[i] as usize] = p.x[i];
+    }
+    x
+}
+
+/// The positions of the particles with ids `ids` (sorted), in that order.
+pub fn positions(sim: &Simulation, ids: &[u32]) -> Vec<floe_core::Vec3> {
+    let p = &sim.particles;
+    let mut x = vec![floe_core::Vec3::ZERO; ids.len()];
+    for i in 0..p.len() {
+        if let Ok(k) = ids.binary_search(&p.id[i]) {
+            x[k] = p.x[i];
+        }
+    }
+    x
+}
+
 /// Linear and angular momentum (about the centre of mass) and mass.
 pub fn momenta(sim: &Simulation) -> (glam::DVec3, glam::DVec3, f64) {
     let p = &sim.particles;

@@ -3,27 +3,8 @@
 //! a cube that keeps its shape when it lands, a stack that stays put; the
 //! momenta a rigid piece keeps, and melting that still changes it locally.
 
-use super::{momenta, rigid_fit_error, simulation, with_threads};
+use super::{by_id, momenta, positions, rigid_fit_error, simulation, with_threads};
 use floe_core::{Phase, Simulation, Vec3};
-
-/// Positions of the particles whose ids are in `ids`, by id order.
-fn positions(sim: &Simulation, ids: &[u32]) -> Vec<Vec3> {
-    let p = &sim.particles;
-    let mut x = vec![Vec3::ZERO; ids.len()];
-    for i in 0..p.len() {
-        if let Ok(k) = ids.binary_search(&p.id[i]) {
-            x[k] = p.x[i];
-        }
-    }
-    x
-}
-
-/// The ids of every particle.
-fn all_ids(sim: &Simulation) -> Vec<u32> {
-    let mut ids = sim.particles.id.clone();
-    ids.sort_unstable();
-    ids
-}
 
 const RIGID: &str = "[materials.water]\nrigid = true\n";
 
@@ -123,15 +104,14 @@ box = {{ min = [0.1, 0.2, 0.1], max = [0.3, 0.4, 0.3] }}
     );
     with_threads(2, || {
         let mut sim = simulation(&text);
-        let ids = all_ids(&sim);
-        let x0 = positions(&sim, &ids);
+        let x0 = by_id(&sim);
         let mut worst = 0.0f32;
         for _ in 0..60 {
             sim.advance(1.0 / 30.0).unwrap();
-            worst = worst.max(rigid_fit_error(&x0, &positions(&sim, &ids)));
+            worst = worst.max(rigid_fit_error(&x0, &by_id(&sim)));
         }
         let edge = 0.2;
-        let x = positions(&sim, &ids);
+        let x = by_id(&sim);
         let low = x.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
         let speed = sim.measure().max_speed;
         println!(
@@ -211,8 +191,7 @@ angular_velocity = [2.0, 3.0, 1.0]
     );
     with_threads(2, || {
         let mut sim = simulation(&text);
-        let ids = all_ids(&sim);
-        let x0 = positions(&sim, &ids);
+        let x0 = by_id(&sim);
         let (p0, l0, _) = momenta(&sim);
         sim.advance(2.0).unwrap();
         let (p1, l1, _) = momenta(&sim);
@@ -220,7 +199,7 @@ angular_velocity = [2.0, 3.0, 1.0]
         println!("angular momentum off by {:.4}%", 100.0 * lost);
         assert!(lost < 1e-3, "L {l0} → {l1}");
         assert!((p1 - p0).length() < 1e-6, "P {p0} → {p1}");
-        let err = rigid_fit_error(&x0, &positions(&sim, &ids));
+        let err = rigid_fit_error(&x0, &by_id(&sim));
         assert!(err < 1e-4, "shape error {err} m");
     });
 }

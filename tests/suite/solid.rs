@@ -5,21 +5,8 @@
 //! runs in seconds; every assertion is a physical law or a measured
 //! property with its tolerance stated.
 
-use super::{rigid_fit_error, simulation, with_threads};
+use super::{by_id, momenta, rigid_fit_error, simulation, with_threads};
 use floe_core::{Simulation, Vec3};
-
-/// Σ m v and Σ m x × v of all particles.
-fn momenta(sim: &Simulation) -> (Vec3, Vec3) {
-    let p = &sim.particles;
-    let (mut lin, mut ang) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
-    for i in 0..p.len() {
-        let (x, v) = (p.x[i].as_dvec3(), p.v[i].as_dvec3());
-        let m = p.mass[i] as f64;
-        lin += v * m;
-        ang += x.cross(v) * m;
-    }
-    (lin.as_vec3(), ang.as_vec3())
-}
 
 fn sag(n: u32, dt_max: f64) -> f64 {
     with_threads(2, || {
@@ -55,15 +42,6 @@ fn a_cantilever_sags_less_as_clusters_grow_and_the_same_at_two_time_steps() {
 }
 
 /// Positions ordered by id.
-fn by_id(sim: &Simulation) -> Vec<Vec3> {
-    let p = &sim.particles;
-    let mut x = vec![Vec3::ZERO; p.len()];
-    for i in 0..p.len() {
-        x[p.id[i] as usize] = p.x[i];
-    }
-    x
-}
-
 #[test]
 fn a_dropped_ice_cube_lands_keeps_its_shape_and_comes_to_rest() {
     // A 0.2 m cube (10³ particles) released 0.2 m above the floor.
@@ -117,9 +95,9 @@ angular_velocity = [2.0, 3.0, 1.0]
     with_threads(2, || {
         let mut sim = simulation(text);
         let x0 = by_id(&sim);
-        let (p0, l0) = momenta(&sim);
+        let (p0, l0, _) = momenta(&sim);
         sim.advance(2.0).unwrap();
-        let (p1, l1) = momenta(&sim);
+        let (p1, l1, _) = momenta(&sim);
         // Measured: 0.012% over 2 s (the rotation about 7 rad).
         assert!(
             (l1 - l0).length() < 0.01 * l0.length(),
@@ -127,8 +105,8 @@ angular_velocity = [2.0, 3.0, 1.0]
             100.0 * (l1 - l0).length() / l0.length()
         );
         // Σ m |v| as the scale of the linear momentum.
-        let speed: f32 = (0..sim.particles.len())
-            .map(|i| sim.particles.mass[i] * sim.particles.v[i].length())
+        let speed: f64 = (0..sim.particles.len())
+            .map(|i| (sim.particles.mass[i] * sim.particles.v[i].length()) as f64)
             .sum();
         assert!((p1 - p0).length() < 1e-3 * speed, "P {p0} → {p1}");
         assert!(rigid_fit_error(&x0, &by_id(&sim)) < 0.01 * 0.2);
@@ -163,18 +141,18 @@ box = { min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }
                 + Vec3::new(0.3 * x.y * x.y, 0.2 * x.x * x.z, -0.25 * x.x * x.y) * 3.0;
             sim.particles.v[i] = Vec3::new(rand(), rand(), rand());
         }
-        let (p0, l0) = momenta(&sim);
+        let (p0, l0, _) = momenta(&sim);
         let v0 = sim.particles.v.clone();
         sim.step(0.002);
-        let (p1, l1) = momenta(&sim);
+        let (p1, l1, _) = momenta(&sim);
         // The momentum the step moved between particles sets the scale of
         // f32 round-off: Σ m |Δv| and Σ m |x × Δv|.
         let p = &sim.particles;
-        let (mut moved, mut turned) = (0.0f32, 0.0f32);
+        let (mut moved, mut turned) = (0.0f64, 0.0f64);
         for (i, before) in v0.iter().enumerate() {
             let dv = p.v[i] - *before;
-            moved += p.mass[i] * dv.length();
-            turned += p.mass[i] * p.x[i].cross(dv).length();
+            moved += (p.mass[i] * dv.length()) as f64;
+            turned += (p.mass[i] * p.x[i].cross(dv).length()) as f64;
         }
         assert!(
             moved > 10.0 * p0.length(),
@@ -337,14 +315,14 @@ temperature = 5.0
     let ice_momentum = |coupling: &str| {
         with_threads(2, || {
             let mut sim = simulation(&scene(coupling));
-            let p0 = momenta(&sim).0.x;
+            let p0 = momenta(&sim).0.x as f32;
             sim.advance(0.2).unwrap();
             let p = &sim.particles;
             let ice: f32 = (0..p.len())
                 .filter(|&i| p.phase[i] == floe_core::Phase::Solid)
                 .map(|i| p.mass[i] * p.v[i].x)
                 .sum();
-            (ice, p0, momenta(&sim).0.x)
+            (ice, p0, momenta(&sim).0.x as f32)
         })
     };
     let (blend, p0, _) = ice_momentum("blend");

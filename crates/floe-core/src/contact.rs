@@ -183,16 +183,15 @@ pub fn resolve(
     let lo = params.container_min + Vec3::splat(params.particle_radius);
     let hi = params.container_max - Vec3::splat(params.particle_radius);
     let r = params.particle_radius;
-    let (beta, pinned, material) = (&p.beta, &p.pinned, &p.material);
     x.par_iter_mut()
         .zip(v.par_iter_mut())
         .enumerate()
         .with_min_len(256)
         .map(|(i, (x, v))| {
-            if beta[i] >= 1.0 || pinned[i] {
+            if !is_solid(&p, i) {
                 return 0;
             }
-            let mu = params.materials[material[i] as usize].solid.friction;
+            let mu = params.materials[p.material[i] as usize].solid.friction;
             let mut touched = s.dx[i] != Vec3::ZERO;
             *x += s.dx[i];
             *v += s.dv[i];

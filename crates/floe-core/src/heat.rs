@@ -62,6 +62,10 @@
 //! the rest, by 2.4% of the temperature step at `√(α t)` = 4 spacings,
 //! fading as `d/√(α t)`.)
 //!
+//! A scene in one thermal state (every particle of one material at one
+//! enthalpy and phase, the air and held bodies at that temperature) has
+//! nothing to conduct, and the stage returns at once (`isothermal`).
+//!
 //! The heat gained from the air and from held walls is booked
 //! (`HeatReport::air_energy_j`, `wall_energy_j`) so that `E(t) − E(0)` equals
 //! their sum to round-off.

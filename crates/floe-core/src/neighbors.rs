@@ -324,7 +324,11 @@ mod tests {
         let mut lists = NeighborLists::default();
         lists.build(query, &grid, h, same);
         let expected = brute(query, points, h, same);
+        // Rows live in the chunks' buffers; the per-pair ranges must match.
+        let total: usize = expected.iter().map(Vec::len).sum();
+        assert_eq!(lists.pairs(), total);
         for (i, e) in expected.iter().enumerate() {
+            assert_eq!(lists.range(i).len(), lists.of(i).len(), "query {i}");
             let mut got = lists.of(i).to_vec();
             got.sort();
             assert_eq!(&got, e, "query {i}");

@@ -335,7 +335,7 @@ fn point_inertia(d: DVec3, m: f64) -> DMat3 {
 /// against 16 mm translating only). Contacts between pieces are answered
 /// by both, each for its own share; the step repeats contact and answer a
 /// few times (`step.rs`).
-pub fn rigid_contacts(p: &Particles, solid: &mut Solid, params: &Params, s: &mut Scratch) {
+pub fn rigid_contacts(p: &Particles, solid: &Solid, params: &Params, s: &mut Scratch) {
     if !params.has_rigid() {
         return;
     }
@@ -746,14 +746,7 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
             extract_rotation_f64(a_plastic, q, MAX_ROTATION_ITERATIONS);
             let rot = DMat3::from_quat(*q);
             let goal = if deforms {
-                let g = deformed_goal(
-                    m,
-                    a.as_mat3(),
-                    rest_moment_inv[c],
-                    rot.as_mat3(),
-                    sp,
-                    delta,
-                );
+                let g = deformed_goal(m, a.as_mat3(), rest_moment_inv[c], rot.as_mat3(), sp, delta);
                 g.as_dmat3()
             } else {
                 rot
@@ -767,7 +760,6 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
                 .then(|| inertia.inverse());
             let spin = inverse.map_or(DVec3::ZERO, |inv| inv * momentum);
             *fit = Fit::new(goal, centre, rest_centre, velocity, spin);
-            if !fit.0.iter().all(|v| v.is_finite()) || !q.is_finite() { eprintln!("NONFINITE cluster {c} len {} total {total} q {q:?} a {a:?} inertia {inertia:?}", members.len()); }
             if coupled {
                 let mut l = LiquidMoments::default();
                 for &j in members {
@@ -777,9 +769,8 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
                 let torque = l.vec(3) - centre.cross(force);
                 let twist = inverse.map_or(DVec3::ZERO, |inv| inv * torque);
                 let linear = force * inv_w - twist.cross(centre);
-                *liquid_fit = LiquidMoments([
-                    twist.x, twist.y, twist.z, linear.x, linear.y, linear.z,
-                ]);
+                *liquid_fit =
+                    LiquidMoments([twist.x, twist.y, twist.z, linear.x, linear.y, linear.z]);
             }
         });
 }

@@ -7,11 +7,11 @@ use crate::heat::HeatKernel;
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
+use crate::reduce;
 use crate::solid::Solid;
 use crate::step::{self, StepReport, Workspace};
 use crate::tetra::Tet;
 use crate::timestep::{self, Limit};
-use crate::{density, reduce};
 use glam::Vec3;
 use std::borrow::Cow;
 
@@ -642,17 +642,12 @@ impl Simulation {
     /// reordering), so `particles.density` matches `particles.x`.
     pub fn refresh_density(&mut self) {
         step::find_neighbors(&self.particles, &self.boundary, &self.kernel, &mut self.ws);
-        density::compute(
-            density::View::of(&mut self.particles),
-            &self.params.materials,
+        step::compute_density(
+            &mut self.particles,
+            &self.params,
             &self.boundary,
             &self.kernel,
-            crate::neighbors::Neighbours {
-                fluid: &self.ws.fluid,
-                boundary: &self.ws.near_boundary,
-            },
-            &mut self.ws.ratio,
-            &mut self.ws.cache,
+            &mut self.ws,
         );
     }
 
@@ -738,7 +733,7 @@ mod tests {
 
     /// A falling block of water beside a block of ice in warm air, on one
     /// worker thread (the allocation count is per thread).
-    fn water_and_ice(coupling: crate::params::Coupling) -> Simulation {
+    fn water_and_ice(coupling: crate::params::Coupling, rigid: bool) -> Simulation {
         let r = 0.02;
         let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
         let water = Material::water().heat.state;
@@ -751,6 +746,8 @@ mod tests {
             coupling,
             ..Params::default()
         };
+        let mut params = params;
+        params.materials[0].solid.rigid = rigid;
         let lattice = Lattice::new(min, max, r);
         let mut particles = Particles::default();
         let mass = 1000.0 * (2.0 * r).powi(3);
@@ -789,7 +786,7 @@ mod tests {
 
     /// Once its buffers are sized, a step of the whole pipeline (liquid,
     /// heat, a solid with contacts, reordering) allocates nothing, in
-    /// either coupling.
+    /// either coupling and with rigid ice.
     #[test]
     fn a_warm_step_allocates_nothing() {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -797,10 +794,15 @@ mod tests {
             .build()
             .unwrap();
         use crate::params::Coupling;
+        let cases = [
+            (Coupling::Coupled, false),
+            (Coupling::Blend, false),
+            (Coupling::Coupled, true),
+        ];
         pool.install(|| {
-            for coupling in [Coupling::Coupled, Coupling::Blend] {
+            for (coupling, rigid) in cases {
                 let start = crate::counting_alloc::bytes();
-                let mut sim = water_and_ice(coupling);
+                let mut sim = water_and_ice(coupling, rigid);
                 assert!(!sim.solid.is_empty());
                 for _ in 0..40 {
                     sim.step(0.002);
@@ -813,7 +815,7 @@ mod tests {
                 let bytes = crate::counting_alloc::bytes() - before;
                 assert_eq!(
                     bytes, 0,
-                    "24 warm {coupling:?} steps allocated {bytes} bytes"
+                    "24 warm {coupling:?} steps (rigid: {rigid}) allocated {bytes} bytes"
                 );
             }
         });

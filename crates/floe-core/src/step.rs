@@ -227,7 +227,7 @@ pub struct Fixed<'a> {
 }
 
 /// How a step runs.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct Mode {
     /// Run stages 1–2 (false only in thermal-only mode once the workspace
     /// holds the lists and densities of the positions, which never change).
@@ -284,22 +284,10 @@ pub fn step(
     let mut times = StageTimes::default();
     let mut clock = std::time::Instant::now();
     // 1. Neighbour search, and 2. density, boundary contributions included.
-    let moved = find_neighbours;
-    if moved {
+    if find_neighbours {
         find_neighbors(p, boundary, kernel, ws);
         times.neighbours = lap(&mut clock);
-        density::compute(
-            density::View::of(p),
-            &params.materials,
-            boundary,
-            kernel,
-            Neighbours {
-                fluid: &ws.fluid,
-                boundary: &ws.near_boundary,
-            },
-            &mut ws.ratio,
-            &mut ws.cache,
-        );
+        compute_density(p, params, boundary, kernel, ws);
         times.density = lap(&mut clock);
     }
     check!(Stage::Density, p.density.iter().all(|d| d.is_finite()));
@@ -317,7 +305,7 @@ pub fn step(
         params,
         heat_kernel,
         around,
-        moved,
+        find_neighbours,
         dt,
         &mut ws.heat,
     );
@@ -400,7 +388,7 @@ pub fn step(
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
     if has_solid {
-        let liquid = if params.coupling == Coupling::Coupled {
+        let liquid = if coupled {
             sph::solid_forces(
                 &view,
                 params,
@@ -415,17 +403,13 @@ pub fn step(
         // In sub-steps of at most `solid_substep`, each followed by the
         // solid's contacts, so that a resting solid has a static equilibrium.
         let sub = shape_matching::SubSteps::of(params, dt);
-        let rigid_passes = if params.has_rigid() {
-            RIGID_CONTACT_PASSES
-        } else {
-            0
-        };
+        // Rigid pieces answer each contact pass as rigid bodies.
+        let rigid = params.has_rigid();
+        let passes = if rigid { RIGID_CONTACT_PASSES } else { 1 };
         shape_matching::begin(&p.x, &ws.v_start, solid, sm);
         for _ in 0..sub.count {
             shape_matching::substep(p, solid, params, liquid, sub, sm);
-            // Rigid pieces answer each contact pass as rigid bodies.
-            let rigid = rigid_passes > 0;
-            for _ in 0..rigid_passes.max(1) {
+            for _ in 0..passes {
                 if rigid {
                     sm.before_contacts();
                 }
@@ -498,6 +482,29 @@ pub fn reorder(p: &mut Particles, solid: &mut Solid, ws: &mut Workspace) {
     neighbors::morton_order(&p.x, &ws.grid, &mut ws.morton_keys, &mut ws.order);
     p.permute(&ws.order, &mut ws.permute);
     solid.remap(&ws.order);
+}
+
+/// Stage 2 over the lists of stage 1: densities, their ratios to rest and
+/// the pair cache every solver pass reuses.
+pub fn compute_density(
+    p: &mut Particles,
+    params: &Params,
+    boundary: &Boundary,
+    kernel: &CubicSpline,
+    ws: &mut Workspace,
+) {
+    density::compute(
+        density::View::of(p),
+        &params.materials,
+        boundary,
+        kernel,
+        Neighbours {
+            fluid: &ws.fluid,
+            boundary: &ws.near_boundary,
+        },
+        &mut ws.ratio,
+        &mut ws.cache,
+    );
 }
 
 /// Stage 1: rebuild the grid and both neighbour lists.

@@ -46,9 +46,10 @@
 //! passes the liquidus and leaves the solid keeps its compression as a
 //! melted particle does, fading over [`MELT_RELAXATION`].
 //!
-//! Reads ([`View`]): the heat stage's events, positions, masses,
-//! materials, phases, latent fractions, density ratios. Writes: the solid,
-//! pinned, β, the compression held.
+//! Reads ([`View`]): the heat stage's events, the step's neighbour lists,
+//! positions, masses, ids, materials, phases, latent fractions, pins,
+//! density ratios, the solid. Writes: the solid, pinned, β, the
+//! compression held.
 
 use crate::enthalpy::PhaseChange;
 use crate::neighbors::NeighborLists;
