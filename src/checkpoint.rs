@@ -29,7 +29,7 @@ const MAGIC: &[u8; 8] = b"FLOECKPT";
 
 /// The layout of the payload. Raise it whenever a type in
 /// [`floe_core::State`] changes: a file of another format is refused.
-pub const FORMAT: u32 = 4;
+pub const FORMAT: u32 = 5;
 
 /// The folder of a run's checkpoints.
 pub fn dir(out: &Path) -> PathBuf {

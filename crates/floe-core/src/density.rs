@@ -16,7 +16,7 @@
 
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
-use crate::neighbors::{Neighbours, SharedSlice};
+use crate::neighbors::{NeighborLists, Neighbours, SharedSlice};
 use crate::params::Material;
 use crate::particles::Particles;
 use glam::Vec3;
@@ -38,6 +38,13 @@ pub struct PairCache {
     /// stage. Slightly inside the support so that lattice points at exactly
     /// `h` are never counted by round-off.
     pub neighbour_count: Vec<u32>,
+}
+
+impl PairCache {
+    /// True when the liquid pairs' gradients of `fluid` are in the cache.
+    pub fn has_gradients(&self, fluid: &NeighborLists) -> bool {
+        self.fluid_grad.len() == fluid.pairs()
+    }
 }
 
 /// The radius, as a fraction of the support, within which neighbours count
@@ -65,7 +72,9 @@ impl<'a> View<'a> {
 }
 
 /// Compute densities (kg/m³) into `p.density`, ratios `ρ/ρ₀` into `ratio`,
-/// and the pair cache.
+/// and the pair cache, its liquid pairs' gradients only when `gradients`
+/// (else they are dropped).
+#[allow(clippy::too_many_arguments)]
 pub fn compute(
     p: View,
     materials: &[Material],
@@ -74,6 +83,7 @@ pub fn compute(
     lists: Neighbours,
     ratio: &mut Vec<f32>,
     cache: &mut PairCache,
+    gradients: bool,
 ) {
     let Neighbours {
         fluid,
@@ -81,7 +91,11 @@ pub fn compute(
     } = lists;
     let n = p.x.len();
     ratio.resize(n, 0.0);
-    cache.fluid_grad.resize(fluid.pairs(), Vec3::ZERO);
+    if gradients {
+        cache.fluid_grad.resize(fluid.pairs(), Vec3::ZERO);
+    } else {
+        cache.fluid_grad = Vec::new();
+    }
     cache
         .boundary_grad
         .resize(near_boundary.pairs(), Vec3::ZERO);
@@ -114,17 +128,24 @@ pub fn compute(
             let xi = x[i];
             let rho0 = materials[material[i] as usize].fluid.density;
             let inv_rho0 = 1.0 / rho0;
-            let r = fluid.range(i);
-            // SAFETY: the rows of a neighbour list are disjoint ranges.
-            let grads = unsafe { fluid_rows.slice_mut(r.clone()) };
             let mut sum = mass[i] * kernel.w_zero();
-            for (g, &j) in grads.iter_mut().zip(fluid.of(i)) {
-                let d = xi - x[j as usize];
-                let len = d.length();
-                let m = mass[j as usize];
-                sum += m * kernel.w(len);
-                close += (len < near) as u32;
-                *g = kernel.grad(d, len) * (m * inv_rho0);
+            if gradients {
+                // SAFETY: the rows of a neighbour list are disjoint ranges.
+                let grads = unsafe { fluid_rows.slice_mut(fluid.range(i)) };
+                for (g, &j) in grads.iter_mut().zip(fluid.of(i)) {
+                    let d = xi - x[j as usize];
+                    let len = d.length();
+                    let m = mass[j as usize];
+                    sum += m * kernel.w(len);
+                    close += (len < near) as u32;
+                    *g = kernel.grad(d, len) * (m * inv_rho0);
+                }
+            } else {
+                for &j in fluid.of(i) {
+                    let len = (xi - x[j as usize]).length();
+                    sum += mass[j as usize] * kernel.w(len);
+                    close += (len < near) as u32;
+                }
             }
             let r = near_boundary.range(i);
             // SAFETY: as above.

@@ -1,11 +1,11 @@
 //! Editable compressed rows: a list of `u32` per key (the tets around a
-//! particle, the cluster entries that are a particle) in one shared buffer,
+//! particle, the clusters a particle is a member of) in one shared buffer,
 //! with O(1) edits.
 //!
 //! Each row owns a range of the buffer with room to spare (its capacity). A
 //! push into a full row moves the row to the end of the buffer with twice
-//! the room; the range it leaves is waste until the rows are copied packed
-//! ([`Rows::permute_from`], which the solid does when the particles are
+//! the room; the range it leaves is waste until the rows are packed
+//! ([`Rows::pack_if_wasteful`], which the solid calls when the particles are
 //! reordered: that costs a pass over everything anyway). So a local change to the
 //! solid costs the size of the rows it touches, never a pass over all rows.
 
@@ -138,21 +138,44 @@ impl Rows {
         })
     }
 
-    /// Make these the rows of `src` with its keys permuted (row `k` becomes
-    /// that of key `order[k]`) and every value mapped by `map`, packed,
-    /// reusing this one's memory.
-    pub fn permute_from(&mut self, src: &Rows, order: &[u32], map: impl Fn(u32) -> u32) {
-        self.start.clear();
-        self.len.clear();
-        self.cap.clear();
-        self.data.clear();
-        for &old in order {
-            let row = src.of(old as usize);
-            self.start.push(self.data.len() as u32);
-            self.len.push(row.len() as u32);
-            self.cap.push(row.len() as u32);
-            self.data.extend(row.iter().map(|&v| map(v)));
+    /// Permute the keys (row `k` becomes that of key `order[k]`), leaving
+    /// the values where they are: only the rows' ranges move, so this
+    /// allocates nothing and holds one copy of the values. `scratch` is
+    /// reused.
+    pub fn permute_keys(&mut self, order: &[u32], scratch: &mut Vec<u32>) {
+        for header in [&mut self.start, &mut self.len, &mut self.cap] {
+            scratch.clear();
+            scratch.extend(order.iter().map(|&old| header[old as usize]));
+            std::mem::swap(header, scratch);
         }
+    }
+
+    /// When more than a quarter of the buffer lies outside the rows (left
+    /// behind by rows that moved, or spare room), move the rows down over
+    /// it, in the order they lie in, and give back what lies beyond a quarter
+    /// more. `scratch` is
+    /// reused.
+    pub fn pack_if_wasteful(&mut self, scratch: &mut Vec<u32>) {
+        let live: usize = self.len.iter().map(|&l| l as usize).sum();
+        if self.data.len() <= live + live / 4 {
+            return;
+        }
+        scratch.clear();
+        scratch.extend(0..self.len.len() as u32);
+        scratch.sort_unstable_by_key(|&k| self.start[k as usize]);
+        let mut at = 0usize;
+        for &k in scratch.iter() {
+            let (s, l) = (
+                self.start[k as usize] as usize,
+                self.len[k as usize] as usize,
+            );
+            self.data.copy_within(s..s + l, at);
+            self.start[k as usize] = at as u32;
+            self.cap[k as usize] = l as u32;
+            at += l;
+        }
+        self.data.truncate(at);
+        self.data.shrink_to(at + at / 4);
     }
 }
 
@@ -161,7 +184,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn edits_keep_every_row_and_a_permuted_copy_is_packed() {
+    fn edits_and_permutations_keep_every_row_and_packing_keeps_them_too() {
         let mut r = Rows::from_pairs(3, [(0, 5), (2, 7), (0, 6)].into_iter());
         assert_eq!(r.of(0), &[5, 6]);
         assert_eq!(r.of(1), &[] as &[u32]);
@@ -171,16 +194,24 @@ mod tests {
         r.push(0, 8);
         assert!(r.remove(0, 5));
         assert!(!r.remove(0, 5));
-        let mut row0 = r.of(0).to_vec();
-        row0.sort();
-        assert_eq!(row0, [6, 8]);
+        let row0 = r.of(0).to_vec();
+        let mut sorted = row0.clone();
+        sorted.sort();
+        assert_eq!(sorted, [6, 8]);
         assert_eq!(r.of(1), &(0..10).collect::<Vec<_>>()[..]);
         assert_eq!(r.of(2), &[7]);
-        let mut p = Rows::default();
-        p.permute_from(&r, &[2, 0, 1], |v| v + 100);
-        assert_eq!(p.of(0), &[107]);
-        assert_eq!(p.of(2).len(), 10);
+        let mut scratch = Vec::new();
+        r.permute_keys(&[2, 0, 1], &mut scratch);
+        assert_eq!(r.of(0), &[7]);
+        assert_eq!(r.of(1), &row0[..]);
+        assert_eq!(r.of(2), &(0..10).collect::<Vec<_>>()[..]);
         // Packed: the rows end to end, nothing between them.
-        assert_eq!(p.data.len(), 13);
+        r.pack_if_wasteful(&mut scratch);
+        assert_eq!(r.data.len(), 13);
+        assert_eq!(r.of(0), &[7]);
+        assert_eq!(r.of(1), &row0[..]);
+        assert_eq!(r.of(2), &(0..10).collect::<Vec<_>>()[..]);
+        r.push(0, 9);
+        assert_eq!(r.of(0), &[7, 9]);
     }
 }

@@ -72,7 +72,7 @@
 
 use crate::params::Params;
 use crate::particles::Particles;
-use crate::solid::Solid;
+use crate::solid::{Solid, SLOT};
 use glam::{DMat3, DQuat, DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
@@ -172,15 +172,16 @@ pub fn substep(
     // Each particle's terms of the cluster sums, once per sub-step.
     {
         let (x, v, reference, shared) = (&s.x, &s.v, solid.reference(), &*solid);
-        let weight = &shared.weight;
         s.moments
             .par_iter_mut()
             .zip(s.liquid_moments.par_iter_mut())
             .enumerate()
             .with_min_len(512)
             .for_each(|(i, (m, lm))| {
-                if let Some(&e) = shared.owners(i).first() {
-                    let w = weight[e as usize];
+                let n = shared.owners(i).len();
+                if n > 0 {
+                    // The weight `m/n` it has in every cluster it is in.
+                    let w = p.mass[i] / n as f32;
                     *m = Moments::of(w, x[i], reference[i], v[i]);
                     if let Some(l) = liquid {
                         *lm = LiquidMoments::of(w, x[i], l[i]);
@@ -191,7 +192,7 @@ pub fn substep(
     match_clusters(solid, params, s, liquid.is_some(), delta);
     let (fits, liquid_fits, coupled) = (&s.fit, &s.liquid_fit, liquid.is_some());
     let shared = &*solid;
-    let (member_cluster, reference) = (&shared.member_cluster, shared.reference());
+    let reference = shared.reference();
     s.x.par_iter_mut()
         .zip(s.v.par_iter_mut())
         .enumerate()
@@ -217,8 +218,8 @@ pub fn substep(
             // The gaps g − x to the goals, the rigid velocities u and the
             // liquid's rigid push, averaged over the clusters.
             let mut sum = Fit::default();
-            for &e in owners {
-                sum.add(&fits[member_cluster[e as usize] as usize]);
+            for &o in owners {
+                sum.add(&fits[(o & SLOT) as usize]);
             }
             let matched = sum.count();
             if matched == 0.0 {
@@ -234,8 +235,8 @@ pub fn substep(
                 Vec3::ZERO
             } else {
                 let mut sum = LiquidMoments::default();
-                for &e in owners {
-                    sum.add(&liquid_fits[member_cluster[e as usize] as usize]);
+                for &o in owners {
+                    sum.add(&liquid_fits[(o & SLOT) as usize]);
                 }
                 (sum.at(xi) * inv).as_vec3()
             };

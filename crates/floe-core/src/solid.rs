@@ -75,6 +75,11 @@ const POSE_PARTICLES: usize = 32;
 const RESERVED_CLUSTER_SIZE: u32 = 128;
 /// The corners of a dissolved tet's slot.
 const DEAD: Tet = [u32::MAX; 4];
+/// In an owner row: the flag of a cluster whose growth read the particle's
+/// tets; the other bits are the cluster slot ([`SLOT`]).
+pub(crate) const SCANNED: u32 = 1 << 31;
+/// In an owner row: the bits of the cluster slot.
+pub(crate) const SLOT: u32 = !SCANNED;
 
 /// Tets, clusters and rest shapes of every solid in the scene.
 ///
@@ -116,36 +121,31 @@ pub struct Solid {
     pub(crate) rest_moment_inv: Vec<Mat3>,
     /// Per cluster: plastic deformation of the rest shape (identity: none).
     pub(crate) plastic: Vec<Mat3>,
-    /// Per member entry: the particle.
+    /// Per cluster: its rest centre `c⁰ = Σ w x⁰ / Σ w` (m), from the
+    /// reference positions and the weights `m_j / n_j`.
+    pub(crate) rest_centre: Vec<Vec3>,
+    /// Per member entry: the particle. A member's weight `m_j / n_j` and
+    /// rest offset `x⁰_j − c⁰` follow from its particle and cluster, so an
+    /// entry is these 4 bytes and its place in the owner rows.
     pub(crate) members: Vec<u32>,
-    /// Per member entry: rest offset `x⁰_j − c⁰` (m) in its cluster.
-    pub(crate) rest_offset: Vec<Vec3>,
-    /// Per member entry: weight `m_j / n_j` (kg).
-    pub(crate) weight: Vec<f32>,
-    /// Per member entry: its cluster slot.
-    pub(crate) member_cluster: Vec<u32>,
-    /// Per member entry: the cluster's growth read this member's tets
-    /// ([`Grower::scanned`]), so a tet of it that dissolves or appears
-    /// changes the cluster; a member of the last layer only was reached.
-    member_scanned: Vec<bool>,
     /// Entries inside clusters' ranges (the rest of `members` is room or
     /// left behind by clusters that moved).
     live_members: usize,
-    /// Per particle: the member entries that are it.
+    /// Per particle: the cluster slots it is a member of, each with
+    /// [`SCANNED`] set when that cluster's growth read the particle's tets
+    /// ([`Grower::scanned`]), so a tet of it that dissolves or appears
+    /// changes the cluster (a member of the last layer only was reached).
     owners: Rows,
-    /// Per member entry: its place in its particle's owner row (so that
-    /// leaving a cluster costs O(1), not a scan of the row).
-    owner_pos: Vec<u32>,
+    /// While the solid is built (the owner rows are filled at the end):
+    /// per member entry, its [`SCANNED`] flag. Empty afterwards.
+    #[serde(skip)]
+    build_scanned: Vec<bool>,
     /// Per particle: its outward direction in the rest shape (unit, the
     /// mean of its offsets from the centres of its clusters; zero inside a
     /// solid), and the cluster whose rotation turns it into the current
     /// surface normal the contact stage uses.
     outward: Vec<Vec3>,
     outward_cluster: Vec<u32>,
-    /// Per particle: the sum of its entries' rest offsets, kept up to date
-    /// by differences as clusters change (f64, so that it does not drift),
-    /// from which `outward` follows without reading every entry again.
-    outward_sum: Vec<DVec3>,
     /// Per particle: its reference position (m), where it sits in the rest
     /// shape of its solid, taken when it joined the solid (meaningless for
     /// a particle outside the solid). Every cluster's rest shape is built
@@ -184,9 +184,6 @@ struct Scratch {
     reweigh: Vec<u32>,
     u32s: Vec<u32>,
     vec3s: Vec<Vec3>,
-    dvec3s: Vec<DVec3>,
-    /// A spare set of rows to permute into.
-    rows: Rows,
     seeds: Vec<Seed>,
     /// Per particle: its cluster count before the change ([`NONE`]: not
     /// reached).
@@ -325,7 +322,6 @@ impl Solid {
             particle_cluster: vec![NONE; n],
             outward: vec![Vec3::ZERO; n],
             outward_cluster: vec![NONE; n],
-            outward_sum: vec![DVec3::ZERO; n],
             ..Default::default()
         };
         // The lattice spacing (or a cloud's): the shortest edge of the first tet.
@@ -397,11 +393,7 @@ impl Solid {
     /// system grants the address space (where it does not, they grow).
     fn reserve_entries(&mut self, more: usize) {
         let _ = self.members.try_reserve(more);
-        let _ = self.rest_offset.try_reserve(more);
-        let _ = self.weight.try_reserve(more);
-        let _ = self.member_cluster.try_reserve(more);
-        let _ = self.member_scanned.try_reserve(more);
-        let _ = self.owner_pos.try_reserve(more);
+        let _ = self.build_scanned.try_reserve(more);
     }
 
     /// Give back the per-entry buffers' room beyond a fifth of what they
@@ -409,11 +401,6 @@ impl Solid {
     fn shrink_entries(&mut self) {
         let keep = self.members.len() + self.members.len() / 5;
         self.members.shrink_to(keep);
-        self.rest_offset.shrink_to(keep);
-        self.weight.shrink_to(keep);
-        self.member_cluster.shrink_to(keep);
-        self.member_scanned.shrink_to(keep);
-        self.owner_pos.shrink_to(keep);
     }
 
     /// A new, empty frame.
@@ -485,9 +472,7 @@ impl Solid {
             let x0 = self.reference[j as usize].as_dvec3();
             let world = c_from + r_from * (x0 - c0_from);
             self.reference[j as usize] = (c0_to + r_to.transpose() * (world - c_to)).as_vec3();
-            for &e in self.owners.of(j as usize) {
-                reframed.push(self.member_cluster[e as usize]);
-            }
+            reframed.extend(self.owners.of(j as usize).iter().map(|&o| o & SLOT));
         }
         dedup(reframed);
         // The rest offsets of a cluster wholly in `from` turn by `turn`:
@@ -597,7 +582,6 @@ impl Solid {
             self.particle_cluster.len(),
             self.outward.len(),
             self.outward_cluster.len(),
-            self.outward_sum.len(),
             self.frame.len(),
             self.frame_slot.len(),
         ];
@@ -610,18 +594,18 @@ impl Solid {
             self.cluster_material.len(),
             self.rest_moment_inv.len(),
             self.plastic.len(),
+            self.rest_centre.len(),
         ];
         let entries = self.members.len();
-        let per_entry = [
-            self.rest_offset.len(),
-            self.weight.len(),
-            self.member_cluster.len(),
-            self.member_scanned.len(),
-        ];
         (rows == 0 || rows == n)
             && per_particle.iter().all(|&l| l == rows)
             && per_cluster.iter().all(|&l| l == slots)
-            && per_entry.iter().all(|&l| l == entries)
+            && (0..self.owners.len()).all(|i| {
+                self.owners
+                    .of(i)
+                    .iter()
+                    .all(|&o| ((o & SLOT) as usize) < slots)
+            })
             && self.tet_cluster.len() == self.tets.len()
             && self
                 .tets
@@ -699,6 +683,7 @@ impl Solid {
                 self.cluster_material.push(0);
                 self.rest_moment_inv.push(Mat3::IDENTITY);
                 self.plastic.push(Mat3::IDENTITY);
+                self.rest_centre.push(Vec3::ZERO);
                 (self.seed.len() - 1) as u32
             }
         };
@@ -714,27 +699,21 @@ impl Solid {
         self.grow_cluster(p, solids, ci);
     }
 
-    /// The owner rows from the member entries, packed (entries of each row
-    /// in increasing order).
+    /// The owner rows from the member entries and the flags kept while the
+    /// solid was built, packed (each row in increasing cluster order); the
+    /// flags are dropped.
     fn refill_owners(&mut self, particles: usize) {
         let (members, start, len) = (&self.members, &self.start, &self.len);
+        let scanned = &self.build_scanned;
         let pairs = (0..start.len()).flat_map(move |c| {
             let s = start[c] as usize;
-            (s..s + len[c] as usize).map(move |e| (members[e], e as u32))
+            (s..s + len[c] as usize).map(move |e| {
+                let flag = if scanned[e] { SCANNED } else { 0 };
+                (members[e], c as u32 | flag)
+            })
         });
         self.owners.refill(particles, pairs);
-        self.index_owners();
-    }
-
-    /// `owner_pos` from the owner rows.
-    fn index_owners(&mut self) {
-        self.owner_pos.clear();
-        self.owner_pos.resize(self.members.len(), NONE);
-        for i in 0..self.owners.len() {
-            for (k, &e) in self.owners.of(i).iter().enumerate() {
-                self.owner_pos[e as usize] = k as u32;
-            }
-        }
+        self.build_scanned = Vec::new();
     }
 
     /// Grow cluster slot `c` from its seed into its entries (the old members
@@ -764,11 +743,9 @@ impl Solid {
             let at = self.members.len();
             let end = at + len;
             self.members.resize(end, 0);
-            self.rest_offset.resize(end, Vec3::ZERO);
-            self.weight.resize(end, 0.0);
-            self.member_cluster.resize(end, NONE);
-            self.member_scanned.resize(end, false);
-            self.owner_pos.resize(end, NONE);
+            if self.owners.is_empty() {
+                self.build_scanned.resize(end, false);
+            }
             self.start[c] = at as u32;
             self.cap[c] = len as u32;
         }
@@ -777,14 +754,13 @@ impl Solid {
         let s = self.start[c] as usize;
         for (k, &j) in grown.iter().enumerate() {
             self.members[s + k] = j;
-            self.member_cluster[s + k] = c as u32;
-            // No offset yet (its rest shape follows): nothing in the sums.
-            self.rest_offset[s + k] = Vec3::ZERO;
-            self.member_scanned[s + k] = self.grower.scanned(j);
+            let scanned = self.grower.scanned(j);
             // While the solid is built, the rows are filled at the end.
-            if !self.owners.is_empty() {
-                self.owner_pos[s + k] = self.owners.of(j as usize).len() as u32;
-                self.owners.push(j as usize, (s + k) as u32);
+            if self.owners.is_empty() {
+                self.build_scanned[s + k] = scanned;
+            } else {
+                let flag = if scanned { SCANNED } else { 0 };
+                self.owners.push(j as usize, c as u32 | flag);
             }
         }
         self.cluster_material[c] = p.material[grown[0] as usize];
@@ -795,17 +771,18 @@ impl Solid {
     /// not seen yet in `seen` with their cluster count before (`count0`).
     fn detach(&mut self, c: usize, seen: &mut Vec<u32>, count0: &mut [u32]) {
         for e in self.entries(c) {
-            let j = self.members[e];
-            self.grower.work += 2;
-            self.outward_sum[j as usize] -= self.rest_offset[e].as_dvec3();
-            if count0[j as usize] == NONE {
-                count0[j as usize] = self.owners.of(j as usize).len() as u32;
-                seen.push(j);
+            let j = self.members[e] as usize;
+            let row = self.owners.of(j);
+            self.grower.work += 1 + row.len() as u64;
+            if count0[j] == NONE {
+                count0[j] = row.len() as u32;
+                seen.push(j as u32);
             }
-            let at = self.owner_pos[e] as usize;
-            if let Some(moved) = self.owners.remove_at(j as usize, at) {
-                self.owner_pos[moved as usize] = at as u32;
-            }
+            let at = row
+                .iter()
+                .position(|&o| o & SLOT == c as u32)
+                .expect("a member is in its cluster's owner row");
+            self.owners.remove_at(j, at);
         }
     }
 
@@ -834,35 +811,32 @@ impl Solid {
         self.free_clusters.push(c as u32);
     }
 
-    /// Member weights, rest centre, rest offsets and `A_qq⁻¹` of
-    /// cluster slot `c`, from the reference positions and each member's
-    /// current cluster count.
+    /// The rest centre and `A_qq⁻¹` of cluster slot `c`, from the reference
+    /// positions and each member's weight `m_j / n_j` (its current cluster
+    /// count).
     fn rest_shape(&mut self, p: &Input, c: usize) {
         let r = self.entries(c);
         if r.is_empty() {
             return;
         }
         self.grower.work += 3 * r.len() as u64;
+        let weight = |j: usize| p.mass[j] / self.owners.of(j).len() as f32;
         // The rest centre relative to the first member keeps f32 sums small.
         let origin = self.reference[self.members[r.start] as usize];
         let (mut sw, mut sx) = (0.0f32, Vec3::ZERO);
-        for e in r.clone() {
-            let j = self.members[e] as usize;
-            let w = p.mass[j] / self.owners.of(j).len() as f32;
-            self.weight[e] = w;
+        for &j in &self.members[r.clone()] {
+            let w = weight(j as usize);
             sw += w;
-            sx += (self.reference[j] - origin) * w;
+            sx += (self.reference[j as usize] - origin) * w;
         }
         let centre = sx / sw;
         let mut aqq = Mat3::ZERO;
-        for e in r {
-            let j = self.members[e] as usize;
-            let d = self.reference[j] - origin - centre;
-            self.outward_sum[j] += (d - self.rest_offset[e]).as_dvec3();
-            self.rest_offset[e] = d;
-            let wd = d * self.weight[e];
+        for &j in &self.members[r] {
+            let d = self.reference[j as usize] - origin - centre;
+            let wd = d * weight(j as usize);
             aqq += Mat3::from_cols(wd * d.x, wd * d.y, wd * d.z);
         }
+        self.rest_centre[c] = origin + centre;
         let scale = aqq
             .to_cols_array()
             .iter()
@@ -878,26 +852,30 @@ impl Solid {
     /// Particle `i`'s outward direction from its member entries' offsets.
     fn update_outward(&mut self, i: usize) {
         let owners = self.owners.of(i);
-        self.grower.work += 3;
+        self.grower.work += 1 + owners.len() as u64;
         self.outward[i] = Vec3::ZERO;
         self.outward_cluster[i] = NONE;
-        let Some(&first) = owners.first() else {
-            self.outward_sum[i] = DVec3::ZERO;
+        if owners.is_empty() {
             return;
-        };
+        }
         // The mean offset from the centres of the clusters it is in:
-        // about zero inside a solid, outward at its surface.
-        let mean = (self.outward_sum[i] / owners.len() as f64).as_vec3();
+        // about zero inside a solid, outward at its surface. (Summed in
+        // f64, so that the order of the row does not show.)
+        let centres: DVec3 = owners
+            .iter()
+            .map(|&o| self.rest_centre[(o & SLOT) as usize].as_dvec3())
+            .sum();
+        let mean = self.reference[i] - (centres / owners.len() as f64).as_vec3();
         if mean.length() > 0.25 * self.spacing {
             self.outward[i] = mean.normalize();
         }
-        // Its own cluster when it has one (the choice must not depend on
-        // the order of the owner row).
+        // Its own cluster when it has one, else the lowest slot (the choice
+        // must not depend on the order of the owner row).
         let own = self.particle_cluster[i];
         self.outward_cluster[i] = if own != NONE {
             own
         } else {
-            self.member_cluster[first as usize]
+            owners.iter().map(|&o| o & SLOT).min().unwrap_or(NONE)
         };
     }
 
@@ -1107,9 +1085,9 @@ impl Solid {
             }
             // Only the clusters that read this corner's tets; the others
             // only reached it (the last layer) and grow as they did.
-            for &e in self.owners.of(v as usize) {
-                if self.member_scanned[e as usize] {
-                    sc.regrow.push(self.member_cluster[e as usize]);
+            for &o in self.owners.of(v as usize) {
+                if o & SCANNED != 0 {
+                    sc.regrow.push(o & SLOT);
                 }
             }
         }
@@ -1163,8 +1141,8 @@ impl Solid {
         sc.reframed.clear();
         for &j in &sc.changed {
             self.grower.work += 1 + self.owners.of(j as usize).len() as u64;
-            for &e in self.owners.of(j as usize) {
-                let c = self.member_cluster[e as usize];
+            for &o in self.owners.of(j as usize) {
+                let c = o & SLOT;
                 if first_time(&mut sc.cluster_mark, g, c) {
                     sc.reweigh.push(c);
                 }
@@ -1203,7 +1181,6 @@ impl Solid {
         self.particle_cluster.resize(n, NONE);
         self.outward.resize(n, Vec3::ZERO);
         self.outward_cluster.resize(n, NONE);
-        self.outward_sum.resize(n, DVec3::ZERO);
         self.frame.resize(n, NONE);
         self.frame_slot.resize(n, NONE);
         self.reference.resize(n, Vec3::ZERO);
@@ -1485,9 +1462,10 @@ impl Solid {
         q * n
     }
 
-    /// The member entries that are particle `i` (empty when it is in no cluster).
+    /// Particle `i`'s owner row: the cluster slots it is a member of
+    /// (`o & SLOT`), flagged [`SCANNED`] (empty when it is in no cluster).
     #[inline]
-    pub fn owners(&self, i: usize) -> &[u32] {
+    pub(crate) fn owners(&self, i: usize) -> &[u32] {
         if i >= self.owners.len() {
             return &[];
         }
@@ -1503,8 +1481,8 @@ impl Solid {
 
     /// After the particles were permuted (slot `k` now holds the particle
     /// that was in slot `order[k]`), point every reference to its new slot.
-    /// The rows and the member entries are packed again here (a reorder
-    /// costs a pass over everything anyway).
+    /// The rows and the member entries are packed here when they hold much
+    /// waste (a reorder costs a pass over everything anyway).
     pub fn remap(&mut self, order: &[u32]) {
         if self.incidence.is_empty() {
             return;
@@ -1533,28 +1511,24 @@ impl Solid {
                 *j = new_slot[*j as usize];
             }
         }
-        let mut rows = std::mem::take(&mut self.scratch.rows);
-        rows.permute_from(&self.incidence, order, |t| t);
-        std::mem::swap(&mut self.incidence, &mut rows);
         let mut scratch = std::mem::take(&mut self.grown);
         permute_into(&mut self.particle_cluster, order, &mut scratch);
         permute_into(&mut self.outward_cluster, order, &mut scratch);
         permute_into(&mut self.frame, order, &mut scratch);
         permute_into(&mut self.frame_slot, order, &mut scratch);
+        // The rows hold tet and cluster slots, which stay: only the rows'
+        // ranges follow their particles.
+        for rows in [&mut self.incidence, &mut self.owners] {
+            rows.permute_keys(order, &mut scratch);
+            rows.pack_if_wasteful(&mut scratch);
+        }
         self.grown = scratch;
         permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
         permute_into(&mut self.reference, order, &mut self.scratch.vec3s);
-        permute_into(&mut self.outward_sum, order, &mut self.scratch.dvec3s);
-        self.scratch.u32s = new_slot;
         if self.members.len() > self.live_members {
             self.pack_members();
-            self.refill_owners(order.len());
-        } else {
-            rows.permute_from(&self.owners, order, |e| e);
-            std::mem::swap(&mut self.owners, &mut rows);
-            // Rows keep their order: `owner_pos` holds.
         }
-        self.scratch.rows = rows;
+        self.scratch.u32s = new_slot;
     }
 
     /// Move the clusters' entries down over the room left between them, in
@@ -1570,10 +1544,6 @@ impl Solid {
             let c = c as usize;
             let r = self.entries(c);
             self.members.copy_within(r.clone(), at);
-            self.rest_offset.copy_within(r.clone(), at);
-            self.weight.copy_within(r.clone(), at);
-            self.member_cluster.copy_within(r.clone(), at);
-            self.member_scanned.copy_within(r.clone(), at);
             self.start[c] = at as u32;
             self.cap[c] = self.len[c];
             at += r.len();
@@ -1586,10 +1556,6 @@ impl Solid {
             }
         }
         self.members.truncate(at);
-        self.rest_offset.truncate(at);
-        self.weight.truncate(at);
-        self.member_cluster.truncate(at);
-        self.member_scanned.truncate(at);
         self.scratch.kill = by_start;
     }
 
@@ -1672,21 +1638,35 @@ mod tests {
         let mut p = particles(&pts);
         let solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &[Material::water()]);
         assert_eq!(solid.cluster_count(), pts.len());
+        // Each particle's owner row names the clusters it is a member of.
+        let rows_match = |s: &Solid| {
+            (0..s.seed.len()).all(|c| {
+                s.members_of(c).iter().all(|&j| {
+                    s.owners(j as usize)
+                        .iter()
+                        .filter(|&&o| o & SLOT == c as u32)
+                        .count()
+                        == 1
+                })
+            }) && (0..s.owners.len()).all(|i| {
+                s.owners(i)
+                    .iter()
+                    .all(|&o| s.members_of((o & SLOT) as usize).contains(&(i as u32)))
+            })
+        };
+        assert!(rows_match(&solid));
+        // With the weights m/n, every rest offset x⁰ − c⁰ sums to zero.
         for k in 0..solid.seed.len() {
             let s: Vec3 = solid
-                .entries(k)
-                .map(|e| solid.rest_offset[e] * solid.weight[e])
+                .members_of(k)
+                .iter()
+                .map(|&j| {
+                    let j = j as usize;
+                    let w = p.mass[j] / solid.owners(j).len() as f32;
+                    (solid.reference[j] - solid.rest_centre[k]) * w
+                })
                 .sum();
             assert!(s.length() < 1e-5, "cluster {k}: Σ w d⁰ = {s}");
-        }
-        // Weights of each particle sum to its mass over its clusters.
-        for i in 0..p.len() {
-            let w: f32 = solid
-                .owners(i)
-                .iter()
-                .map(|&e| solid.weight[e as usize])
-                .sum();
-            assert!((w - p.mass[i]).abs() < 1e-5);
         }
         // Reverse the particle order: the same tets and clusters by id.
         let by_id = |s: &Solid, p: &Particles| {
@@ -1700,10 +1680,7 @@ mod tests {
         p.permute(&order, &mut Default::default());
         moved.remap(&order);
         assert_eq!(by_id(&moved, &p), before);
-        for e in 0..moved.members.len() {
-            let j = moved.members[e] as usize;
-            assert!(moved.owners(j).contains(&(e as u32)));
-        }
+        assert!(rows_match(&moved));
         assert_eq!(moved.pieces(p.len()), 1);
     }
 
@@ -1722,8 +1699,9 @@ mod tests {
 
     /// Everything a cluster is, by seed (a tet seed named by its sorted
     /// corners' ids), for comparing two solids over the same particles.
-    /// Seed key, members, rest offsets and weights (bits) of one cluster.
-    type Bits = (Vec<u32>, Vec<u32>, Vec<[u32; 3]>, Vec<u32>);
+    /// Seed key, members, their cluster counts and the rest centre (bits)
+    /// of one cluster.
+    type Bits = (Vec<u32>, Vec<u32>, Vec<usize>, [u32; 3]);
 
     fn by_seed(s: &Solid, p: &Particles) -> Vec<Bits> {
         let mut v = Vec::new();
@@ -1742,12 +1720,12 @@ mod tests {
                 .iter()
                 .map(|&j| p.id[j as usize])
                 .collect();
-            let offsets = s.rest_offset[r.clone()]
+            let counts = s.members[r]
                 .iter()
-                .map(|d| d.to_array().map(f32::to_bits))
+                .map(|&j| s.owners(j as usize).len())
                 .collect();
-            let weights = s.weight[r].iter().map(|w| w.to_bits()).collect();
-            v.push((key, members, offsets, weights));
+            let centre = s.rest_centre[c].to_array().map(f32::to_bits);
+            v.push((key, members, counts, centre));
         }
         v.sort();
         v
@@ -1878,8 +1856,8 @@ mod tests {
                 );
                 for (i, &gone) in melted.iter().enumerate() {
                     assert_eq!(solid.owners(i).len(), fresh.owners(i).len());
-                    for &e in solid.owners(i) {
-                        assert_eq!(solid.members[e as usize], i as u32);
+                    for &o in solid.owners(i) {
+                        assert!(solid.members_of((o & SLOT) as usize).contains(&(i as u32)));
                     }
                     assert!(!gone || solid.owners(i).is_empty());
                     let (a, b) = (solid.outward[i], fresh.outward[i]);

@@ -352,8 +352,16 @@ pub fn step(
         ws.rigid.extend_from_slice(&p.pinned);
     }
     let coupled = has_solid && params.coupling == Coupling::Coupled;
+    // With every particle a moving boundary sample (a scene of solid only)
+    // the stage moves nothing and is skipped, and stage 2 leaves out the
+    // pair gradients only it reads; a particle that melted in this step
+    // needs them now.
+    let sph_moves = ws.rigid.iter().any(|&r| !r);
+    if sph_moves && !ws.cache.has_gradients(&ws.fluid) {
+        compute_density(p, params, boundary, kernel, ws);
+    }
     let mut view = sph::View::of(p);
-    if coupled {
+    if coupled && sph_moves {
         ws.pieces.build(&view, params, solid, &ws.rigid);
     }
     let pairs = Pairs {
@@ -368,7 +376,14 @@ pub fn step(
         rigid: &ws.rigid,
         pieces: (coupled && !ws.pieces.is_empty()).then_some(&ws.pieces),
     };
-    let solver = sph::advance(&mut view, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt);
+    let solver = if sph_moves {
+        sph::advance(&mut view, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt)
+    } else {
+        sph::SolverReport {
+            converged: true,
+            ..Default::default()
+        }
+    };
     check!(Stage::Sph, view.v.iter().all(|v| v.is_finite()));
     times.sph = lap(&mut clock);
     if !solver.converged {
@@ -382,13 +397,22 @@ pub fn step(
             ..Default::default()
         };
     }
-    sph::boundary_forces(&view, params, pairs, body_force);
+    if sph_moves {
+        sph::boundary_forces(&view, params, pairs, body_force);
+    } else {
+        body_force.fill(Vec3::ZERO);
+    }
     times.sph += lap(&mut clock);
     // 6. Shape matching from the same start state gives v_SM and x_SM; in
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
     if has_solid {
-        let liquid = if coupled {
+        let liquid = if coupled && !sph_moves {
+            // No liquid: no force from it.
+            ws.liquid_force.clear();
+            ws.liquid_force.resize(p.len(), Vec3::ZERO);
+            Some(&ws.liquid_force[..])
+        } else if coupled {
             sph::solid_forces(
                 &view,
                 params,
@@ -485,7 +509,10 @@ pub fn reorder(p: &mut Particles, solid: &mut Solid, ws: &mut Workspace) {
 }
 
 /// Stage 2 over the lists of stage 1: densities, their ratios to rest and
-/// the pair cache every solver pass reuses.
+/// the pair cache every solver pass reuses. The cache's gradients only
+/// when stage 5 will move a particle (a liquid one, not held): in a scene
+/// of solid only they would be most of its memory (a 97k ice cube: 650
+/// bytes per particle).
 pub fn compute_density(
     p: &mut Particles,
     params: &Params,
@@ -493,6 +520,7 @@ pub fn compute_density(
     kernel: &CubicSpline,
     ws: &mut Workspace,
 ) {
+    let gradients = params.motion && (0..p.len()).any(|i| !p.pinned[i] && p.beta[i] != 0.0);
     density::compute(
         density::View::of(p),
         &params.materials,
@@ -504,6 +532,7 @@ pub fn compute_density(
         },
         &mut ws.ratio,
         &mut ws.cache,
+        gradients,
     );
 }
 
