@@ -139,8 +139,8 @@ impl SubSteps {
 }
 
 /// Start shape matching of a step from positions `x` and velocities `v0`
-/// (`x_SM`, `v_SM` begin there).
-pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, s: &mut Scratch) {
+/// (`x_SM`, `v_SM` begin there), under the liquid's force when `coupled`.
+pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, coupled: bool, s: &mut Scratch) {
     s.x.clear();
     s.x.extend_from_slice(x);
     s.v.clear();
@@ -148,9 +148,13 @@ pub fn begin(x: &[Vec3], v0: &[Vec3], solid: &Solid, s: &mut Scratch) {
     let (n, clusters) = (x.len(), solid.rotation.len());
     s.moments.resize(n, Moments::default());
     s.fit.resize(clusters, Fit::default());
-    // (Sized in either mode, so that the passes zip over them.)
-    s.liquid_moments.resize(n, LiquidMoments::default());
-    s.liquid_fit.resize(clusters, LiquidMoments::default());
+    if coupled {
+        s.liquid_moments.resize(n, LiquidMoments::default());
+        s.liquid_fit.resize(clusters, LiquidMoments::default());
+    } else {
+        s.liquid_moments = Vec::new();
+        s.liquid_fit = Vec::new();
+    }
 }
 
 /// One sub-step of shape matching on `x_SM`, `v_SM` in `s`; `liquid` is
@@ -172,22 +176,23 @@ pub fn substep(
     // Each particle's terms of the cluster sums, once per sub-step.
     {
         let (x, v, reference, shared) = (&s.x, &s.v, solid.reference(), &*solid);
+        // The weight `m/n` a particle has in every cluster it is in.
+        let weight = |i: usize| p.mass[i] / shared.owners(i).len() as f32;
+        let in_cluster = |i: usize| !shared.owners(i).is_empty();
         s.moments
             .par_iter_mut()
-            .zip(s.liquid_moments.par_iter_mut())
             .enumerate()
             .with_min_len(512)
-            .for_each(|(i, (m, lm))| {
-                let n = shared.owners(i).len();
-                if n > 0 {
-                    // The weight `m/n` it has in every cluster it is in.
-                    let w = p.mass[i] / n as f32;
-                    *m = Moments::of(w, x[i], reference[i], v[i]);
-                    if let Some(l) = liquid {
-                        *lm = LiquidMoments::of(w, x[i], l[i]);
-                    }
-                }
-            });
+            .filter(|(i, _)| in_cluster(*i))
+            .for_each(|(i, m)| *m = Moments::of(weight(i), x[i], reference[i], v[i]));
+        if let Some(l) = liquid {
+            s.liquid_moments
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(512)
+                .filter(|(i, _)| in_cluster(*i))
+                .for_each(|(i, m)| *m = LiquidMoments::of(weight(i), x[i], l[i]));
+        }
     }
     match_clusters(solid, params, s, liquid.is_some(), delta);
     let (fits, liquid_fits, coupled) = (&s.fit, &s.liquid_fit, liquid.is_some());
@@ -684,96 +689,108 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
     } = solid;
     let (start, len, members) = (&*start, &*len, &*members);
     let (moments, liquid_moments) = (&s.moments, &s.liquid_moments);
-    rotation
+    let one = |c: usize,
+               q: &mut DQuat,
+               sp: &mut Mat3,
+               fit: &mut Fit,
+               liquid_fit: Option<&mut LiquidMoments>| {
+        let r = start[c] as usize..(start[c] + len[c]) as usize;
+        if r.is_empty() {
+            return; // a free slot
+        }
+        let m = &params.materials[cluster_material[c] as usize].solid;
+        if m.rigid {
+            // Its piece moves as one (`project_rigid`); it counts for
+            // no particle's average.
+            *fit = Fit::default();
+            if let Some(l) = liquid_fit {
+                *l = LiquidMoments::default();
+            }
+            return;
+        }
+        let members = &members[r];
+        let mut sum = Moments::default();
+        for &j in members {
+            sum.add(&moments[j as usize]);
+        }
+        let f = &sum.0;
+        let total = f[0];
+        let inv_w = 1.0 / total;
+        let (centre, rest_centre, velocity) =
+            (sum.vec(1) * inv_w, sum.vec(4) * inv_w, sum.vec(7) * inv_w);
+        let a = DMat3::from_cols(sum.vec(10), sum.vec(13), sum.vec(16))
+            - DMat3::from_cols(
+                centre * (total * rest_centre.x),
+                centre * (total * rest_centre.y),
+                centre * (total * rest_centre.z),
+            );
+        // The second moment about the centre, and the inertia.
+        let sc = centre * total;
+        let (xx, yy, zz) = (
+            f[19] - sc.x * centre.x,
+            f[20] - sc.y * centre.y,
+            f[21] - sc.z * centre.z,
+        );
+        let (xy, xz, yz) = (
+            f[22] - sc.x * centre.y,
+            f[23] - sc.x * centre.z,
+            f[24] - sc.y * centre.z,
+        );
+        let inertia = DMat3::from_cols(
+            DVec3::new(yy + zz, -xy, -xz),
+            DVec3::new(-xy, xx + zz, -yz),
+            DVec3::new(-xz, -yz, xx + yy),
+        );
+        let momentum = sum.vec(25) - centre.cross(sum.vec(7));
+        let deforms = m.deforms();
+        // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
+        let a_plastic = if deforms {
+            a * sp.transpose().as_dmat3()
+        } else {
+            a
+        };
+        extract_rotation_f64(a_plastic, q, MAX_ROTATION_ITERATIONS);
+        let rot = DMat3::from_quat(*q);
+        let goal = if deforms {
+            let g = deformed_goal(m, a.as_mat3(), rest_moment_inv[c], rot.as_mat3(), sp, delta);
+            g.as_dmat3()
+        } else {
+            rot
+        };
+        // A cluster on a line has a singular inertia: no spin then.
+        let scale = inertia
+            .to_cols_array()
+            .iter()
+            .fold(0.0f64, |m, e| m.max(e.abs()));
+        let inverse =
+            (inertia.determinant().abs() > 1e-6 * scale * scale * scale).then(|| inertia.inverse());
+        let spin = inverse.map_or(DVec3::ZERO, |inv| inv * momentum);
+        *fit = Fit::new(goal, centre, rest_centre, velocity, spin);
+        if let Some(liquid_fit) = liquid_fit {
+            let mut l = LiquidMoments::default();
+            for &j in members {
+                l.add(&liquid_moments[j as usize]);
+            }
+            let force = l.vec(0);
+            let torque = l.vec(3) - centre.cross(force);
+            let twist = inverse.map_or(DVec3::ZERO, |inv| inv * torque);
+            let linear = force * inv_w - twist.cross(centre);
+            *liquid_fit = LiquidMoments([twist.x, twist.y, twist.z, linear.x, linear.y, linear.z]);
+        }
+    };
+    let clusters = rotation
         .par_iter_mut()
         .zip(plastic.par_iter_mut())
-        .zip(s.fit.par_iter_mut().zip(s.liquid_fit.par_iter_mut()))
+        .zip(s.fit.par_iter_mut())
         .enumerate()
-        .with_min_len(64)
-        .for_each(|(c, ((q, sp), (fit, liquid_fit)))| {
-            let r = start[c] as usize..(start[c] + len[c]) as usize;
-            if r.is_empty() {
-                return; // a free slot
-            }
-            let m = &params.materials[cluster_material[c] as usize].solid;
-            if m.rigid {
-                // Its piece moves as one (`project_rigid`); it counts for
-                // no particle's average.
-                *fit = Fit::default();
-                *liquid_fit = LiquidMoments::default();
-                return;
-            }
-            let members = &members[r];
-            let mut sum = Moments::default();
-            for &j in members {
-                sum.add(&moments[j as usize]);
-            }
-            let f = &sum.0;
-            let total = f[0];
-            let inv_w = 1.0 / total;
-            let (centre, rest_centre, velocity) =
-                (sum.vec(1) * inv_w, sum.vec(4) * inv_w, sum.vec(7) * inv_w);
-            let a = DMat3::from_cols(sum.vec(10), sum.vec(13), sum.vec(16))
-                - DMat3::from_cols(
-                    centre * (total * rest_centre.x),
-                    centre * (total * rest_centre.y),
-                    centre * (total * rest_centre.z),
-                );
-            // The second moment about the centre, and the inertia.
-            let sc = centre * total;
-            let (xx, yy, zz) = (
-                f[19] - sc.x * centre.x,
-                f[20] - sc.y * centre.y,
-                f[21] - sc.z * centre.z,
-            );
-            let (xy, xz, yz) = (
-                f[22] - sc.x * centre.y,
-                f[23] - sc.x * centre.z,
-                f[24] - sc.y * centre.z,
-            );
-            let inertia = DMat3::from_cols(
-                DVec3::new(yy + zz, -xy, -xz),
-                DVec3::new(-xy, xx + zz, -yz),
-                DVec3::new(-xz, -yz, xx + yy),
-            );
-            let momentum = sum.vec(25) - centre.cross(sum.vec(7));
-            let deforms = m.deforms();
-            // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
-            let a_plastic = if deforms {
-                a * sp.transpose().as_dmat3()
-            } else {
-                a
-            };
-            extract_rotation_f64(a_plastic, q, MAX_ROTATION_ITERATIONS);
-            let rot = DMat3::from_quat(*q);
-            let goal = if deforms {
-                let g = deformed_goal(m, a.as_mat3(), rest_moment_inv[c], rot.as_mat3(), sp, delta);
-                g.as_dmat3()
-            } else {
-                rot
-            };
-            // A cluster on a line has a singular inertia: no spin then.
-            let scale = inertia
-                .to_cols_array()
-                .iter()
-                .fold(0.0f64, |m, e| m.max(e.abs()));
-            let inverse = (inertia.determinant().abs() > 1e-6 * scale * scale * scale)
-                .then(|| inertia.inverse());
-            let spin = inverse.map_or(DVec3::ZERO, |inv| inv * momentum);
-            *fit = Fit::new(goal, centre, rest_centre, velocity, spin);
-            if coupled {
-                let mut l = LiquidMoments::default();
-                for &j in members {
-                    l.add(&liquid_moments[j as usize]);
-                }
-                let force = l.vec(0);
-                let torque = l.vec(3) - centre.cross(force);
-                let twist = inverse.map_or(DVec3::ZERO, |inv| inv * torque);
-                let linear = force * inv_w - twist.cross(centre);
-                *liquid_fit =
-                    LiquidMoments([twist.x, twist.y, twist.z, linear.x, linear.y, linear.z]);
-            }
-        });
+        .with_min_len(64);
+    if coupled {
+        clusters
+            .zip(s.liquid_fit.par_iter_mut())
+            .for_each(|((c, ((q, sp), fit)), l)| one(c, q, sp, fit, Some(l)));
+    } else {
+        clusters.for_each(|(c, ((q, sp), fit))| one(c, q, sp, fit, None));
+    }
 }
 
 /// The goal map of a cluster with linear goals and/or plasticity

@@ -430,7 +430,7 @@ pub fn step(
         // Rigid pieces answer each contact pass as rigid bodies.
         let rigid = params.has_rigid();
         let passes = if rigid { RIGID_CONTACT_PASSES } else { 1 };
-        shape_matching::begin(&p.x, &ws.v_start, solid, sm);
+        shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
         for _ in 0..sub.count {
             shape_matching::substep(p, solid, params, liquid, sub, sm);
             for _ in 0..passes {
