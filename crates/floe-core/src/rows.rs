@@ -125,17 +125,18 @@ impl Rows {
         true
     }
 
-    /// Remove the value at position `at` of row `k` (the last value takes
-    /// its place); returns that moved value, if one moved.
-    pub fn remove_at(&mut self, k: usize, at: usize) -> Option<u32> {
+    /// Keep in row `k` only the values `keep` accepts, in their order.
+    pub fn retain(&mut self, k: usize, mut keep: impl FnMut(u32) -> bool) {
         let s = self.start[k] as usize;
-        let last = self.len[k] as usize - 1;
-        self.len[k] -= 1;
-        (at != last).then(|| {
-            let v = self.data[s + last];
-            self.data[s + at] = v;
-            v
-        })
+        let mut kept = 0;
+        for r in 0..self.len[k] as usize {
+            let v = self.data[s + r];
+            if keep(v) {
+                self.data[s + kept] = v;
+                kept += 1;
+            }
+        }
+        self.len[k] = kept as u32;
     }
 
     /// Permute the keys (row `k` becomes that of key `order[k]`), leaving

@@ -146,6 +146,11 @@ pub struct Solid {
     /// surface normal the contact stage uses.
     outward: Vec<Vec3>,
     outward_cluster: Vec<u32>,
+    /// Per particle: the sum of its clusters' rest centres as they are
+    /// stored, kept up to date by differences as clusters change (f64, so
+    /// that it does not drift), from which `outward` follows without
+    /// reading every cluster of the particle again.
+    centre_sum: Vec<DVec3>,
     /// Per particle: its reference position (m), where it sits in the rest
     /// shape of its solid, taken when it joined the solid (meaningless for
     /// a particle outside the solid). Every cluster's rest shape is built
@@ -182,8 +187,11 @@ struct Scratch {
     regrow: Vec<u32>,
     changed: Vec<u32>,
     reweigh: Vec<u32>,
+    /// The clusters a change takes out of their members' rows.
+    gone: Vec<u32>,
     u32s: Vec<u32>,
     vec3s: Vec<Vec3>,
+    dvec3s: Vec<DVec3>,
     seeds: Vec<Seed>,
     /// Per particle: its cluster count before the change ([`NONE`]: not
     /// reached).
@@ -322,6 +330,7 @@ impl Solid {
             particle_cluster: vec![NONE; n],
             outward: vec![Vec3::ZERO; n],
             outward_cluster: vec![NONE; n],
+            centre_sum: vec![DVec3::ZERO; n],
             ..Default::default()
         };
         // The lattice spacing (or a cloud's): the shortest edge of the first tet.
@@ -582,6 +591,7 @@ impl Solid {
             self.particle_cluster.len(),
             self.outward.len(),
             self.outward_cluster.len(),
+            self.centre_sum.len(),
             self.frame.len(),
             self.frame_slot.len(),
         ];
@@ -752,8 +762,11 @@ impl Solid {
         self.len[c] = len as u32;
         self.grower.work += 3 * len as u64;
         let s = self.start[c] as usize;
+        let centre = self.rest_centre[c].as_dvec3();
         for (k, &j) in grown.iter().enumerate() {
             self.members[s + k] = j;
+            // The stored centre; its rest shape adds the change.
+            self.centre_sum[j as usize] += centre;
             let scanned = self.grower.scanned(j);
             // While the solid is built, the rows are filled at the end.
             if self.owners.is_empty() {
@@ -767,22 +780,33 @@ impl Solid {
         self.grown = grown;
     }
 
-    /// Take cluster slot `c`'s members out of the owner rows, noting those
-    /// not seen yet in `seen` with their cluster count before (`count0`).
-    fn detach(&mut self, c: usize, seen: &mut Vec<u32>, count0: &mut [u32]) {
-        for e in self.entries(c) {
-            let j = self.members[e] as usize;
-            let row = self.owners.of(j);
-            self.grower.work += 1 + row.len() as u64;
-            if count0[j] == NONE {
-                count0[j] = row.len() as u32;
-                seen.push(j as u32);
+    /// Take the clusters `gone` out of their members' owner rows, noting
+    /// each member not seen yet in `sc.changed` with its cluster count
+    /// before (`sc.count0`). Each member's row is filtered once, however
+    /// many of its clusters go.
+    fn detach(&mut self, gone: &[u32], sc: &mut Scratch) {
+        let g = sc.next_generation(self.seed.len(), self.owners.len());
+        for &c in gone {
+            sc.cluster_mark[c as usize] = g;
+        }
+        for &c in gone {
+            let centre = self.rest_centre[c as usize].as_dvec3();
+            let r = self.entries(c as usize);
+            self.grower.work += r.len() as u64;
+            for e in r {
+                let j = self.members[e] as usize;
+                self.centre_sum[j] -= centre;
+                if !first_time(&mut sc.particle_mark, g, j as u32) {
+                    continue;
+                }
+                self.grower.work += 1 + self.owners.of(j).len() as u64;
+                if sc.count0[j] == NONE {
+                    sc.count0[j] = self.owners.of(j).len() as u32;
+                    sc.changed.push(j as u32);
+                }
+                let marks = &sc.cluster_mark;
+                self.owners.retain(j, |o| marks[(o & SLOT) as usize] != g);
             }
-            let at = row
-                .iter()
-                .position(|&o| o & SLOT == c as u32)
-                .expect("a member is in its cluster's owner row");
-            self.owners.remove_at(j, at);
         }
     }
 
@@ -836,7 +860,12 @@ impl Solid {
             let wd = d * weight(j as usize);
             aqq += Mat3::from_cols(wd * d.x, wd * d.y, wd * d.z);
         }
-        self.rest_centre[c] = origin + centre;
+        let (old, new) = (self.rest_centre[c], origin + centre);
+        self.rest_centre[c] = new;
+        let change = new.as_dvec3() - old.as_dvec3();
+        for &j in &self.members[self.entries(c)] {
+            self.centre_sum[j as usize] += change;
+        }
         let scale = aqq
             .to_cols_array()
             .iter()
@@ -849,23 +878,19 @@ impl Solid {
         };
     }
 
-    /// Particle `i`'s outward direction from its member entries' offsets.
+    /// Particle `i`'s outward direction from its clusters' rest centres.
     fn update_outward(&mut self, i: usize) {
         let owners = self.owners.of(i);
-        self.grower.work += 1 + owners.len() as u64;
+        self.grower.work += 3;
         self.outward[i] = Vec3::ZERO;
         self.outward_cluster[i] = NONE;
         if owners.is_empty() {
+            self.centre_sum[i] = DVec3::ZERO;
             return;
         }
         // The mean offset from the centres of the clusters it is in:
-        // about zero inside a solid, outward at its surface. (Summed in
-        // f64, so that the order of the row does not show.)
-        let centres: DVec3 = owners
-            .iter()
-            .map(|&o| self.rest_centre[(o & SLOT) as usize].as_dvec3())
-            .sum();
-        let mean = self.reference[i] - (centres / owners.len() as f64).as_vec3();
+        // about zero inside a solid, outward at its surface.
+        let mean = self.reference[i] - (self.centre_sum[i] / owners.len() as f64).as_vec3();
         if mean.length() > 0.25 * self.spacing {
             self.outward[i] = mean.normalize();
         }
@@ -1101,9 +1126,12 @@ impl Solid {
             sc.count0.resize(n, NONE);
         }
         sc.changed.clear();
-        for &c in sc.kill.iter().chain(&sc.regrow) {
-            self.detach(c as usize, &mut sc.changed, &mut sc.count0);
-        }
+        let mut gone = std::mem::take(&mut sc.gone);
+        gone.clear();
+        gone.extend_from_slice(&sc.kill);
+        gone.extend_from_slice(&sc.regrow);
+        self.detach(&gone, sc);
+        sc.gone = gone;
         for &c in &sc.kill {
             self.free_cluster(c as usize);
         }
@@ -1181,6 +1209,7 @@ impl Solid {
         self.particle_cluster.resize(n, NONE);
         self.outward.resize(n, Vec3::ZERO);
         self.outward_cluster.resize(n, NONE);
+        self.centre_sum.resize(n, DVec3::ZERO);
         self.frame.resize(n, NONE);
         self.frame_slot.resize(n, NONE);
         self.reference.resize(n, Vec3::ZERO);
@@ -1525,6 +1554,7 @@ impl Solid {
         self.grown = scratch;
         permute_into(&mut self.outward, order, &mut self.scratch.vec3s);
         permute_into(&mut self.reference, order, &mut self.scratch.vec3s);
+        permute_into(&mut self.centre_sum, order, &mut self.scratch.dvec3s);
         if self.members.len() > self.live_members {
             self.pack_members();
         }

@@ -407,12 +407,9 @@ pub fn step(
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
     if has_solid {
-        let liquid = if coupled && !sph_moves {
-            // No liquid: no force from it.
-            ws.liquid_force.clear();
-            ws.liquid_force.resize(p.len(), Vec3::ZERO);
-            Some(&ws.liquid_force[..])
-        } else if coupled {
+        // Without liquid (stage 5 skipped) there is no force from it: the
+        // sub-steps run as in blend mode, which is the same then.
+        let liquid = if coupled && sph_moves {
             sph::solid_forces(
                 &view,
                 params,
