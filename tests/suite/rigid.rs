@@ -256,3 +256,79 @@ temperature = -1.0
         assert!(err < 0.01 * 0.16, "the rest is no longer rigid: {err} m");
     });
 }
+
+/// Water that freezes on a cube of another material joins it: a rigid
+/// cube (a preset of water, `rigid = true`) at −100 °C in a 2 cm shell of
+/// water at 0.01 °C. Before frozen particles could take tets with another
+/// material they formed small pieces of their own, pressed to the cube
+/// closer than the contact distance; the contacts pushed them off and the
+/// water was thrown (5.7 m/s within 3 s, four pieces). Now the frozen
+/// water is part of the cube's piece and nothing moves faster than
+/// 0.5 m/s.
+#[test]
+fn water_freezing_on_a_rigid_cube_of_another_material_joins_it() {
+    let shell = |min: [f64; 3], max: [f64; 3]| {
+        format!("[[liquid]]\nbox = {{ min = {min:?}, max = {max:?} }}\ntemperature = 0.01\n")
+    };
+    let text = format!(
+        r#"
+[simulation]
+particle_radius = 0.01
+[materials.hard]
+preset = "water"
+rigid = true
+[thermal]
+time_scale = 3000.0
+[air]
+temperature = -30.0
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.14, 0.3, 0.14]
+[[solid]]
+material = "hard"
+box = {{ min = [0.02, 0.0, 0.02], max = [0.12, 0.1, 0.12] }}
+temperature = -100.0
+{}{}{}{}"#,
+        shell([0.0, 0.0, 0.0], [0.02, 0.1, 0.14]),
+        shell([0.12, 0.0, 0.0], [0.14, 0.1, 0.14]),
+        shell([0.02, 0.0, 0.0], [0.12, 0.1, 0.02]),
+        shell([0.02, 0.0, 0.12], [0.12, 0.1, 0.14]),
+    );
+    with_threads(2, || {
+        let mut sim = simulation(&text);
+        let cube = sim.particles.len()
+            - sim
+                .particles
+                .phase
+                .iter()
+                .filter(|&&p| p == Phase::Liquid)
+                .count();
+        assert_eq!(cube, 125);
+        let mut fastest = 0.0f32;
+        for _ in 0..90 {
+            sim.advance(1.0 / 30.0).unwrap();
+            fastest = sim
+                .particles
+                .v
+                .iter()
+                .map(|v| v.length())
+                .fold(fastest, f32::max);
+        }
+        let p = &sim.particles;
+        let rigid = |i: usize| sim.params().materials[p.material[i] as usize].solid.rigid;
+        let joined = (0..p.len())
+            .filter(|&i| !rigid(i) && !sim.solid.tets_of(i).is_empty())
+            .count();
+        let pieces = sim.solid.pieces(p.len());
+        println!("{joined} frozen particles in tets, {pieces} pieces, fastest {fastest:.2} m/s");
+        assert!(
+            joined >= 10,
+            "only {joined} frozen particles joined the cube"
+        );
+        assert_eq!(
+            pieces, 1,
+            "the frozen water is not part of the cube's piece"
+        );
+        assert!(fastest < 0.5, "particles thrown at {fastest} m/s");
+    });
+}

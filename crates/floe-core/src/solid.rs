@@ -1250,7 +1250,7 @@ impl Solid {
 
     /// Join the solid particles in `joining` (in no tet; frozen this step,
     /// or left without tets) to the solid, one after the other in the
-    /// given order (DESIGN.md §1.5). A particle near solid particles of its
+    /// given order (DESIGN.md §1.5). A particle near solid particles of any
     /// material (in tets, at most [`CONNECTION`] spacings away, among its
     /// `neighbours`) gets a tet on each surface face of theirs that it sees
     /// from outside, best quality first, each above [`QUALITY`] and not
@@ -1294,9 +1294,7 @@ impl Solid {
             let mat = p.material[iu];
             let near = |j: u32| {
                 let j = j as usize;
-                p.material[j] == mat
-                    && p.phase[j] == Phase::Solid
-                    && (p.x[j] - p.x[iu]).length() <= reach
+                p.phase[j] == Phase::Solid && (p.x[j] - p.x[iu]).length() <= reach
             };
             // Surface faces of the nearby solid, seen from outside.
             sc.faces.clear();
