@@ -257,21 +257,28 @@ temperature = -1.0
     });
 }
 
-/// Water that freezes on a cube of another material joins it: a rigid
+/// Water that freezes on a rigid cube joins it and throws nothing: a rigid
 /// cube (a preset of water, `rigid = true`) at −100 °C in a 2 cm shell of
-/// water at 0.01 °C. Before frozen particles could take tets with another
-/// material they formed small pieces of their own, pressed to the cube
-/// closer than the contact distance; the contacts pushed them off and the
-/// water was thrown (5.7 m/s within 3 s, four pieces). Now the frozen
-/// water is part of the cube's piece and nothing moves faster than
-/// 0.5 m/s.
+/// water at 0.01 °C, the water of another material or of the cube's own.
+/// Two faults, each of which threw the water: frozen particles took tets
+/// only with their own material, so water of another material formed
+/// small pieces pressed to the cube closer than the contact distance,
+/// which the contacts pushed off (5.7 m/s within 3 s, four pieces); and a
+/// particle that froze closer to a wall than the contacts allow took its
+/// reference there, so the contact that pushed it out moved the whole
+/// rigid cube (1.6 mm in one step; the water between it and the far wall
+/// thrown at 2.7 m/s). Now nothing moves faster than 0.5 m/s and the
+/// frozen water is part of the cube's piece.
 #[test]
-fn water_freezing_on_a_rigid_cube_of_another_material_joins_it() {
-    let shell = |min: [f64; 3], max: [f64; 3]| {
-        format!("[[liquid]]\nbox = {{ min = {min:?}, max = {max:?} }}\ntemperature = 0.01\n")
+fn water_freezing_on_a_rigid_cube_joins_it_and_throws_nothing() {
+    let shell = |material: &str, min: [f64; 3], max: [f64; 3]| {
+        format!(
+            "[[liquid]]\nmaterial = \"{material}\"\nbox = {{ min = {min:?}, max = {max:?} }}\ntemperature = 0.01\n"
+        )
     };
-    let text = format!(
-        r#"
+    for water in ["water", "hard"] {
+        let text = format!(
+            r#"
 [simulation]
 particle_radius = 0.01
 [materials.hard]
@@ -289,46 +296,46 @@ material = "hard"
 box = {{ min = [0.02, 0.0, 0.02], max = [0.12, 0.1, 0.12] }}
 temperature = -100.0
 {}{}{}{}"#,
-        shell([0.0, 0.0, 0.0], [0.02, 0.1, 0.14]),
-        shell([0.12, 0.0, 0.0], [0.14, 0.1, 0.14]),
-        shell([0.02, 0.0, 0.0], [0.12, 0.1, 0.02]),
-        shell([0.02, 0.0, 0.12], [0.12, 0.1, 0.14]),
-    );
-    with_threads(2, || {
-        let mut sim = simulation(&text);
-        let cube = sim.particles.len()
-            - sim
-                .particles
-                .phase
-                .iter()
-                .filter(|&&p| p == Phase::Liquid)
+            shell(water, [0.0, 0.0, 0.0], [0.02, 0.1, 0.14]),
+            shell(water, [0.12, 0.0, 0.0], [0.14, 0.1, 0.14]),
+            shell(water, [0.02, 0.0, 0.0], [0.12, 0.1, 0.02]),
+            shell(water, [0.02, 0.0, 0.12], [0.12, 0.1, 0.14]),
+        );
+        with_threads(2, || {
+            let mut sim = simulation(&text);
+            let p = &sim.particles;
+            let cube: Vec<u32> = (0..p.len())
+                .filter(|&i| p.phase[i] == Phase::Solid)
+                .map(|i| p.id[i])
+                .collect();
+            assert_eq!(cube.len(), 125);
+            let mut fastest = 0.0f32;
+            for _ in 0..90 {
+                sim.advance(1.0 / 30.0).unwrap();
+                fastest = sim
+                    .particles
+                    .v
+                    .iter()
+                    .map(|v| v.length())
+                    .fold(fastest, f32::max);
+            }
+            let p = &sim.particles;
+            let joined = (0..p.len())
+                .filter(|&i| !cube.contains(&p.id[i]) && !sim.solid.tets_of(i).is_empty())
                 .count();
-        assert_eq!(cube, 125);
-        let mut fastest = 0.0f32;
-        for _ in 0..90 {
-            sim.advance(1.0 / 30.0).unwrap();
-            fastest = sim
-                .particles
-                .v
-                .iter()
-                .map(|v| v.length())
-                .fold(fastest, f32::max);
-        }
-        let p = &sim.particles;
-        let rigid = |i: usize| sim.params().materials[p.material[i] as usize].solid.rigid;
-        let joined = (0..p.len())
-            .filter(|&i| !rigid(i) && !sim.solid.tets_of(i).is_empty())
-            .count();
-        let pieces = sim.solid.pieces(p.len());
-        println!("{joined} frozen particles in tets, {pieces} pieces, fastest {fastest:.2} m/s");
-        assert!(
-            joined >= 10,
-            "only {joined} frozen particles joined the cube"
-        );
-        assert_eq!(
-            pieces, 1,
-            "the frozen water is not part of the cube's piece"
-        );
-        assert!(fastest < 0.5, "particles thrown at {fastest} m/s");
-    });
+            let pieces = sim.solid.pieces(p.len());
+            println!(
+                "water of material {water}: {joined} frozen particles in tets, {pieces} pieces, fastest {fastest:.2} m/s"
+            );
+            assert!(
+                joined >= 10,
+                "{water}: only {joined} frozen particles joined the cube"
+            );
+            assert_eq!(
+                pieces, 1,
+                "{water}: the frozen water is not part of the cube's piece"
+            );
+            assert!(fastest < 0.5, "{water}: particles thrown at {fastest} m/s");
+        });
+    }
 }

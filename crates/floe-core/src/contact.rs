@@ -180,8 +180,7 @@ pub fn resolve(
                 }
             });
     }
-    let lo = params.container_min + Vec3::splat(params.particle_radius);
-    let hi = params.container_max - Vec3::splat(params.particle_radius);
+    let (lo, hi) = params.solid_region();
     let r = params.particle_radius;
     x.par_iter_mut()
         .zip(v.par_iter_mut())
@@ -195,13 +194,14 @@ pub fn resolve(
             let mut touched = s.dx[i] != Vec3::ZERO;
             *x += s.dx[i];
             *v += s.dv[i];
-            // Container faces (the lid only when there is one).
+            // Container faces (the lid only when there is one: `hi.y` is
+            // infinite without).
             for a in 0..3 {
                 let mut normal = Vec3::ZERO;
                 if x[a] < lo[a] {
                     x[a] = lo[a];
                     normal[a] = 1.0;
-                } else if x[a] > hi[a] && (a != 1 || params.container_lid) {
+                } else if x[a] > hi[a] {
                     x[a] = hi[a];
                     normal[a] = -1.0;
                 }

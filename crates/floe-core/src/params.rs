@@ -345,6 +345,18 @@ impl Params {
         2.0 * self.particle_radius
     }
 
+    /// The box a solid particle's centre may occupy (m): the container
+    /// shrunk by one radius on each face, open at the top without a lid
+    /// (the contact stage holds solid particles in it).
+    pub fn solid_region(&self) -> (Vec3, Vec3) {
+        let r = Vec3::splat(self.particle_radius);
+        let mut hi = self.container_max - r;
+        if !self.container_lid {
+            hi.y = f32::INFINITY;
+        }
+        (self.container_min + r, hi)
+    }
+
     /// Kernel support radius (m).
     pub fn support(&self) -> f32 {
         4.0 * self.particle_radius

@@ -1260,7 +1260,11 @@ impl Solid {
     /// shape. With no solid near but at least three other such particles
     /// near, they form a new solid together (Delaunay tets; reference =
     /// current positions). Then the clusters around the new tets are
-    /// rebuilt as for a melt.
+    /// rebuilt as for a melt. References are taken at the positions
+    /// clamped into `region` (min, max: where the contacts hold solid
+    /// particles), so that a particle that froze closer to a wall than the
+    /// contacts allow does not shove its rigid piece when they push it out.
+    #[allow(clippy::too_many_arguments)]
     pub fn attach(
         &mut self,
         p: Input,
@@ -1268,7 +1272,9 @@ impl Solid {
         joining: &[u32],
         neighbours: &NeighborLists,
         spacing: f32,
+        region: (Vec3, Vec3),
     ) -> Change {
+        let allowed = |x: Vec3| x.clamp(region.0, region.1);
         let p = &p;
         let mut change = Change::default();
         if joining.is_empty() {
@@ -1364,7 +1370,7 @@ impl Solid {
                         da.total_cmp(&db).then(a.cmp(&b))
                     })
                     .unwrap();
-                let rest = self.rest_position(p, nearest, p.x[iu]);
+                let rest = self.rest_position(p, nearest, allowed(p.x[iu]));
                 self.reference[iu] = rest;
                 self.leave_frame(i);
                 let f = self.frame[nearest as usize];
@@ -1428,7 +1434,7 @@ impl Solid {
                 for k in 0..sc.group.len() {
                     let j = sc.group[k];
                     if !self.incidence.of(j as usize).is_empty() {
-                        self.reference[j as usize] = p.x[j as usize];
+                        self.reference[j as usize] = allowed(p.x[j as usize]);
                         self.leave_frame(j);
                         self.join_frame(j, f);
                         if solids[mat as usize].solid.cluster_kind == ClusterKind::Particle {
@@ -1839,7 +1845,14 @@ mod tests {
                     grid.rebuild(&p.x);
                     let mut lists = crate::neighbors::NeighborLists::default();
                     lists.build(&p.x, &grid, 2.0, true);
-                    let change = solid.attach((&p).into(), &solids, &joining, &lists, 1.0);
+                    let change = solid.attach(
+                        (&p).into(),
+                        &solids,
+                        &joining,
+                        &lists,
+                        1.0,
+                        (Vec3::splat(f32::NEG_INFINITY), Vec3::splat(f32::INFINITY)),
+                    );
                     froze += change.tets_added;
                 }
                 for c in 0..solid.seed.len() {

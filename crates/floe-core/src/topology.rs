@@ -145,6 +145,7 @@ pub fn apply_events(
         list,
         neighbours,
         params.spacing(),
+        params.solid_region(),
     );
     change.absorb(joined);
     change
