@@ -64,6 +64,15 @@ pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {
         .fold(0.0, f32::max)
 }
 
+/// The speed of the fastest particle (m/s).
+pub fn max_speed(sim: &Simulation) -> f32 {
+    sim.particles
+        .v
+        .iter()
+        .map(|v| v.length())
+        .fold(0.0, f32::max)
+}
+
 /// Each particle's position, indexed by its id.
 pub fn by_id(sim: &Simulation) -> Vec<floe_core::Vec3> {
     let p = &sim.particles;

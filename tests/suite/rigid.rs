@@ -3,7 +3,7 @@
 //! a cube that keeps its shape when it lands, a stack that stays put; the
 //! momenta a rigid piece keeps, and melting that still changes it locally.
 
-use super::{by_id, momenta, positions, rigid_fit_error, simulation, with_threads};
+use super::{by_id, max_speed, momenta, positions, rigid_fit_error, simulation, with_threads};
 use floe_core::{Phase, Simulation, Vec3};
 
 const RIGID: &str = "[materials.water]\nrigid = true\n";
@@ -312,12 +312,7 @@ temperature = -100.0
             let mut fastest = 0.0f32;
             for _ in 0..90 {
                 sim.advance(1.0 / 30.0).unwrap();
-                fastest = sim
-                    .particles
-                    .v
-                    .iter()
-                    .map(|v| v.length())
-                    .fold(fastest, f32::max);
+                fastest = fastest.max(max_speed(&sim));
             }
             let p = &sim.particles;
             let joined = (0..p.len())

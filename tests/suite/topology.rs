@@ -2,7 +2,7 @@
 //! 1, an ice cube melting in warm air (`scenes/melting_cube.toml`, run as
 //! shipped), and water freezing onto a spinning cold cube.
 
-use super::{momenta, simulation, with_threads};
+use super::{max_speed, momenta, simulation, with_threads};
 use floe::scene::{self, Source};
 use floe_core::particles::Phase;
 use floe_core::shape_matching::extract_rotation;
@@ -508,12 +508,7 @@ temperature = 40.0
     for frame in 0..45 {
         sim.advance(1.0 / 30.0)
             .unwrap_or_else(|e| panic!("frame {frame}: {e}"));
-        fastest = sim
-            .particles
-            .v
-            .iter()
-            .map(|v| v.length())
-            .fold(fastest, f32::max);
+        fastest = fastest.max(max_speed(&sim));
     }
     let p = &sim.particles;
     let softening: Vec<usize> = (0..p.len())
@@ -760,8 +755,8 @@ temperature = 64.0
     for frame in 0..90 {
         sim.advance(1.0 / 30.0)
             .unwrap_or_else(|e| panic!("frame {frame}: {e}"));
+        fastest = fastest.max(max_speed(&sim));
         let p = &sim.particles;
-        fastest = p.v.iter().map(|v| v.length()).fold(fastest, f32::max);
         for i in 0..n {
             if p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty() {
                 let f = p.latent_fraction[i].clamp(0.0, 1.0) as f32;

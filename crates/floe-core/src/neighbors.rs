@@ -151,8 +151,9 @@ impl Grid {
     }
 }
 
-/// Neighbour lists in compressed rows: the neighbours of query point `i` are
-/// `index[offsets[i]..offsets[i + 1]]`, in a deterministic order.
+/// Neighbour lists in compressed rows: the neighbours of query point `i`
+/// ([`NeighborLists::of`]) are pairs `offsets[i]..offsets[i + 1]`, in a
+/// deterministic order.
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
     /// Where each row starts in the pairs (`offsets[i]..offsets[i + 1]`):
@@ -186,7 +187,7 @@ impl NeighborLists {
         }
     }
 
-    /// The range of `index` (and of any per-pair array) that belongs to `i`.
+    /// The pairs (the range of any per-pair array) that belong to `i`.
     #[inline]
     pub fn range(&self, i: usize) -> std::ops::Range<usize> {
         self.offsets[i] as usize..self.offsets[i + 1] as usize

@@ -509,6 +509,30 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
     }
 }
 
+/// `N` running sums in f64, added term by term: a particle's terms of a
+/// cluster's sums, and the fits a particle sums over its clusters.
+#[derive(Clone, Copy, Debug)]
+struct Sums<const N: usize>([f64; N]);
+
+impl<const N: usize> Default for Sums<N> {
+    fn default() -> Self {
+        Self([0.0; N])
+    }
+}
+
+impl<const N: usize> Sums<N> {
+    #[inline]
+    fn add(&mut self, other: &Self) {
+        for (a, b) in self.0.iter_mut().zip(&other.0) {
+            *a += b;
+        }
+    }
+
+    fn vec(&self, k: usize) -> DVec3 {
+        DVec3::new(self.0[k], self.0[k + 1], self.0[k + 2])
+    }
+}
+
 /// A particle's terms of the sums over a cluster, in f64: with member
 /// weights `w = m/n` that are the same in every cluster of the particle,
 /// `Σ w (x − c)(x⁰ − c⁰)ᵀ`, the second moment and the angular momentum of
@@ -518,24 +542,31 @@ pub fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s: &mut 
 /// `A = Σ w x x⁰ᵀ − W c c⁰ᵀ`, `S = Σ w x xᵀ − W c cᵀ`,
 /// `L = Σ w x × v − c × Σ w v`.
 ///
-/// A cluster then adds 28 numbers per member (a loop the compiler turns
-/// into vector adds) where it took a dozen products of each member's
-/// offsets. f64, because the expanded sums cancel: a cluster 2 cm across
-/// at 0.3 m from the origin loses three digits, and in f32 that bias of A
-/// spun a free cube up. The particle's own terms are summed once per
-/// sub-step; every cluster it belongs to reads them (the overlap of
-/// neighbouring clusters, the paper's open problem, taken as a saving).
-#[derive(Clone, Copy, Debug)]
-struct Moments([f64; MOMENTS]);
+/// A cluster then adds 28 numbers per member where it took a dozen
+/// products of each member's offsets. f64, because the expanded sums
+/// cancel: a cluster 2 cm across at 0.3 m from the origin loses three
+/// digits, and in f32 that bias of A spun a free cube up. The particle's
+/// own terms are summed once per sub-step; every cluster it belongs to
+/// reads them (the overlap of neighbouring clusters, the paper's open
+/// problem, taken as a saving).
+///
+/// The 28: `w`, `w x`, `w x⁰`, `w v`, `w x x⁰ᵀ` (by columns), `w x xᵀ`
+/// (xx, yy, zz, xy, xz, yz), `w x × v`.
+type Moments = Sums<28>;
 
-/// `w`, `w x`, `w x⁰`, `w v`, `w x x⁰ᵀ` (by columns), `w x xᵀ` (xx, yy,
-/// zz, xy, xz, yz), `w x × v`.
-const MOMENTS: usize = 28;
-
-impl Default for Moments {
-    fn default() -> Self {
-        Self([0.0; MOMENTS])
-    }
+/// A cluster's sums taken about its centres ([`Moments::about_centre`]).
+struct Centred {
+    /// `W = Σ w`.
+    total: f64,
+    centre: DVec3,
+    rest_centre: DVec3,
+    velocity: DVec3,
+    /// `A = Σ w (x − c)(x⁰ − c⁰)ᵀ`.
+    a: DMat3,
+    /// `Σ w (|r|² I − r rᵀ)`, `r = x − c`.
+    inertia: DMat3,
+    /// `Σ w r × v`.
+    momentum: DVec3,
 }
 
 impl Moments {
@@ -577,40 +608,63 @@ impl Moments {
         ])
     }
 
-    #[inline]
-    fn add(&mut self, other: &Self) {
-        for (a, b) in self.0.iter_mut().zip(&other.0) {
-            *a += b;
+    /// Summed over a cluster's members: its centres, moment matrix,
+    /// inertia and angular momentum about its centre.
+    fn about_centre(&self) -> Centred {
+        let f = &self.0;
+        let total = f[0];
+        let inv_w = 1.0 / total;
+        let (centre, rest_centre, velocity) = (
+            self.vec(1) * inv_w,
+            self.vec(4) * inv_w,
+            self.vec(7) * inv_w,
+        );
+        let a = DMat3::from_cols(self.vec(10), self.vec(13), self.vec(16))
+            - DMat3::from_cols(
+                centre * (total * rest_centre.x),
+                centre * (total * rest_centre.y),
+                centre * (total * rest_centre.z),
+            );
+        // The second moment about the centre, and the inertia.
+        let sc = centre * total;
+        let (xx, yy, zz) = (
+            f[19] - sc.x * centre.x,
+            f[20] - sc.y * centre.y,
+            f[21] - sc.z * centre.z,
+        );
+        let (xy, xz, yz) = (
+            f[22] - sc.x * centre.y,
+            f[23] - sc.x * centre.z,
+            f[24] - sc.y * centre.z,
+        );
+        let inertia = DMat3::from_cols(
+            DVec3::new(yy + zz, -xy, -xz),
+            DVec3::new(-xy, xx + zz, -yz),
+            DVec3::new(-xz, -yz, xx + yy),
+        );
+        let momentum = self.vec(25) - centre.cross(self.vec(7));
+        Centred {
+            total,
+            centre,
+            rest_centre,
+            velocity,
+            a,
+            inertia,
+            momentum,
         }
-    }
-
-    fn vec(&self, k: usize) -> DVec3 {
-        DVec3::new(self.0[k], self.0[k + 1], self.0[k + 2])
     }
 }
 
 /// A particle's terms of the liquid's force on a cluster, `w a` and
 /// `w x × a`; a cluster's rigid response to it, as `(α, a_c − α × c)`
 /// for a linear acceleration `a_c` at its centre and angular `α`.
-#[derive(Clone, Copy, Debug, Default)]
-struct LiquidMoments([f64; 6]);
+type LiquidMoments = Sums<6>;
 
 impl LiquidMoments {
     fn of(w: f32, x: Vec3, a: Vec3) -> Self {
         let wa = a.as_dvec3() * w as f64;
         let t = x.as_dvec3().cross(wa);
         Self([wa.x, wa.y, wa.z, t.x, t.y, t.z])
-    }
-
-    #[inline]
-    fn add(&mut self, other: &Self) {
-        for (a, b) in self.0.iter_mut().zip(&other.0) {
-            *a += b;
-        }
-    }
-
-    fn vec(&self, k: usize) -> DVec3 {
-        DVec3::new(self.0[k], self.0[k + 1], self.0[k + 2])
     }
 
     /// Summed over clusters, the summed push at `x`.
@@ -627,14 +681,7 @@ impl LiquidMoments {
 /// adds nothing: that of a free slot or of a rigid material's cluster
 /// (which is not matched), so that a particle of another material that
 /// shares one averages over its matched clusters only.
-#[derive(Clone, Copy, Debug)]
-struct Fit([f64; 19]);
-
-impl Default for Fit {
-    fn default() -> Self {
-        Self([0.0; 19])
-    }
-}
+type Fit = Sums<19>;
 
 impl Fit {
     fn new(goal: DMat3, c: DVec3, c0: DVec3, vc: DVec3, spin: DVec3) -> Self {
@@ -645,13 +692,6 @@ impl Fit {
         f[..9].copy_from_slice(&g);
         f[9..].copy_from_slice(&[b.x, b.y, b.z, spin.x, spin.y, spin.z, k.x, k.y, k.z, 1.0]);
         Self(f)
-    }
-
-    #[inline]
-    fn add(&mut self, other: &Self) {
-        for (a, b) in self.0.iter_mut().zip(&other.0) {
-            *a += b;
-        }
     }
 
     /// How many matched clusters the sum holds.
@@ -713,35 +753,15 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
         for &j in members {
             sum.add(&moments[j as usize]);
         }
-        let f = &sum.0;
-        let total = f[0];
-        let inv_w = 1.0 / total;
-        let (centre, rest_centre, velocity) =
-            (sum.vec(1) * inv_w, sum.vec(4) * inv_w, sum.vec(7) * inv_w);
-        let a = DMat3::from_cols(sum.vec(10), sum.vec(13), sum.vec(16))
-            - DMat3::from_cols(
-                centre * (total * rest_centre.x),
-                centre * (total * rest_centre.y),
-                centre * (total * rest_centre.z),
-            );
-        // The second moment about the centre, and the inertia.
-        let sc = centre * total;
-        let (xx, yy, zz) = (
-            f[19] - sc.x * centre.x,
-            f[20] - sc.y * centre.y,
-            f[21] - sc.z * centre.z,
-        );
-        let (xy, xz, yz) = (
-            f[22] - sc.x * centre.y,
-            f[23] - sc.x * centre.z,
-            f[24] - sc.y * centre.z,
-        );
-        let inertia = DMat3::from_cols(
-            DVec3::new(yy + zz, -xy, -xz),
-            DVec3::new(-xy, xx + zz, -yz),
-            DVec3::new(-xz, -yz, xx + yy),
-        );
-        let momentum = sum.vec(25) - centre.cross(sum.vec(7));
+        let Centred {
+            total,
+            centre,
+            rest_centre,
+            velocity,
+            a,
+            inertia,
+            momentum,
+        } = sum.about_centre();
         let deforms = m.deforms();
         // With a plastic rest shape S_p d⁰ the moment matrix is A S_pᵀ.
         let a_plastic = if deforms {
@@ -774,8 +794,8 @@ fn match_clusters(solid: &mut Solid, params: &Params, s: &mut Scratch, coupled: 
             let force = l.vec(0);
             let torque = l.vec(3) - centre.cross(force);
             let twist = inverse.map_or(DVec3::ZERO, |inv| inv * torque);
-            let linear = force * inv_w - twist.cross(centre);
-            *liquid_fit = LiquidMoments([twist.x, twist.y, twist.z, linear.x, linear.y, linear.z]);
+            let linear = force / total - twist.cross(centre);
+            *liquid_fit = Sums([twist.x, twist.y, twist.z, linear.x, linear.y, linear.z]);
         }
     };
     let clusters = rotation
@@ -1030,53 +1050,43 @@ mod tests {
 
     #[test]
     fn cluster_sums_from_per_particle_terms_match_the_direct_sums() {
-        // The expanded f64 sums against the sums over offsets from the
-        // centres, in f64: A, the inertia's second moment and the angular
-        // momentum about the centre.
+        // The expanded f64 sums, taken about the centres as the cluster pass
+        // takes them, against sums over offsets from the centres: the
+        // centres, A, the inertia and the angular momentum.
         let (x, x0, v, w) = far_cluster();
         let mut sum = Moments::default();
         for k in 0..x.len() {
             sum.add(&Moments::of(w[k], x[k], x0[k], v[k]));
         }
+        let got = sum.about_centre();
         let total: f64 = w.iter().map(|&w| w as f64).sum();
-        let c = x
-            .iter()
-            .zip(&w)
-            .map(|(p, &w)| p.as_dvec3() * w as f64)
-            .sum::<DVec3>()
-            / total;
-        let c0 = x0
-            .iter()
-            .zip(&w)
-            .map(|(p, &w)| p.as_dvec3() * w as f64)
-            .sum::<DVec3>()
-            / total;
-        let (mut a, mut l) = (DMat3::ZERO, DVec3::ZERO);
+        let mean = |p: &[Vec3]| {
+            p.iter()
+                .zip(&w)
+                .map(|(p, &w)| p.as_dvec3() * w as f64)
+                .sum::<DVec3>()
+                / total
+        };
+        let (c, c0) = (mean(&x), mean(&x0));
+        let (mut a, mut inertia, mut l) = (DMat3::ZERO, DMat3::ZERO, DVec3::ZERO);
         for k in 0..x.len() {
-            let (d, d0) = (x[k].as_dvec3() - c, x0[k].as_dvec3() - c0);
-            a += DMat3::from_cols(d * d0.x, d * d0.y, d * d0.z) * w[k] as f64;
-            l += d.cross(v[k].as_dvec3()) * w[k] as f64;
+            let (d, d0, wk) = (x[k].as_dvec3() - c, x0[k].as_dvec3() - c0, w[k] as f64);
+            a += DMat3::from_cols(d * d0.x, d * d0.y, d * d0.z) * wk;
+            inertia += point_inertia(d, wk);
+            l += d.cross(v[k].as_dvec3()) * wk;
         }
-        let centre = sum.vec(1) / sum.0[0];
-        let rest_centre = sum.vec(4) / sum.0[0];
-        let expanded = DMat3::from_cols(sum.vec(10), sum.vec(13), sum.vec(16))
-            - DMat3::from_cols(
-                centre * (total * rest_centre.x),
-                centre * (total * rest_centre.y),
-                centre * (total * rest_centre.z),
-            );
-        let scale = a.to_cols_array().iter().fold(0.0f64, |m, e| m.max(e.abs()));
-        let off = (expanded - a)
-            .to_cols_array()
-            .iter()
-            .fold(0.0f64, |m, e| m.max(e.abs()));
-        assert!(off < 1e-9 * scale, "A off by {off:e} of {scale:e}");
-        let momentum = sum.vec(25) - centre.cross(sum.vec(7));
+        let largest = |m: DMat3| m.to_cols_array().iter().fold(0.0f64, |x, e| x.max(e.abs()));
+        for (name, expanded, direct) in [("A", got.a, a), ("inertia", got.inertia, inertia)] {
+            let off = largest(expanded - direct);
+            assert!(off < 1e-9 * largest(direct), "{name} off by {off:e}");
+        }
         assert!(
-            (momentum - l).length() < 1e-9 * l.length(),
-            "{momentum} against {l}"
+            (got.momentum - l).length() < 1e-9 * l.length(),
+            "{} against {l}",
+            got.momentum
         );
-        assert!((centre - c).length() < 1e-15 && (rest_centre - c0).length() < 1e-15);
+        assert!((got.total - total).abs() < 1e-12 * total);
+        assert!((got.centre - c).length() < 1e-15 && (got.rest_centre - c0).length() < 1e-15);
     }
 
     #[test]

@@ -737,7 +737,7 @@ mod tests {
         let r = 0.02;
         let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
         let water = Material::water().heat.state;
-        let params = Params {
+        let mut params = Params {
             particle_radius: r,
             thermal_time_scale: 100.0,
             air_temperature: 25.0,
@@ -746,7 +746,6 @@ mod tests {
             coupling,
             ..Params::default()
         };
-        let mut params = params;
         params.materials[0].solid.rigid = rigid;
         let lattice = Lattice::new(min, max, r);
         let mut particles = Particles::default();

@@ -25,7 +25,7 @@
 
 use crate::clusters::{Grower, Seed};
 use crate::neighbors::NeighborLists;
-use crate::params::{ClusterKind, Material};
+use crate::params::{ClusterKind, Material, Params};
 use crate::particles::{permute_into, Particles, Phase};
 
 /// What the solid reads of the particles: positions, masses, materials,
@@ -1261,20 +1261,19 @@ impl Solid {
     /// near, they form a new solid together (Delaunay tets; reference =
     /// current positions). Then the clusters around the new tets are
     /// rebuilt as for a melt. References are taken at the positions
-    /// clamped into `region` (min, max: where the contacts hold solid
+    /// clamped into [`Params::solid_region`] (where the contacts hold solid
     /// particles), so that a particle that froze closer to a wall than the
     /// contacts allow does not shove its rigid piece when they push it out.
-    #[allow(clippy::too_many_arguments)]
     pub fn attach(
         &mut self,
         p: Input,
-        solids: &[Material],
+        params: &Params,
         joining: &[u32],
         neighbours: &NeighborLists,
-        spacing: f32,
-        region: (Vec3, Vec3),
     ) -> Change {
-        let allowed = |x: Vec3| x.clamp(region.0, region.1);
+        let (solids, spacing) = (&params.materials[..], params.spacing());
+        let (lo, hi) = params.solid_region();
+        let allowed = |x: Vec3| x.clamp(lo, hi);
         let p = &p;
         let mut change = Change::default();
         if joining.is_empty() {
@@ -1782,6 +1781,14 @@ mod tests {
             material.solid.cluster_kind = kind;
             material.solid.clusters = crate::clusters::ClusterLimits { depth, min, max };
             let solids = [material];
+            // Spacing 1 m; the contacts' region holds the whole lattice.
+            let params = Params {
+                particle_radius: 0.5,
+                container_min: Vec3::splat(-100.0),
+                container_max: Vec3::splat(100.0),
+                materials: solids.to_vec(),
+                ..Params::default()
+            };
             let mut solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &solids);
             let mut melted = vec![false; p.len()];
             let (mut froze, mut split) = (0, 0);
@@ -1845,14 +1852,7 @@ mod tests {
                     grid.rebuild(&p.x);
                     let mut lists = crate::neighbors::NeighborLists::default();
                     lists.build(&p.x, &grid, 2.0, true);
-                    let change = solid.attach(
-                        (&p).into(),
-                        &solids,
-                        &joining,
-                        &lists,
-                        1.0,
-                        (Vec3::splat(f32::NEG_INFINITY), Vec3::splat(f32::INFINITY)),
-                    );
+                    let change = solid.attach((&p).into(), &params, &joining, &lists);
                     froze += change.tets_added;
                 }
                 for c in 0..solid.seed.len() {

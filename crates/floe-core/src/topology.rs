@@ -139,14 +139,7 @@ pub fn apply_events(
         (0..phase.len() as u32)
             .filter(|&i| phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()),
     );
-    let joined = solid.attach(
-        p.solid,
-        &params.materials,
-        list,
-        neighbours,
-        params.spacing(),
-        params.solid_region(),
-    );
+    let joined = solid.attach(p.solid, params, list, neighbours);
     change.absorb(joined);
     change
 }
