@@ -75,6 +75,11 @@ const POSE_PARTICLES: usize = 32;
 const RESERVED_CLUSTER_SIZE: u32 = 128;
 /// The corners of a dissolved tet's slot.
 const DEAD: Tet = [u32::MAX; 4];
+
+/// A particle that froze inside a tet splits it into the tets that join
+/// it to the faces; those that would hold less than this share of the
+/// tet's volume are left out (`Solid::enclosing_split`).
+const SPLIT_SHARE: f64 = 0.1;
 /// In an owner row: the flag of a cluster whose growth read the particle's
 /// tets; the other bits are the cluster slot ([`SLOT`]).
 pub(crate) const SCANNED: u32 = 1 << 31;
@@ -307,6 +312,20 @@ fn overlaps(a: &[glam::DVec3; 4], b: &[glam::DVec3; 4]) -> bool {
         || inside(a, centroid(b))
         || a.iter().any(|&x| inside(b, x))
         || b.iter().any(|&x| inside(a, x))
+}
+
+/// Of the particles `candidates` (not empty), the one nearest to particle
+/// `i` (the lowest index among equals).
+fn nearest_to(p: &Input, i: usize, candidates: impl Iterator<Item = u32>) -> u32 {
+    candidates
+        .min_by(|&a, &b| {
+            let (da, db) = (
+                (p.x[a as usize] - p.x[i]).length_squared(),
+                (p.x[b as usize] - p.x[i]).length_squared(),
+            );
+            da.total_cmp(&db).then(a.cmp(&b))
+        })
+        .expect("a candidate")
 }
 
 /// Sort and remove repeats.
@@ -928,19 +947,8 @@ impl Solid {
         for &i in melted {
             self.leave_frame(i);
             while let Some(&t) = self.incidence.of(i as usize).last() {
-                let tet = std::mem::replace(&mut self.tets[t as usize], DEAD);
-                for &v in &tet {
-                    self.grower.work += 1 + self.incidence.of(v as usize).len() as u64;
-                    self.incidence.remove(v as usize, t);
-                    sc.touched.push(v);
-                }
-                // A cluster seeded at the tet goes with it.
-                let c = self.tet_cluster[t as usize];
-                if c != NONE {
-                    sc.kill.push(c);
-                }
+                self.dissolve_tet(t, &mut sc);
                 self.free_tets.push(t);
-                self.live_tets -= 1;
                 change.tets_dissolved += 1;
             }
         }
@@ -1217,6 +1225,62 @@ impl Solid {
 
     /// Add the positively oriented tet `t` in a free slot; notes its corners
     /// in `touched`.
+    /// Take tet `t` out of the solid: its corners are touched and a
+    /// cluster seeded at it goes with it. The slot is not freed (the
+    /// caller frees it, after any tets that replace it took theirs).
+    fn dissolve_tet(&mut self, t: u32, sc: &mut Scratch) {
+        let tet = std::mem::replace(&mut self.tets[t as usize], DEAD);
+        for &v in &tet {
+            self.grower.work += 1 + self.incidence.of(v as usize).len() as u64;
+            self.incidence.remove(v as usize, t);
+            sc.touched.push(v);
+        }
+        let c = self.tet_cluster[t as usize];
+        if c != NONE {
+            sc.kill.push(c);
+        }
+        self.live_tets -= 1;
+    }
+
+    /// The tet near particle `i` (among those of its solid neighbours)
+    /// that holds `i`'s position strictly inside, with the tets it splits
+    /// into at `i` (corner k replaced by `i`, which keeps the orientation)
+    /// that hold at least [`SPLIT_SHARE`] of its volume: all four, unless
+    /// `i` is near a face or an edge; the slivers are left out, as a void.
+    /// (A split tet's share is the barycentric coordinate of `i`, and its
+    /// quality at least that share times the holder's.)
+    fn enclosing_split(
+        &self,
+        p: &Input,
+        i: u32,
+        near: impl Fn(u32) -> bool,
+        neighbours: &NeighborLists,
+        split: &mut Vec<Tet>,
+    ) -> Option<u32> {
+        let xi = p.x[i as usize].as_dvec3();
+        let corners = |t: &Tet| t.map(|v| p.x[v as usize].as_dvec3());
+        let t = neighbours
+            .of(i as usize)
+            .iter()
+            .filter(|&&j| near(j))
+            .flat_map(|&j| self.incidence.of(j as usize).iter().copied())
+            .find(|&t| inside(&corners(&self.tets[t as usize]), xi))?;
+        let tet = self.tets[t as usize];
+        let xs = corners(&tet);
+        split.clear();
+        split.extend((0..4).map(|k| {
+            let mut u = tet;
+            u[k] = i;
+            u
+        }));
+        let whole = tetra::orient(xs[0], xs[1], xs[2], xs[3]);
+        split.retain(|u| {
+            let q = corners(u);
+            tetra::orient(q[0], q[1], q[2], q[3]) >= SPLIT_SHARE * whole
+        });
+        (!split.is_empty()).then_some(t)
+    }
+
     fn add_tet(&mut self, t: Tet, touched: &mut Vec<u32>) -> u32 {
         let slot = match self.free_tets.pop() {
             Some(k) => {
@@ -1301,6 +1365,30 @@ impl Solid {
                 let j = j as usize;
                 p.phase[j] == Phase::Solid && (p.x[j] - p.x[iu]).length() <= reach
             };
+            // A particle inside a tet of the solid (liquid that moved in
+            // where a tet spans a gap, as a softening solid lets it) can
+            // take no tet on a face: it splits the tet that holds it.
+            if let Some(t) = self.enclosing_split(p, i, near, neighbours, &mut sc.taken) {
+                let nearest = nearest_to(p, iu, self.tets[t as usize].into_iter());
+                self.dissolve_tet(t, &mut sc);
+                change.tets_dissolved += 1;
+                self.reference[iu] = self.rest_position(p, nearest, allowed(p.x[iu]));
+                self.leave_frame(i);
+                let f = self.frame[nearest as usize];
+                self.join_frame(i, f);
+                for k in 0..sc.taken.len() {
+                    let slot = self.add_tet(sc.taken[k], &mut sc.touched);
+                    change.tets_added += 1;
+                    if solids[mat as usize].solid.cluster_kind == ClusterKind::Tet {
+                        sc.seeds.push(Seed::Tet(slot));
+                    }
+                }
+                if solids[mat as usize].solid.cluster_kind == ClusterKind::Particle {
+                    sc.seeds.push(Seed::Particle(i));
+                }
+                self.free_tets.push(t);
+                continue;
+            }
             // Surface faces of the nearby solid, seen from outside.
             sc.faces.clear();
             let mut solid_near = false;
@@ -1357,18 +1445,8 @@ impl Solid {
             if !sc.taken.is_empty() {
                 // The reference in the rest frame of the nearest partner's
                 // cluster.
-                let nearest = sc
-                    .taken
-                    .iter()
-                    .flat_map(|t| t[..3].iter().copied())
-                    .min_by(|&a, &b| {
-                        let (da, db) = (
-                            (p.x[a as usize] - p.x[iu]).length_squared(),
-                            (p.x[b as usize] - p.x[iu]).length_squared(),
-                        );
-                        da.total_cmp(&db).then(a.cmp(&b))
-                    })
-                    .unwrap();
+                let nearest =
+                    nearest_to(p, iu, sc.taken.iter().flat_map(|t| t[..3].iter().copied()));
                 let rest = self.rest_position(p, nearest, allowed(p.x[iu]));
                 self.reference[iu] = rest;
                 self.leave_frame(i);
@@ -1908,6 +1986,69 @@ mod tests {
             assert!(solid.cluster_count() > 0, "the test melted everything");
             assert!(froze > 20, "{kind:?}: only {froze} tets made by freezing");
             assert!(split > 0, "{kind:?}: no melt cut a piece off");
+        }
+    }
+
+    /// A solid particle that lies inside a tet (liquid that moved into the
+    /// space a tet spans, then froze) takes no tet on a surface face: it
+    /// splits the tet that holds it. At the tet's centroid into four,
+    /// volume kept; near an edge, the slivers are left out.
+    #[test]
+    fn a_particle_frozen_inside_a_tet_splits_it() {
+        let volume = |p: &Particles, s: &Solid| -> f64 {
+            s.tets()
+                .map(|t| {
+                    let q = t.map(|v| p.x[v as usize].as_dvec3());
+                    tetra::orient(q[0], q[1], q[2], q[3]).abs() / 6.0
+                })
+                .sum()
+        };
+        // Where in the first tet: its centroid, or near the middle of an
+        // edge (a point that mixes in 5% of the centroid).
+        for (near_edge, tets) in [(false, 4), (true, 2)] {
+            let pts = block(3, 3, 3, [0, 0, 0]);
+            let mut p = particles(&pts);
+            let solids = [Material::water()];
+            let params = Params {
+                particle_radius: 0.5,
+                container_min: Vec3::splat(-100.0),
+                container_max: Vec3::splat(100.0),
+                materials: solids.to_vec(),
+                ..Params::default()
+            };
+            let mut solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &solids);
+            let before = volume(&p, &solid);
+            let holder = *solid.tets().next().unwrap();
+            let q = holder.map(|v| p.x[v as usize]);
+            let centroid = (q[0] + q[1] + q[2] + q[3]) * 0.25;
+            let x = if near_edge {
+                (q[0] + q[1]) * 0.5 * 0.95 + centroid * 0.05
+            } else {
+                centroid
+            };
+            p.push(x, Vec3::ZERO, 1.0, 1.0, 0, &ice(), -5.0, Phase::Solid);
+            let i = p.len() - 1;
+            let mut grid = crate::neighbors::Grid::new(Vec3::splat(-3.0), Vec3::splat(6.0), 2.0);
+            grid.rebuild(&p.x);
+            let mut lists = crate::neighbors::NeighborLists::default();
+            lists.build(&p.x, &grid, 2.0, true);
+            let change = solid.attach((&p).into(), &params, &[i as u32], &lists);
+            assert_eq!(change.tets_dissolved, 1);
+            assert_eq!(solid.tets_of(i).len(), tets, "near an edge: {near_edge}");
+            assert!(!solid.tets().any(|t| *t == holder), "the holder is gone");
+            // Near the edge, the two slivers (1.25% of the holder each) go.
+            let q = q.map(|x| x.as_dvec3());
+            let lost =
+                if near_edge { 0.025 } else { 0.0 } * tetra::orient(q[0], q[1], q[2], q[3]) / 6.0;
+            let after = volume(&p, &solid);
+            assert!(
+                (after - (before - lost)).abs() < 1e-5 * before,
+                "{after} against {before} − {lost}"
+            );
+            // The clusters are those a rebuild from scratch makes.
+            let fresh = Solid::new((&p).into(), solid.tets().copied().collect(), &solids);
+            assert_eq!(by_seed(&solid, &p), by_seed(&fresh, &p));
+            assert_eq!(solid.frame[i], solid.frame[0]);
         }
     }
 

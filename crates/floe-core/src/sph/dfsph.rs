@@ -15,7 +15,8 @@
 //!
 //! `α_i = 1 / (|Σ_j V_j ∇W_ij + Σ_b V_b ∇W_ib|² + Σ_j |V_j ∇W_ij|²)`  ([BK17] eq. (8)).
 //!
-//! Both solves are relaxed Jacobi iterations (ω = [`RELAXATION`]). The stiffness accumulated over a solve
+//! Both solves are relaxed Jacobi iterations (ω = [`RELAXATION`]), Chebyshev
+//! accelerated ([`CHEBYSHEV_RHO`]). The stiffness accumulated over a solve
 //! is projected onto `κ ≥ 0` (liquid pulls nothing: no tensile pressure), is
 //! kept per particle and warm-starts the next step ([BK17] §4.4), where the
 //! particle is still compressed (see `jacobi`), with
@@ -38,6 +39,10 @@ use rayon::prelude::*;
 /// SPlisHSPlasH: a full support on the lattice has 26–32.
 const MIN_NEIGHBOURS_FOR_DIVERGENCE: usize = 20;
 
+/// Floor of the DFSPH factor's denominator, as a share of `Σ |V_j ∇W_ij|²`
+/// over the rigid neighbours (`compute_factors`).
+const HELD_FLOOR: f32 = 0.1;
+
 /// Jacobi relaxation. The stiffness derived for one particle with its
 /// neighbours held fixed overshoots when all of them move at once: unrelaxed
 /// (ω = 1), and already at ω = 0.75, the density solve diverged on a water
@@ -45,6 +50,25 @@ const MIN_NEIGHBOURS_FOR_DIVERGENCE: usize = 20;
 /// (measured: 6–11 iterations a step in the benchmark dam breaks, 31 in a
 /// resting 20-layer column, 63 at 40 layers).
 pub(crate) const RELAXATION: f32 = 0.5;
+
+/// Chebyshev acceleration of the Jacobi iterations (Golub & Varga 1961;
+/// for projected solvers in graphics, Wang 2015, "A Chebyshev
+/// semi-iterative approach for accelerating projective and position-based
+/// dynamics"). Iteration k+1 moves the stiffness to
+/// `κ + ω_{k+1} Δκ_Jacobi + (ω_{k+1} − 1)(κ − κ_prev)`, with
+/// `ω = 2/(2 − ρ²)` at the first accelerated iteration and
+/// `ω ← 4/(4 − ρ² ω)` after: the same two passes over the pairs, one more
+/// number per particle. `ρ` estimates the spectral radius of the relaxed
+/// Jacobi iteration. Measured on the 10k dam break (pressure iterations a
+/// step, 0.5 s): 11.4 unaccelerated, 9.9 at ρ = 0.5, 7.1 at 0.8, 5.7 at
+/// 0.9, 5.6 at 0.95, 6.4 at 0.98. In coupled mode it threw particles
+/// (a piece on a film of water at 15 m/s, the bar cut by heat at 19 m/s)
+/// until the factor of a particle held between rigid neighbours had a
+/// floor ([`HELD_FLOOR`]).
+const CHEBYSHEV_RHO: f32 = 0.9;
+/// Plain Jacobi iterations before the acceleration starts (from 1: 7.0
+/// iterations at ρ = 0.95; from 3: 5.6).
+const CHEBYSHEV_FROM: u32 = 2;
 
 /// Share of last step's stiffness a particle starts the step with (where it
 /// is kept at all, see `jacobi`). A solve stops with its tolerance's worth
@@ -72,7 +96,7 @@ pub fn compute_factors(p: &View, pairs: Pairs, factor: &mut Vec<f32>) {
             return;
         }
         let mut g = pairs.boundary_grad_sum[i];
-        let mut s = 0.0;
+        let (mut s, mut held) = (0.0, 0.0);
         let r = pairs.fluid.range(i);
         for (t, &j) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(i)) {
             g += *t;
@@ -80,9 +104,15 @@ pub fn compute_factors(p: &View, pairs: Pairs, factor: &mut Vec<f32>) {
             // enters the first sum only.
             if !pairs.rigid[j as usize] {
                 s += t.length_squared();
+            } else {
+                held += t.length_squared();
             }
         }
-        let den = g.length_squared() + s;
+        // A particle held between rigid neighbours on opposite sides (a
+        // film under a piece of the solid) barely moves under its own
+        // stiffness: the first sum cancels, and without a floor `α` grew
+        // 5000-fold and its stiffness pushed the piece off at 90 m/s.
+        let den = (g.length_squared() + s).max(HELD_FLOOR * held);
         *f = if den > 1.0e-9 { 1.0 / den } else { 0.0 };
     });
 }
@@ -209,6 +239,8 @@ fn jacobi(
         pieces.respond(p, &pairs, warm, dt, &s.piece_share, &mut s.piece_force);
     }
     let mut iterations = 0;
+    let mut omega = 1.0f32;
+    s.kappa_step.fill(0.0);
     let mean_error = loop {
         predicted_error(p, &pairs, ratio, dt, solve, &mut s.adv);
         let adv = &s.adv;
@@ -219,14 +251,23 @@ fn jacobi(
         }
         // Projected Jacobi update of the accumulated stiffness, κ ≥ 0.
         let inv_dt2 = 1.0 / (dt * dt);
+        // Chebyshev weight of this iteration (1: plain relaxed Jacobi).
+        omega = if iterations < CHEBYSHEV_FROM {
+            1.0
+        } else if iterations == CHEBYSHEV_FROM {
+            2.0 / (2.0 - CHEBYSHEV_RHO * CHEBYSHEV_RHO)
+        } else {
+            4.0 / (4.0 - CHEBYSHEV_RHO * CHEBYSHEV_RHO * omega)
+        };
         s.kappa_step
             .par_iter_mut()
             .zip(warm.par_iter_mut())
             .enumerate()
             .for_each(|(i, (step, acc))| {
-                // Both errors are per step; one Δt⁻² turns either into a stiffness.
+                // Both errors are per step; one Δt⁻² turns either into a
+                // stiffness. `step` still holds the last iteration's change.
                 let raw = RELAXATION * adv[i] * s.factor[i] * inv_dt2;
-                let next = (*acc + raw).max(0.0);
+                let next = (*acc + omega * raw + (omega - 1.0) * *step).max(0.0);
                 *step = next - *acc;
                 *acc = next;
             });
