@@ -24,7 +24,14 @@ threads=${THREADS:-2}
 duration=${DURATION:-0.5}
 venv=${VENV:-$root/target/splishsplash-venv}
 
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import pysplishsplash" 2>/dev/null; then
+# The wheel's own libGLdispatch clashes with the system's libGLX when both
+# load (a crash at import); the system's, preloaded, serves both.
+preload=""
+for lib in /lib/x86_64-linux-gnu/libGLdispatch.so.0 /usr/lib/x86_64-linux-gnu/libGLdispatch.so.0; do
+  if [ -e "$lib" ]; then preload=$lib; break; fi
+done
+
+if [ ! -x "$venv/bin/python" ] || ! LD_PRELOAD=$preload "$venv/bin/python" -c "import pysplishsplash" 2>/dev/null; then
   py=$(command -v python3.11 || command -v python3 || true)
   if [ -z "$py" ]; then
     echo "compare.sh: needs Python 3.11 (python3.11 or python3) for SPlisHSPlasH's wheel" >&2
@@ -34,13 +41,6 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import pysplishsplash
   "$py" -m venv "$venv"
   "$venv/bin/pip" install -q "pysplishsplash==2.19.0"
 fi
-# The wheel's own libGLdispatch clashes with the system's libGLX when both
-# load (a crash at import); the system's, preloaded, serves both.
-preload=""
-for lib in /lib/x86_64-linux-gnu/libGLdispatch.so.0 /usr/lib/x86_64-linux-gnu/libGLdispatch.so.0; do
-  if [ -e "$lib" ]; then preload=$lib; break; fi
-done
-
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cp "$here/dam_break_10k.json" "$work/particles.json"
