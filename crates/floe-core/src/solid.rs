@@ -1743,6 +1743,27 @@ mod tests {
         p
     }
 
+    /// Parameters for the lattices of `particles`: spacing 1 m, the
+    /// contacts' region holding the whole lattice.
+    fn lattice_params(solids: &[Material]) -> Params {
+        Params {
+            particle_radius: 0.5,
+            container_min: Vec3::splat(-100.0),
+            container_max: Vec3::splat(100.0),
+            materials: solids.to_vec(),
+            ..Params::default()
+        }
+    }
+
+    /// Neighbour lists of `p` within 2 m, for a lattice inside `[-3, 10]³`.
+    fn lists_of(p: &Particles) -> crate::neighbors::NeighborLists {
+        let mut grid = crate::neighbors::Grid::new(Vec3::splat(-3.0), Vec3::splat(10.0), 2.0);
+        grid.rebuild(&p.x);
+        let mut lists = crate::neighbors::NeighborLists::default();
+        lists.build(&p.x, &grid, 2.0, true);
+        lists
+    }
+
     #[test]
     fn member_weights_centre_every_rest_shape_and_remap_keeps_it() {
         let pts = block(4, 3, 3, [0, 0, 0]);
@@ -1859,14 +1880,7 @@ mod tests {
             material.solid.cluster_kind = kind;
             material.solid.clusters = crate::clusters::ClusterLimits { depth, min, max };
             let solids = [material];
-            // Spacing 1 m; the contacts' region holds the whole lattice.
-            let params = Params {
-                particle_radius: 0.5,
-                container_min: Vec3::splat(-100.0),
-                container_max: Vec3::splat(100.0),
-                materials: solids.to_vec(),
-                ..Params::default()
-            };
+            let params = lattice_params(&solids);
             let mut solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &solids);
             let mut melted = vec![false; p.len()];
             let (mut froze, mut split) = (0, 0);
@@ -1925,11 +1939,7 @@ mod tests {
                     let joining: Vec<u32> = (0..p.len() as u32)
                         .filter(|&i| !melted[i as usize] && solid.tets_of(i as usize).is_empty())
                         .collect();
-                    let mut grid =
-                        crate::neighbors::Grid::new(Vec3::splat(-3.0), Vec3::splat(10.0), 2.0);
-                    grid.rebuild(&p.x);
-                    let mut lists = crate::neighbors::NeighborLists::default();
-                    lists.build(&p.x, &grid, 2.0, true);
+                    let lists = lists_of(&p);
                     let change = solid.attach((&p).into(), &params, &joining, &lists);
                     froze += change.tets_added;
                 }
@@ -2009,13 +2019,7 @@ mod tests {
             let pts = block(3, 3, 3, [0, 0, 0]);
             let mut p = particles(&pts);
             let solids = [Material::water()];
-            let params = Params {
-                particle_radius: 0.5,
-                container_min: Vec3::splat(-100.0),
-                container_max: Vec3::splat(100.0),
-                materials: solids.to_vec(),
-                ..Params::default()
-            };
+            let params = lattice_params(&solids);
             let mut solid = Solid::new((&p).into(), lattice_tetrahedra(&pts), &solids);
             let before = volume(&p, &solid);
             let holder = *solid.tets().next().unwrap();
@@ -2028,11 +2032,7 @@ mod tests {
             };
             p.push(x, Vec3::ZERO, 1.0, 1.0, 0, &ice(), -5.0, Phase::Solid);
             let i = p.len() - 1;
-            let mut grid = crate::neighbors::Grid::new(Vec3::splat(-3.0), Vec3::splat(6.0), 2.0);
-            grid.rebuild(&p.x);
-            let mut lists = crate::neighbors::NeighborLists::default();
-            lists.build(&p.x, &grid, 2.0, true);
-            let change = solid.attach((&p).into(), &params, &[i as u32], &lists);
+            let change = solid.attach((&p).into(), &params, &[i as u32], &lists_of(&p));
             assert_eq!(change.tets_dissolved, 1);
             assert_eq!(solid.tets_of(i).len(), tets, "near an edge: {near_edge}");
             assert!(!solid.tets().any(|t| *t == holder), "the holder is gone");
