@@ -26,6 +26,17 @@ enum Command {
         /// The scene file (TOML).
         scene: PathBuf,
     },
+    /// Surface meshes of the liquid and the solid for every frame of a
+    /// finished run (into OUT_DIR/surfaces/), with the run's
+    /// [output.surface] settings.
+    Surface {
+        /// The output folder of a `floe run`.
+        out_dir: PathBuf,
+        /// Mesh formats, comma-separated: obj, ply, vtu (overrides the
+        /// scene's [output.surface] format).
+        #[arg(long, value_delimiter = ',')]
+        format: Option<Vec<String>>,
+    },
     /// Time the dam break, the heat stage, shape matching and the paper's
     /// experiments (see --only).
     Bench(BenchArgs),
@@ -59,6 +70,10 @@ struct RunArgs {
     /// (they stay; floe's own outputs there are replaced).
     #[arg(long)]
     force: bool,
+    /// Also write each frame's surface meshes (OUT/surfaces/; settings in
+    /// the scene's [output.surface]).
+    #[arg(long)]
+    surface: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -84,13 +99,21 @@ struct BenchArgs {
     #[arg(long, default_value_t = 0.0)]
     fine: f64,
     /// Only these tables, comma-separated: dam-break, heat, solid, table1,
-    /// melt, events [default: all].
+    /// surface, melt, events [default: all].
     #[arg(long, value_delimiter = ',', value_name = "TABLES")]
     only: Option<Vec<String>>,
 }
 
 /// The tables of `floe bench`, in the order they print.
-const BENCH_TABLES: [&str; 6] = ["dam-break", "heat", "solid", "table1", "melt", "events"];
+const BENCH_TABLES: [&str; 7] = [
+    "dam-break",
+    "heat",
+    "solid",
+    "table1",
+    "surface",
+    "melt",
+    "events",
+];
 
 /// Particle counts `floe bench` takes: a dam break of 100 particles is
 /// mostly walls, and 20 million would not fit this kind of machine.
@@ -219,6 +242,11 @@ fn bench_command(a: BenchArgs) -> Result<(), run::Error> {
                 let rows = bench::table1(a.duration, opts.threads)?;
                 print!("{}", bench::table1_table(&rows, a.duration, threads));
             }
+            "surface" => {
+                println!();
+                let rows = bench::surface_cost(a.duration, opts.runs, opts.threads)?;
+                print!("{}", bench::surface_table(&rows, a.duration, threads));
+            }
             "melt" => {
                 println!();
                 // Default clusters at every size; deep ones (n = 1..4, up
@@ -285,7 +313,7 @@ fn parse_size(s: &str) -> Result<usize, run::Error> {
 fn with_run_implied(mut args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
     let first = args.get(1).map(|a| a.to_string_lossy().into_owned());
     if let Some(first) = first {
-        let command = ["run", "check", "bench", "help"].contains(&first.as_str());
+        let command = ["run", "check", "surface", "bench", "help"].contains(&first.as_str());
         if !command && !first.starts_with('-') {
             args.insert(1, "run".into());
         }
@@ -307,6 +335,7 @@ pub fn main() -> i32 {
                 checkpoint_every: a.checkpoint_every,
                 resume: a.resume,
                 force: a.force,
+                surface: a.surface,
                 quiet: false,
             };
             run::interrupt::install();
@@ -323,6 +352,25 @@ pub fn main() -> i32 {
             })
         }
         Command::Check { scene } => run::check(&scene).map(|s| println!("{s}")),
+        Command::Surface { out_dir, format } => {
+            run::surfaces(&out_dir, format.as_deref(), false).and_then(|s| {
+                println!(
+                    "Surfaces of {} frames in {}/surfaces/ (median {:.0} ms a frame): liquid_NNNNN and solid_NNNNN, for Blender (File > Import), Houdini or ParaView",
+                    s.frames,
+                    out_dir.display(),
+                    s.median_ms
+                );
+                if s.skipped.is_empty() {
+                    Ok(())
+                } else {
+                    Err(run::Error(format!(
+                        "{} frame(s) could not be read and have no surfaces: {}",
+                        s.skipped.len(),
+                        s.skipped.join("; ")
+                    )))
+                }
+            })
+        }
         Command::Bench(a) => bench_command(a),
     };
     match result {

@@ -3,7 +3,8 @@
 //!
 //! - [`scene`] — TOML scene files: parse, resolve defaults, validate, build a [`floe_core::Simulation`]
 //! - [`run`] — `floe run`/`floe check`: output folder, the frame loop, resume, Ctrl-C, progress
-//! - [`sink`] — the frame loop's outputs (VTU + series, PLY, stats)
+//! - [`sink`] — the frame loop's outputs (VTU + series, PLY, surfaces, stats)
+//! - [`surface`] — surface meshes of the liquid and the solid (splashsurf_lib)
 //! - [`checkpoint`] — checkpoint files
 //! - [`mesh`] — OBJ/PLY readers for mesh and point-cloud blocks
 //! - [`io`] — `.vtu`/`.pvd` (ParaView), `.ply` (Blender, Houdini), `stats.jsonl`
@@ -27,5 +28,6 @@ pub mod mesh;
 pub mod run;
 pub mod scene;
 pub mod sink;
+pub mod surface;
 
 pub use floe_core;

@@ -58,6 +58,8 @@ pub struct RunOptions {
     pub resume: Option<PathBuf>,
     /// Write into an output folder that holds files floe did not write.
     pub force: bool,
+    /// Write the surface meshes of every frame (`[output.surface]`).
+    pub surface: bool,
     /// No progress output at all (tests).
     pub quiet: bool,
 }
@@ -109,6 +111,9 @@ fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::Scen
             .map(|x| x.parse())
             .collect::<Result<_, _>>()
             .map_err(|bad| Error(format!("--format: unknown output format \"{bad}\": use vtu and/or ply, e.g. --format vtu,ply")))?;
+    }
+    if opts.surface {
+        parsed.output.surface.enabled = true;
     }
     let resolved = scene::resolve(parsed, &src, available_memory())?;
     Ok((src, resolved))
@@ -246,7 +251,7 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
 }
 
 /// True when two resolved scenes are the same run: equal but for what
-/// `floe run` may override (frames, threads, formats).
+/// `floe run` may override (frames, threads, formats, surfaces on or off).
 fn same_scene(a: &str, b: &str) -> bool {
     let strip = |text: &str| {
         let mut v: toml::Table = text.parse().ok()?;
@@ -256,6 +261,9 @@ fn same_scene(a: &str, b: &str) -> bool {
         }
         if let Some(o) = v.get_mut("output").and_then(|s| s.as_table_mut()) {
             o.remove("format");
+            if let Some(s) = o.get_mut("surface").and_then(|s| s.as_table_mut()) {
+                s.remove("enabled");
+            }
         }
         Some(v)
     };
@@ -296,6 +304,14 @@ fn cut_back(
                 .and_then(|n| n.parse::<u32>().ok())
                 .is_some_and(|f| f > frame);
             if later {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir(out.join("surfaces")) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if crate::sink::surface_frame(&name).is_some_and(|f| f > frame) {
                 let _ = std::fs::remove_file(e.path());
             }
         }
@@ -353,6 +369,7 @@ fn ours(name: &str, folder: &str) -> bool {
     tmp || match folder {
         "" => [
             "frames",
+            "surfaces",
             "checkpoints",
             "frames.pvd",
             "stats.jsonl",
@@ -362,6 +379,7 @@ fn ours(name: &str, folder: &str) -> bool {
         "frames" => {
             name.starts_with("frame_") && (name.ends_with(".vtu") || name.ends_with(".ply"))
         }
+        "surfaces" => crate::sink::surface_frame(name).is_some(),
         _ => name.starts_with("checkpoint_") && name.ends_with(".bin"),
     }
 }
@@ -379,7 +397,7 @@ fn check_out_dir(out: &Path, scene: Option<&Path>) -> Result<(), Error> {
             )));
         }
     }
-    for folder in ["", "frames", "checkpoints"] {
+    for folder in ["", "frames", "surfaces", "checkpoints"] {
         let Ok(entries) = std::fs::read_dir(out.join(folder)) else {
             continue;
         };
@@ -399,7 +417,7 @@ fn check_out_dir(out: &Path, scene: Option<&Path>) -> Result<(), Error> {
 
 /// Remove temporary files a killed run left in `out`.
 fn remove_temporaries(out: &Path) {
-    for folder in ["", "frames", "checkpoints"] {
+    for folder in ["", "frames", "surfaces", "checkpoints"] {
         for e in std::fs::read_dir(out.join(folder))
             .into_iter()
             .flatten()
@@ -465,6 +483,12 @@ fn frame_loop(
     if formats.contains(&Format::Ply) {
         sinks.push(Box::new(sink::Ply::new(out)));
     }
+    let surface = &scene.file.output.surface;
+    if surface.enabled {
+        let radius = scene.setup.params.particle_radius;
+        sinks.push(Box::new(sink::Surface::new(out, radius, surface.clone())));
+    }
+    // Last: it writes what the sinks before it measured (`surface_ms`).
     sinks.push(Box::new(sink::Stats::open(out).map_err(failed)?));
     let mut piece = Vec::new();
     let progress = Progress::new(frames, quiet);
@@ -525,6 +549,7 @@ fn frame_loop(
             solid_pieces: solid.pieces,
             contacts: report.contacts,
             retried_steps: report.retried,
+            surface_ms: None,
         };
         if report.clamped > 0 && !warned_clamped && !quiet {
             // The first frame whose particles reached the container guard:
@@ -543,6 +568,7 @@ fn frame_loop(
             particles: &sim.particles,
             piece: &piece,
             stats: &stats,
+            surface_ms: Default::default(),
         };
         for s in &mut sinks {
             s.frame(&f).map_err(failed)?;
@@ -673,4 +699,113 @@ pub fn check(path: &Path) -> Result<String, Error> {
         s.frame_rate,
         s.frames as f64 / s.frame_rate
     ))
+}
+
+/// What `floe surface` did.
+#[derive(Clone, Debug)]
+pub struct SurfacesSummary {
+    pub frames: usize,
+    /// Median wall time per frame (ms), reconstruction and writing.
+    pub median_ms: f64,
+    /// The frames that could not be read, each with why.
+    pub skipped: Vec<String>,
+}
+
+/// `floe surface OUT_DIR`: the surface meshes of every frame a run wrote
+/// into `out` (its `.vtu` frames, or its `.ply` ones when it wrote no
+/// `.vtu`), with the run's `[output.surface]` settings, `formats`
+/// overriding its mesh formats. A frame that cannot be read is named and
+/// skipped; the others are still made.
+pub fn surfaces(
+    out: &Path,
+    formats: Option<&[String]>,
+    quiet: bool,
+) -> Result<SurfacesSummary, Error> {
+    let scene_path = out.join("scene.toml");
+    let text = std::fs::read_to_string(&scene_path).map_err(|e| {
+        Error(format!(
+            "cannot read {}: {e} (give the output folder of a `floe run`)",
+            scene_path.display()
+        ))
+    })?;
+    let file = scene::parse(&text, &scene_path.display().to_string())?;
+    let mut settings = file.output.surface.clone();
+    if let Some(f) = formats {
+        settings.format = f
+            .iter()
+            .map(|x| match x.as_str() {
+                "obj" => Ok(crate::surface::MeshFormat::Obj),
+                "ply" => Ok(crate::surface::MeshFormat::Ply),
+                "vtu" => Ok(crate::surface::MeshFormat::Vtu),
+                other => Err(Error(format!(
+                    "--format: unknown mesh format \"{other}\": use obj, ply and/or vtu, e.g. --format obj,ply"
+                ))),
+            })
+            .collect::<Result<_, _>>()?;
+    }
+    if let Some((key, message)) = settings.problem() {
+        return Err(Error(format!(
+            "{}: [output.surface] {key} {message}",
+            scene_path.display()
+        )));
+    }
+    let radius = file.simulation.particle_radius;
+    let frames_dir = out.join("frames");
+    let listed = |ext: &str| -> Vec<(u32, PathBuf)> {
+        let mut v: Vec<(u32, PathBuf)> = std::fs::read_dir(&frames_dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let n = name
+                    .strip_prefix("frame_")?
+                    .strip_suffix(ext)?
+                    .parse()
+                    .ok()?;
+                Some((n, e.path()))
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let mut frames = listed(".vtu");
+    if frames.is_empty() {
+        frames = listed(".ply");
+    }
+    if frames.is_empty() {
+        return Err(Error(format!(
+            "no frames in {} (frame_NNNNN.vtu or .ply): give the output folder of a `floe run`",
+            frames_dir.display()
+        )));
+    }
+    let mut times = Vec::new();
+    let mut skipped = Vec::new();
+    for (n, path) in &frames {
+        let points = match io::frames::read(path) {
+            Ok(p) => p,
+            Err(e) => {
+                if !quiet {
+                    eprintln!("warning: skipped {e}");
+                }
+                skipped.push(e);
+                continue;
+            }
+        };
+        let ms = sink::write_surfaces(out, *n, &points.x, &points.beta, radius, &settings)
+            .map_err(|(p, e)| io_error("the surface", &p, e))?;
+        if !quiet {
+            eprintln!(
+                "frame {n}: {} particles, surfaces in {ms:.0} ms",
+                points.x.len()
+            );
+        }
+        times.push(ms);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(SurfacesSummary {
+        frames: times.len(),
+        median_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
+        skipped,
+    })
 }

@@ -582,6 +582,8 @@ pub struct Obstacle {
 pub struct OutputSection {
     /// Frame formats: "vtu" and/or "ply".
     pub format: Vec<Format>,
+    /// `[output.surface]`: surface meshes of the liquid and the solid.
+    pub surface: crate::surface::SurfaceSettings,
 }
 
 /// A frame format of `[output] format`.
@@ -611,6 +613,7 @@ impl Default for OutputSection {
     fn default() -> Self {
         Self {
             format: vec![Format::Vtu],
+            surface: Default::default(),
         }
     }
 }
@@ -1220,6 +1223,13 @@ pub fn resolve(
         return Err(src.error(
             &[Table("output"), Field("format")],
             "format is empty: list at least one of \"vtu\", \"ply\"",
+        ));
+    }
+
+    if let Some((key, message)) = scene.output.surface.problem() {
+        return Err(src.error(
+            &[Table("output"), Table("surface"), Field(key)],
+            format!("{key} {message}"),
         ));
     }
 

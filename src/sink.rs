@@ -1,10 +1,12 @@
 //! Outputs as sinks: the frame loop hands every frame to the sinks the run
-//! asked for (VTU frames with their series file, PLY frames, the stats
-//! line), each of which writes it its own way. Surfaces, pictures and the
-//! live viewer come as more sinks, without touching the loop.
+//! asked for (VTU frames with their series file, PLY frames, surface
+//! meshes, the stats line), each of which writes it its own way. Pictures
+//! and the live viewer come as more sinks, without touching the loop.
 
 use crate::io::{self, stats::FrameStats};
+use crate::surface::{self, MeshFormat, SurfaceSettings};
 use floe_core::Particles;
+use std::cell::Cell;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -17,6 +19,9 @@ pub struct Frame<'a> {
     /// Each particle's piece of the solid (−1: none).
     pub piece: &'a [i32],
     pub stats: &'a FrameStats,
+    /// Set by the surface sink: its wall time for this frame (ms), which
+    /// the stats sink, last, writes as `surface_ms`.
+    pub surface_ms: Cell<Option<f64>>,
 }
 
 /// Where frames go. An error names the file it could not write.
@@ -93,10 +98,102 @@ impl Stats {
 
 impl Sink for Stats {
     fn frame(&mut self, f: &Frame) -> Result<(), (PathBuf, std::io::Error)> {
-        let line = format!("{}\n", f.stats.to_line());
+        let line = match f.surface_ms.get() {
+            Some(ms) => {
+                let mut stats = f.stats.clone();
+                stats.surface_ms = Some(ms);
+                format!("{}\n", stats.to_line())
+            }
+            None => format!("{}\n", f.stats.to_line()),
+        };
         self.file
             .write_all(line.as_bytes())
             .and_then(|_| self.file.flush())
             .map_err(|e| (self.path.clone(), e))
     }
+}
+
+/// `surfaces/liquid_NNNNN.<ext>` and `surfaces/solid_NNNNN.<ext>`: the
+/// surface meshes of the liquid and of the solid ([`crate::surface`]).
+pub struct Surface {
+    out: PathBuf,
+    radius: f32,
+    settings: SurfaceSettings,
+}
+
+impl Surface {
+    /// A surface sink writing into `out/surfaces` for particles of radius
+    /// `radius` (m).
+    pub fn new(out: &Path, radius: f32, settings: SurfaceSettings) -> Self {
+        Self {
+            out: out.to_path_buf(),
+            radius,
+            settings,
+        }
+    }
+}
+
+impl Sink for Surface {
+    fn frame(&mut self, f: &Frame) -> Result<(), (PathBuf, std::io::Error)> {
+        let p = f.particles;
+        let ms = write_surfaces(
+            &self.out,
+            f.index,
+            &p.x,
+            &p.beta,
+            self.radius,
+            &self.settings,
+        )?;
+        f.surface_ms.set(Some(ms));
+        Ok(())
+    }
+}
+
+/// The surface file `surfaces/<part>_NNNNN.<ext>` of frame `index`.
+pub fn surface_path(out: &Path, part: &str, index: u32, format: MeshFormat) -> PathBuf {
+    out.join(format!("surfaces/{part}_{index:05}.{}", format.extension()))
+}
+
+/// The frame of a file name floe writes into `surfaces/`, or `None`.
+pub fn surface_frame(name: &str) -> Option<u32> {
+    let (stem, ext) = name.rsplit_once('.')?;
+    if !["obj", "ply", "vtu"].contains(&ext) {
+        return None;
+    }
+    let n = stem
+        .strip_prefix("liquid_")
+        .or_else(|| stem.strip_prefix("solid_"))?;
+    (n.len() == 5).then(|| n.parse().ok()).flatten()
+}
+
+/// Reconstruct and write the liquid's and the solid's surfaces of one
+/// frame (positions `x`, blend weights `beta`) in every format asked for;
+/// returns the wall time (ms), reconstruction and writing together.
+pub fn write_surfaces(
+    out: &Path,
+    index: u32,
+    x: &[floe_core::Vec3],
+    beta: &[f32],
+    radius: f32,
+    settings: &SurfaceSettings,
+) -> Result<f64, (PathBuf, std::io::Error)> {
+    let start = std::time::Instant::now();
+    let dir = out.join("surfaces");
+    std::fs::create_dir_all(&dir).map_err(|e| (dir.clone(), e))?;
+    let (liquid, solid) = surface::split(x, beta);
+    for (part, points) in [("liquid", liquid), ("solid", solid)] {
+        let path = surface_path(out, part, index, settings.format[0]);
+        let mesh = surface::reconstruct(&points, radius, settings)
+            .map_err(|e| (path, std::io::Error::other(e)))?;
+        for &format in &settings.format {
+            let path = surface_path(out, part, index, format);
+            let written = match format {
+                MeshFormat::Obj => io::obj::write_mesh(&path, &mesh),
+                MeshFormat::Ply => io::ply::write_mesh(&path, &mesh),
+                MeshFormat::Vtu => io::vtu::write_mesh(&path, &mesh),
+            };
+            written.map_err(|e| (path, e))?;
+        }
+    }
+    Ok(start.elapsed().as_secs_f64() * 1e3)
 }

@@ -2,6 +2,8 @@
 //! (a temporary file in the same folder, then a rename), so a reader or a
 //! crash never sees half a frame.
 
+pub mod frames;
+pub mod obj;
 pub mod ply;
 pub mod stats;
 pub mod vtu;
@@ -57,10 +59,38 @@ pub fn base64(data: &[u8], out: &mut String) {
     }
 }
 
+/// The bytes of standard base64 `text` (padding optional), or `None` when
+/// it is not base64.
+pub fn unbase64(text: &str) -> Option<Vec<u8>> {
+    let value = |c: u8| -> Option<u32> {
+        Some(match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' => 62,
+            b'/' => 63,
+            _ => return None,
+        } as u32)
+    };
+    let text = text.trim_end_matches('=').as_bytes();
+    let mut out = Vec::with_capacity(text.len() * 3 / 4);
+    for chunk in text.chunks(4) {
+        if chunk.len() == 1 {
+            return None;
+        }
+        let mut n = 0u32;
+        for (k, &c) in chunk.iter().enumerate() {
+            n |= value(c)? << (18 - 6 * k);
+        }
+        out.extend_from_slice(&n.to_be_bytes()[1..chunk.len()]);
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
-    fn base64_matches_rfc4648_vectors() {
+    fn base64_matches_rfc4648_vectors_both_ways() {
         for (input, expected) in [
             ("", ""),
             ("f", "Zg=="),
@@ -73,6 +103,7 @@ mod tests {
             let mut s = String::new();
             super::base64(input.as_bytes(), &mut s);
             assert_eq!(s, expected);
+            assert_eq!(super::unbase64(&s).unwrap(), input.as_bytes());
         }
     }
 }

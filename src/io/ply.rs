@@ -7,6 +7,9 @@
 //! weight, 0 moves as solid, 1 as liquid), `piece` (int: the particle's
 //! piece of the solid, −1 for none).
 //! Blender imports the positions; Houdini keeps every property as an attribute.
+//!
+//! Surface meshes ([`write_mesh`]): a `vertex` element of `x y z` (float, m)
+//! and a `face` element of `vertex_indices` (uchar count, int indices).
 
 use super::write_atomic;
 use floe_core::Particles;
@@ -65,4 +68,36 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Re
         w.write_all(&row)?;
     }
     Ok(())
+}
+
+/// Write a surface mesh to `path` (atomically).
+pub fn write_mesh(path: &Path, mesh: &crate::surface::Mesh) -> io::Result<()> {
+    write_atomic(path, |w| write_mesh_to(w, mesh))
+}
+
+/// Write a surface mesh to any writer.
+pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Result<()> {
+    writeln!(w, "ply")?;
+    writeln!(w, "format binary_little_endian 1.0")?;
+    writeln!(w, "comment floe surface mesh; units m")?;
+    writeln!(w, "element vertex {}", mesh.vertices.len())?;
+    for name in ["x", "y", "z"] {
+        writeln!(w, "property float {name}")?;
+    }
+    writeln!(w, "element face {}", mesh.triangles.len())?;
+    writeln!(w, "property list uchar int vertex_indices")?;
+    writeln!(w, "end_header")?;
+    let mut bytes = Vec::with_capacity(12 * mesh.vertices.len() + 13 * mesh.triangles.len());
+    for v in &mesh.vertices {
+        for c in v {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for t in &mesh.triangles {
+        bytes.push(3);
+        for &k in t {
+            bytes.extend_from_slice(&(k as i32).to_le_bytes());
+        }
+    }
+    w.write_all(&bytes)
 }

@@ -61,6 +61,10 @@ pub struct FrameStats {
     /// Steps whose density solve did not converge and that were taken again
     /// shorter, since the previous frame.
     pub retried_steps: u64,
+    /// Wall time of the frame's surface meshes (ms; only when they are
+    /// written, `[output.surface]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface_ms: Option<f64>,
 }
 
 /// Wall time of each stage of the step (ms), summed over a frame's steps

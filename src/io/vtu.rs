@@ -9,6 +9,10 @@
 //! (Float64, 0–1), `phase` (UInt8: 0 liquid, 1 solid), `beta` (Float32:
 //! the blend weight, 0 moves as solid, 1 as liquid), `piece` (Int32: the
 //! particle's piece of the solid, −1 for none).
+//!
+//! Surface meshes ([`write_mesh`]) are unstructured grids of triangles
+//! (VTK cell type 5), points in m. [`read_points`] reads back what
+//! [`write_frame_to`] wrote: the positions and one named point array.
 
 use super::{base64, write_atomic};
 use floe_core::Particles;
@@ -126,6 +130,40 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Re
         &bytes_of(1..=n as i32, i32::to_le_bytes),
     )?;
     array(w, "UInt8", "types", 1, &vec![1u8; n])?;
+    writeln!(w, "      </Cells>")?;
+    writeln!(w, "    </Piece>")?;
+    writeln!(w, "  </UnstructuredGrid>")?;
+    writeln!(w, "</VTKFile>")
+}
+
+/// Write a surface mesh to `path` (atomically).
+pub fn write_mesh(path: &Path, mesh: &crate::surface::Mesh) -> io::Result<()> {
+    write_atomic(path, |w| write_mesh_to(w, mesh))
+}
+
+/// Write a surface mesh to any writer.
+pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Result<()> {
+    let (n, m) = (mesh.vertices.len(), mesh.triangles.len());
+    writeln!(w, r#"<?xml version="1.0"?>"#)?;
+    writeln!(
+        w,
+        r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt32">"#
+    )?;
+    writeln!(w, "  <UnstructuredGrid>")?;
+    writeln!(w, r#"    <Piece NumberOfPoints="{n}" NumberOfCells="{m}">"#)?;
+    writeln!(w, "      <Points>")?;
+    let points = bytes_of(mesh.vertices.iter().flatten().copied(), f32::to_le_bytes);
+    array(w, "Float32", "Points", 3, &points)?;
+    writeln!(w, "      </Points>")?;
+    writeln!(w, "      <Cells>")?;
+    let connectivity = bytes_of(
+        mesh.triangles.iter().flatten().map(|&k| k as i32),
+        i32::to_le_bytes,
+    );
+    array(w, "Int32", "connectivity", 1, &connectivity)?;
+    let offsets = bytes_of((1..=m as i32).map(|k| 3 * k), i32::to_le_bytes);
+    array(w, "Int32", "offsets", 1, &offsets)?;
+    array(w, "UInt8", "types", 1, &vec![5u8; m])?;
     writeln!(w, "      </Cells>")?;
     writeln!(w, "    </Piece>")?;
     writeln!(w, "  </UnstructuredGrid>")?;

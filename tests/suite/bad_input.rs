@@ -108,6 +108,22 @@ fn out_of_range_values() {
         Some(11),
         &["absolute zero"],
     );
+    // Surface settings: the key, its line and the range.
+    check(
+        &format!("{GOOD}[output.surface]\niso_level = 2.0\n"),
+        Some(12),
+        &["iso_level", "between 0 and 1"],
+    );
+    check(
+        &format!("{GOOD}[output.surface]\ncube_size = 0.0\n"),
+        Some(12),
+        &["cube_size", "0.5–1 is usual"],
+    );
+    check(
+        &format!("{GOOD}[output.surface]\nformat = [\"stl\"]\n"),
+        Some(12),
+        &["unknown variant `stl`", "`obj`", "`ply`", "`vtu`"],
+    );
 }
 
 #[test]

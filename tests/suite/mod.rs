@@ -11,6 +11,7 @@ mod obstacles;
 mod outputs;
 mod rigid;
 mod solid;
+mod surfaces;
 mod topology;
 
 use floe::scene::{self, Source};

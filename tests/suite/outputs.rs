@@ -18,38 +18,13 @@ temperature = 35.0
 velocity = [0.5, 0.0, 0.0]
 "#;
 
-fn decode_base64(s: &str) -> Vec<u8> {
-    let value = |c: u8| match c {
-        b'A'..=b'Z' => c - b'A',
-        b'a'..=b'z' => c - b'a' + 26,
-        b'0'..=b'9' => c - b'0' + 52,
-        b'+' => 62,
-        _ => 63,
-    };
-    let clean: Vec<u8> = s
-        .bytes()
-        .filter(|&c| c != b'=' && !c.is_ascii_whitespace())
-        .collect();
-    let mut out = Vec::new();
-    for chunk in clean.chunks(4) {
-        let mut n = 0u32;
-        for (k, &c) in chunk.iter().enumerate() {
-            n |= (value(c) as u32) << (18 - 6 * k);
-        }
-        for k in 0..chunk.len().saturating_sub(1) {
-            out.push((n >> (16 - 8 * k)) as u8);
-        }
-    }
-    out
-}
-
 /// The decoded payload of the data array `name` of a .vtu file.
 fn vtu_array(text: &str, name: &str) -> Vec<u8> {
     let tag = format!("Name=\"{name}\"");
     let start = text.find(&tag).unwrap_or_else(|| panic!("no array {name}"));
     let body_start = text[start..].find('>').unwrap() + start + 1;
     let body_end = text[body_start..].find("</DataArray>").unwrap() + body_start;
-    let bytes = decode_base64(text[body_start..body_end].trim());
+    let bytes = floe::io::unbase64(text[body_start..body_end].trim()).expect("base64");
     let len = u32::from_le_bytes(bytes[..4].try_into().unwrap()) as usize;
     assert_eq!(
         bytes.len(),
