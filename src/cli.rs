@@ -37,6 +37,9 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         format: Option<Vec<String>>,
     },
+    /// Pictures of a finished run: a PNG per frame into OUT_DIR/render/
+    /// and an animated GIF (and an MP4 where ffmpeg is installed).
+    Render(RenderArgs),
     /// Time the dam break, the heat stage, shape matching and the paper's
     /// experiments (see --only).
     Bench(BenchArgs),
@@ -74,6 +77,106 @@ struct RunArgs {
     /// the scene's [output.surface]).
     #[arg(long)]
     surface: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct RenderArgs {
+    /// The output folder of a `floe run`.
+    out_dir: PathBuf,
+    /// What to draw: particles (shaded spheres) or surface (the meshes of
+    /// OUT_DIR/surfaces/, from `floe surface` or `run --surface`).
+    #[arg(long, default_value = "particles")]
+    style: String,
+    /// Colour by phase or temperature (with a legend).
+    #[arg(long, default_value = "phase")]
+    color: String,
+    /// Camera position x,y,z in m (overrides the scene's [render] eye).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    eye: Option<Vec<f32>>,
+    /// Point the camera looks at, x,y,z in m ([render] target).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    target: Option<Vec<f32>>,
+    /// Vertical field of view, degrees ([render] fov).
+    #[arg(long)]
+    fov: Option<f32>,
+    /// Picture size WIDTHxHEIGHT in pixels ([render] size), e.g. 800x600.
+    #[arg(long)]
+    size: Option<String>,
+    /// Draw every Nth frame.
+    #[arg(long, default_value_t = 1)]
+    every: u32,
+}
+
+/// `floe render`: check the options, then draw.
+fn render_command(a: RenderArgs) -> Result<(), run::Error> {
+    let style = match a.style.as_str() {
+        "particles" => crate::post::Style::Particles,
+        "surface" => crate::post::Style::Surface,
+        other => {
+            return Err(run::Error(format!(
+                "--style: \"{other}\" is not a style: use particles or surface"
+            )))
+        }
+    };
+    let temperature = match a.color.as_str() {
+        "phase" => false,
+        "temperature" => true,
+        other => {
+            return Err(run::Error(format!(
+                "--color: \"{other}\" is not a colouring: use phase or temperature"
+            )))
+        }
+    };
+    let three = |v: Option<Vec<f32>>, flag: &str| -> Result<Option<[f32; 3]>, run::Error> {
+        v.map(|v| {
+            <[f32; 3]>::try_from(v).map_err(|_| run::Error(format!("--{flag}: give x,y,z in m")))
+        })
+        .transpose()
+    };
+    let size = a
+        .size
+        .map(|s| {
+            let parsed = s
+                .split_once(['x', 'X'])
+                .and_then(|(w, h)| Some([w.trim().parse().ok()?, h.trim().parse().ok()?]));
+            parsed.ok_or_else(|| {
+                run::Error(format!("--size: \"{s}\" is not WIDTHxHEIGHT, e.g. 800x600"))
+            })
+        })
+        .transpose()?;
+    if a.every == 0 {
+        return Err(run::Error("--every: give 1 or more".into()));
+    }
+    let opts = crate::post::RenderOptions {
+        style,
+        temperature,
+        eye: three(a.eye, "eye")?,
+        target: three(a.target, "target")?,
+        fov: a.fov,
+        size,
+        every: a.every,
+        quiet: false,
+    };
+    let s = crate::post::render(&a.out_dir, &opts)?;
+    println!(
+        "{} pictures in {}/render/ (frame_NNNNN.png), the animation {}{}",
+        s.pictures,
+        a.out_dir.display(),
+        s.gif.display(),
+        s.mp4
+            .as_ref()
+            .map(|p| format!(" and {}", p.display()))
+            .unwrap_or_else(|| " (no ffmpeg on the PATH: no MP4)".into())
+    );
+    if s.skipped.is_empty() {
+        Ok(())
+    } else {
+        Err(run::Error(format!(
+            "{} frame(s) could not be read and have no picture: {}",
+            s.skipped.len(),
+            s.skipped.join("; ")
+        )))
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -313,7 +416,8 @@ fn parse_size(s: &str) -> Result<usize, run::Error> {
 fn with_run_implied(mut args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
     let first = args.get(1).map(|a| a.to_string_lossy().into_owned());
     if let Some(first) = first {
-        let command = ["run", "check", "surface", "bench", "help"].contains(&first.as_str());
+        let command =
+            ["run", "check", "surface", "render", "bench", "help"].contains(&first.as_str());
         if !command && !first.starts_with('-') {
             args.insert(1, "run".into());
         }
@@ -353,7 +457,7 @@ pub fn main() -> i32 {
         }
         Command::Check { scene } => run::check(&scene).map(|s| println!("{s}")),
         Command::Surface { out_dir, format } => {
-            run::surfaces(&out_dir, format.as_deref(), false).and_then(|s| {
+            crate::post::surfaces(&out_dir, format.as_deref(), false).and_then(|s| {
                 println!(
                     "Surfaces of {} frames in {}/surfaces/ (median {:.0} ms a frame): liquid_NNNNN and solid_NNNNN, for Blender (File > Import), Houdini or ParaView",
                     s.frames,
@@ -371,6 +475,7 @@ pub fn main() -> i32 {
                 }
             })
         }
+        Command::Render(a) => render_command(a),
         Command::Bench(a) => bench_command(a),
     };
     match result {

@@ -5,6 +5,8 @@
 //! - [`run`] — `floe run`/`floe check`: output folder, the frame loop, resume, Ctrl-C, progress
 //! - [`sink`] — the frame loop's outputs (VTU + series, PLY, surfaces, stats)
 //! - [`surface`] — surface meshes of the liquid and the solid (splashsurf_lib)
+//! - [`post`] — `floe surface` and `floe render` over a finished run's folder
+//! - [`render`] — a small software renderer (PNG, GIF)
 //! - [`checkpoint`] — checkpoint files
 //! - [`mesh`] — OBJ/PLY readers for mesh and point-cloud blocks
 //! - [`io`] — `.vtu`/`.pvd` (ParaView), `.ply` (Blender, Houdini), `stats.jsonl`
@@ -25,6 +27,8 @@ pub mod checkpoint;
 pub mod cli;
 pub mod io;
 pub mod mesh;
+pub mod post;
+pub mod render;
 pub mod run;
 pub mod scene;
 pub mod sink;

@@ -119,7 +119,7 @@ fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::Scen
     Ok((src, resolved))
 }
 
-fn io_error(what: &str, path: &Path, e: std::io::Error) -> Error {
+pub(crate) fn io_error(what: &str, path: &Path, e: std::io::Error) -> Error {
     Error(format!(
         "cannot write {what} {}: {e} (choose a writable folder with --out)",
         path.display()
@@ -370,6 +370,7 @@ fn ours(name: &str, folder: &str) -> bool {
         "" => [
             "frames",
             "surfaces",
+            "render",
             "checkpoints",
             "frames.pvd",
             "stats.jsonl",
@@ -380,6 +381,11 @@ fn ours(name: &str, folder: &str) -> bool {
             name.starts_with("frame_") && (name.ends_with(".vtu") || name.ends_with(".ply"))
         }
         "surfaces" => crate::sink::surface_frame(name).is_some(),
+        "render" => {
+            (name.starts_with("frame_") && name.ends_with(".png"))
+                || name == "animation.gif"
+                || name == "animation.mp4"
+        }
         _ => name.starts_with("checkpoint_") && name.ends_with(".bin"),
     }
 }
@@ -397,7 +403,7 @@ fn check_out_dir(out: &Path, scene: Option<&Path>) -> Result<(), Error> {
             )));
         }
     }
-    for folder in ["", "frames", "surfaces", "checkpoints"] {
+    for folder in ["", "frames", "surfaces", "render", "checkpoints"] {
         let Ok(entries) = std::fs::read_dir(out.join(folder)) else {
             continue;
         };
@@ -417,7 +423,7 @@ fn check_out_dir(out: &Path, scene: Option<&Path>) -> Result<(), Error> {
 
 /// Remove temporary files a killed run left in `out`.
 fn remove_temporaries(out: &Path) {
-    for folder in ["", "frames", "surfaces", "checkpoints"] {
+    for folder in ["", "frames", "surfaces", "render", "checkpoints"] {
         for e in std::fs::read_dir(out.join(folder))
             .into_iter()
             .flatten()
@@ -699,113 +705,4 @@ pub fn check(path: &Path) -> Result<String, Error> {
         s.frame_rate,
         s.frames as f64 / s.frame_rate
     ))
-}
-
-/// What `floe surface` did.
-#[derive(Clone, Debug)]
-pub struct SurfacesSummary {
-    pub frames: usize,
-    /// Median wall time per frame (ms), reconstruction and writing.
-    pub median_ms: f64,
-    /// The frames that could not be read, each with why.
-    pub skipped: Vec<String>,
-}
-
-/// `floe surface OUT_DIR`: the surface meshes of every frame a run wrote
-/// into `out` (its `.vtu` frames, or its `.ply` ones when it wrote no
-/// `.vtu`), with the run's `[output.surface]` settings, `formats`
-/// overriding its mesh formats. A frame that cannot be read is named and
-/// skipped; the others are still made.
-pub fn surfaces(
-    out: &Path,
-    formats: Option<&[String]>,
-    quiet: bool,
-) -> Result<SurfacesSummary, Error> {
-    let scene_path = out.join("scene.toml");
-    let text = std::fs::read_to_string(&scene_path).map_err(|e| {
-        Error(format!(
-            "cannot read {}: {e} (give the output folder of a `floe run`)",
-            scene_path.display()
-        ))
-    })?;
-    let file = scene::parse(&text, &scene_path.display().to_string())?;
-    let mut settings = file.output.surface.clone();
-    if let Some(f) = formats {
-        settings.format = f
-            .iter()
-            .map(|x| match x.as_str() {
-                "obj" => Ok(crate::surface::MeshFormat::Obj),
-                "ply" => Ok(crate::surface::MeshFormat::Ply),
-                "vtu" => Ok(crate::surface::MeshFormat::Vtu),
-                other => Err(Error(format!(
-                    "--format: unknown mesh format \"{other}\": use obj, ply and/or vtu, e.g. --format obj,ply"
-                ))),
-            })
-            .collect::<Result<_, _>>()?;
-    }
-    if let Some((key, message)) = settings.problem() {
-        return Err(Error(format!(
-            "{}: [output.surface] {key} {message}",
-            scene_path.display()
-        )));
-    }
-    let radius = file.simulation.particle_radius;
-    let frames_dir = out.join("frames");
-    let listed = |ext: &str| -> Vec<(u32, PathBuf)> {
-        let mut v: Vec<(u32, PathBuf)> = std::fs::read_dir(&frames_dir)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let n = name
-                    .strip_prefix("frame_")?
-                    .strip_suffix(ext)?
-                    .parse()
-                    .ok()?;
-                Some((n, e.path()))
-            })
-            .collect();
-        v.sort();
-        v
-    };
-    let mut frames = listed(".vtu");
-    if frames.is_empty() {
-        frames = listed(".ply");
-    }
-    if frames.is_empty() {
-        return Err(Error(format!(
-            "no frames in {} (frame_NNNNN.vtu or .ply): give the output folder of a `floe run`",
-            frames_dir.display()
-        )));
-    }
-    let mut times = Vec::new();
-    let mut skipped = Vec::new();
-    for (n, path) in &frames {
-        let points = match io::frames::read(path) {
-            Ok(p) => p,
-            Err(e) => {
-                if !quiet {
-                    eprintln!("warning: skipped {e}");
-                }
-                skipped.push(e);
-                continue;
-            }
-        };
-        let ms = sink::write_surfaces(out, *n, &points.x, &points.beta, radius, &settings)
-            .map_err(|(p, e)| io_error("the surface", &p, e))?;
-        if !quiet {
-            eprintln!(
-                "frame {n}: {} particles, surfaces in {ms:.0} ms",
-                points.x.len()
-            );
-        }
-        times.push(ms);
-    }
-    times.sort_by(f64::total_cmp);
-    Ok(SurfacesSummary {
-        frames: times.len(),
-        median_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
-        skipped,
-    })
 }

@@ -55,6 +55,9 @@ pub struct SceneFile {
     pub obstacle: Vec<Obstacle>,
     #[serde(default)]
     pub output: OutputSection,
+    /// `[render]`: the camera of `floe render`.
+    #[serde(default)]
+    pub render: crate::render::RenderSettings,
 }
 
 /// `[simulation]`.
@@ -1226,6 +1229,9 @@ pub fn resolve(
         ));
     }
 
+    if let Some((key, message)) = scene.render.problem() {
+        return Err(src.error(&[Table("render"), Field(key)], format!("{key} {message}")));
+    }
     if let Some((key, message)) = scene.output.surface.problem() {
         return Err(src.error(
             &[Table("output"), Table("surface"), Field(key)],

@@ -1,6 +1,7 @@
 //! Reading back the particle frames floe wrote (`frames/frame_NNNNN.vtu`
 //! or `.ply`), for the commands that work over a finished run
-//! (`floe surface`): each particle's position and blend weight β.
+//! (`floe surface`, `floe render`): each particle's position, blend weight
+//! β, temperature and phase.
 //!
 //! Only floe's own layouts are read: a VTU of inline base64 arrays with a
 //! UInt32 header ([`super::vtu`]), a binary little-endian PLY whose first
@@ -15,6 +16,10 @@ use std::path::Path;
 pub struct FramePoints {
     pub x: Vec<Vec3>,
     pub beta: Vec<f32>,
+    /// °C.
+    pub temperature: Vec<f64>,
+    /// 0 liquid, 1 solid.
+    pub phase: Vec<u8>,
 }
 
 /// Read the frame at `path` (`.vtu` or `.ply`).
@@ -66,18 +71,30 @@ fn parse_vtu(bytes: &[u8]) -> Result<FramePoints, String> {
     };
     let points = f32s(vtu_array(text, "Points", 12)?);
     let beta = f32s(vtu_array(text, "beta", 4)?);
+    let temperature: Vec<f64> = vtu_array(text, "temperature", 8)?
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect();
+    let phase = vtu_array(text, "phase", 1)?;
     let x: Vec<Vec3> = points
         .chunks_exact(3)
         .map(|c| Vec3::new(c[0], c[1], c[2]))
         .collect();
-    if beta.len() != x.len() {
+    if beta.len() != x.len() || temperature.len() != x.len() || phase.len() != x.len() {
         return Err(format!(
-            "{} positions but {} blend weights",
+            "{} positions but {} blend weights, {} temperatures and {} phases",
             x.len(),
-            beta.len()
+            beta.len(),
+            temperature.len(),
+            phase.len()
         ));
     }
-    Ok(FramePoints { x, beta })
+    Ok(FramePoints {
+        x,
+        beta,
+        temperature,
+        phase,
+    })
 }
 
 fn parse_ply(bytes: &[u8]) -> Result<FramePoints, String> {
@@ -126,28 +143,29 @@ fn parse_ply(bytes: &[u8]) -> Result<FramePoints, String> {
             body.len()
         ));
     }
-    let float_at = |name: &str| -> Result<usize, String> {
+    let at = |name: &str, types: &[&str]| -> Result<usize, String> {
         match offsets.iter().find(|o| o.0 == name) {
-            Some((_, ty, at)) if ty == "float" || ty == "float32" => Ok(*at),
-            Some((_, ty, _)) => Err(format!("property {name} is {ty}, not float")),
+            Some((_, ty, at)) if types.contains(&ty.as_str()) => Ok(*at),
+            Some((_, ty, _)) => Err(format!("property {name} is {ty}, not {}", types[0])),
             None => Err(format!("no property {name}")),
         }
     };
-    let (ox, oy, oz, ob) = (
-        float_at("x")?,
-        float_at("y")?,
-        float_at("z")?,
-        float_at("beta")?,
-    );
-    let read = |i: usize, at: usize| {
-        let k = i * row + at;
-        f32::from_le_bytes([body[k], body[k + 1], body[k + 2], body[k + 3]])
-    };
+    let float = ["float", "float32"];
+    let (ox, oy, oz) = (at("x", &float)?, at("y", &float)?, at("z", &float)?);
+    let ob = at("beta", &float)?;
+    let ot = at("temperature", &["double", "float64"])?;
+    let op = at("phase", &["uchar", "uint8"])?;
+    let bytes = |i: usize, at: usize, n: usize| &body[i * row + at..i * row + at + n];
+    let f32_at = |i: usize, at: usize| f32::from_le_bytes(bytes(i, at, 4).try_into().expect("4"));
     Ok(FramePoints {
         x: (0..count)
-            .map(|i| Vec3::new(read(i, ox), read(i, oy), read(i, oz)))
+            .map(|i| Vec3::new(f32_at(i, ox), f32_at(i, oy), f32_at(i, oz)))
             .collect(),
-        beta: (0..count).map(|i| read(i, ob)).collect(),
+        beta: (0..count).map(|i| f32_at(i, ob)).collect(),
+        temperature: (0..count)
+            .map(|i| f64::from_le_bytes(bytes(i, ot, 8).try_into().expect("8")))
+            .collect(),
+        phase: (0..count).map(|i| bytes(i, op, 1)[0]).collect(),
     })
 }
 
@@ -165,6 +183,8 @@ mod tests {
             p.push(x, Vec3::ONE, 1.0, 1.0, 0, &state, 5.0, Phase::Liquid);
             p.beta[k] = 0.2 * k as f32;
         }
+        p.phase[1] = Phase::Solid;
+        p.temperature[2] = -3.5;
         let piece = vec![-1; 5];
         let (mut vtu, mut ply) = (Vec::new(), Vec::new());
         super::super::vtu::write_frame_to(&mut vtu, &p, &piece).unwrap();
@@ -172,6 +192,8 @@ mod tests {
         let want = FramePoints {
             x: p.x.clone(),
             beta: p.beta.clone(),
+            temperature: p.temperature.clone(),
+            phase: p.phase.iter().map(|&ph| ph as u8).collect(),
         };
         assert_eq!(parse_vtu(&vtu).unwrap(), want);
         assert_eq!(parse_ply(&ply).unwrap(), want);

@@ -9,6 +9,7 @@ mod heat;
 mod hydrostatic;
 mod obstacles;
 mod outputs;
+mod render;
 mod rigid;
 mod solid;
 mod surfaces;

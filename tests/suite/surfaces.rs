@@ -3,7 +3,8 @@
 //! made during the run or afterwards, in files other tools open.
 
 use super::{outputs::require_tool, scratch_dir};
-use floe::run::{run, surfaces, RunOptions};
+use floe::post::surfaces;
+use floe::run::{run, RunOptions};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
