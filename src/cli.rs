@@ -105,6 +105,9 @@ struct RenderArgs {
     /// Draw every Nth frame.
     #[arg(long, default_value_t = 1)]
     every: u32,
+    /// Draw only these frames, comma-separated (e.g. 0,90,180).
+    #[arg(long, value_delimiter = ',')]
+    frames: Option<Vec<u32>>,
 }
 
 /// `floe render`: check the options, then draw.
@@ -155,6 +158,7 @@ fn render_command(a: RenderArgs) -> Result<(), run::Error> {
         fov: a.fov,
         size,
         every: a.every,
+        frames: a.frames,
         quiet: false,
     };
     let s = crate::post::render(&a.out_dir, &opts)?;

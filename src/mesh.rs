@@ -24,6 +24,16 @@ pub fn load(path: &Path) -> Result<Mesh, String> {
 /// Read the vertices (and faces, if any) of an `.obj` or `.ply` file:
 /// a point cloud needs no faces.
 pub fn read(path: &Path) -> Result<Mesh, String> {
+    let mesh = read_maybe_empty(path)?;
+    if mesh.vertices.is_empty() {
+        return Err(format!("{}: the file has no vertices", path.display()));
+    }
+    Ok(mesh)
+}
+
+/// [`read`], where a file of no vertices is an empty mesh (a surface of a
+/// part with no particles).
+pub fn read_maybe_empty(path: &Path) -> Result<Mesh, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let ext = path
         .extension()
@@ -38,9 +48,6 @@ pub fn read(path: &Path) -> Result<Mesh, String> {
         )),
     }
     .map_err(|e| format!("{}: {e}", path.display()))?;
-    if mesh.vertices.is_empty() {
-        return Err(format!("{}: the file has no vertices", path.display()));
-    }
     Ok(mesh)
 }
 

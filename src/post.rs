@@ -146,6 +146,10 @@ pub fn surfaces(
     })
 }
 
+/// How much of the liquid's surface covers what lies behind it
+/// (`--style surface`).
+const LIQUID_OPACITY: f32 = 0.55;
+
 /// What the pictures show.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Style {
@@ -169,6 +173,8 @@ pub struct RenderOptions {
     pub size: Option<[u32; 2]>,
     /// Every how many frames to draw (1: all).
     pub every: u32,
+    /// Only these frames (with `every`: those of them it keeps).
+    pub frames: Option<Vec<u32>>,
     pub quiet: bool,
 }
 
@@ -235,7 +241,7 @@ fn surface_mesh(out: &Path, part: &str, n: u32) -> Result<crate::mesh::Mesh, Err
     for format in [MeshFormat::Obj, MeshFormat::Ply] {
         let path = sink::surface_path(out, part, n, format);
         if path.exists() {
-            return crate::mesh::read(&path).map_err(Error);
+            return crate::mesh::read_maybe_empty(&path).map_err(Error);
         }
     }
     Err(Error(format!(
@@ -272,7 +278,14 @@ pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
     let frames: Vec<(u32, PathBuf)> = frame_files(out)?
         .into_iter()
         .filter(|(n, _)| n % every == 0)
+        .filter(|(n, _)| o.frames.as_ref().is_none_or(|f| f.contains(n)))
         .collect();
+    if frames.is_empty() {
+        return Err(Error(format!(
+            "no frame of {} is among those asked for (--frames, --every)",
+            out.join("frames").display()
+        )));
+    }
     let mut skipped = Vec::new();
     // One temperature range for the whole animation.
     let by = if o.temperature {
@@ -338,6 +351,15 @@ pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
         };
         let mut canvas = Canvas::new(w, h);
         canvas.container(&cam, lo, hi, 4.0 * 2.0 * radius);
+        for o in &file.obstacle {
+            // Held hot or cold, or insulated: reddish, bluish, grey.
+            let colour = match o.temperature {
+                Some(t) if t > 30.0 => [0.75, 0.45, 0.38],
+                Some(t) if t < 0.0 => [0.45, 0.55, 0.75],
+                _ => [0.55, 0.56, 0.6],
+            };
+            canvas.solid_box(&cam, Vec3::from(o.box_.min), Vec3::from(o.box_.max), colour);
+        }
         match o.style {
             Style::Particles => {
                 let colours: Vec<[f32; 3]> = (0..frame.x.len())
@@ -351,10 +373,14 @@ pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
                 canvas.spheres(&cam, &frame.x, radius, &colours);
             }
             Style::Surface => {
-                for (part, solid) in [("liquid", false), ("solid", true)] {
+                // The solid first and opaque, the liquid over it
+                // see-through, so that ice under water shows.
+                for (part, solid, opacity) in
+                    [("solid", true, 1.0), ("liquid", false, LIQUID_OPACITY)]
+                {
                     let mesh = surface_mesh(out, part, *n)?;
                     let colours = vertex_colours(&mesh.vertices, solid, &frame, by, 4.0 * radius);
-                    canvas.mesh(&cam, &mesh.vertices, &mesh.triangles, &colours);
+                    canvas.mesh(&cam, &mesh.vertices, &mesh.triangles, &colours, opacity);
                 }
             }
         }

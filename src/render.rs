@@ -249,13 +249,17 @@ impl Canvas {
         seen
     }
 
-    /// A triangle mesh, each vertex its colour, shaded by its vertex normals.
+    /// A triangle mesh, each vertex its colour, shaded by its vertex
+    /// normals. With `opacity` below 1 it is see-through: only the faces
+    /// towards the camera are drawn, blended over what is already there
+    /// and in front of it, without hiding what comes after.
     pub fn mesh(
         &mut self,
         cam: &Camera,
         vertices: &[Vec3],
         triangles: &[[u32; 3]],
         colours: &[[f32; 3]],
+        opacity: f32,
     ) {
         let mut normals = vec![Vec3::ZERO; vertices.len()];
         for t in triangles {
@@ -282,12 +286,18 @@ impl Canvas {
                 continue;
             };
             let cols = t.map(|k| lit[k as usize]);
-            self.triangle([a, b, c], cols);
+            if opacity < 1.0 {
+                let [p, q, r] = t.map(|k| vertices[k as usize]);
+                if (q - p).cross(r - p).dot(cam.eye - p) <= 0.0 {
+                    continue;
+                }
+            }
+            self.triangle([a, b, c], cols, opacity);
         }
     }
 
     /// One screen triangle (pixel x, y, depth), colours interpolated.
-    fn triangle(&mut self, v: [(f32, f32, f32); 3], c: [[f32; 3]; 3]) {
+    fn triangle(&mut self, v: [(f32, f32, f32); 3], c: [[f32; 3]; 3], opacity: f32) {
         let area = (v[1].0 - v[0].0) * (v[2].1 - v[0].1) - (v[2].0 - v[0].0) * (v[1].1 - v[0].1);
         if area.abs() < 1e-9 {
             return;
@@ -334,7 +344,16 @@ impl Canvas {
                 }
                 let z = w[0] * v[0].2 + w[1] * v[1].2 + w[2] * v[2].2;
                 let col = [0, 1, 2].map(|k| w[0] * c[0][k] + w[1] * c[1][k] + w[2] * c[2][k]);
-                self.plot(x, y, z, col);
+                if opacity >= 1.0 {
+                    self.plot(x, y, z, col);
+                } else {
+                    let k = (y as u32 * self.width + x as u32) as usize;
+                    if z < self.depth[k] {
+                        let under = self.rgb[k];
+                        self.rgb[k] =
+                            [0, 1, 2].map(|i| opacity * col[i] + (1.0 - opacity) * under[i]);
+                    }
+                }
             }
         }
     }
@@ -361,8 +380,8 @@ impl Canvas {
                 if let [Some(a), Some(b), Some(c2), Some(d)] = p {
                     // A hair behind anything resting on it.
                     let back = |v: (f32, f32, f32)| (v.0, v.1, v.2 + 1e-4);
-                    self.triangle([back(a), back(b), back(c2)], [c; 3]);
-                    self.triangle([back(a), back(c2), back(d)], [c; 3]);
+                    self.triangle([back(a), back(b), back(c2)], [c; 3], 1.0);
+                    self.triangle([back(a), back(c2), back(d)], [c; 3], 1.0);
                 }
             }
         }
@@ -380,6 +399,33 @@ impl Canvas {
                 if a & bit == 0 {
                     self.line(cam, corners[a], corners[a | bit], [0.35, 0.37, 0.42]);
                 }
+            }
+        }
+    }
+
+    /// A solid box `[lo, hi]` (an obstacle), flat-shaded.
+    pub fn solid_box(&mut self, cam: &Camera, lo: Vec3, hi: Vec3, colour: [f32; 3]) {
+        let corner = |k: usize| {
+            Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            )
+        };
+        // Each face: four corners and its outward normal.
+        let faces = [
+            ([0, 2, 6, 4], -Vec3::X),
+            ([1, 5, 7, 3], Vec3::X),
+            ([0, 4, 5, 1], -Vec3::Y),
+            ([2, 3, 7, 6], Vec3::Y),
+            ([0, 1, 3, 2], -Vec3::Z),
+            ([4, 6, 7, 5], Vec3::Z),
+        ];
+        for (q, normal) in faces {
+            let c = shade(colour, normal, (cam.eye - corner(q[0])).normalize());
+            if let [Some(a), Some(b), Some(d), Some(e)] = q.map(|k| cam.project(corner(k))) {
+                self.triangle([a, b, d], [c; 3], 1.0);
+                self.triangle([a, d, e], [c; 3], 1.0);
             }
         }
     }
