@@ -37,6 +37,34 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         format: Option<Vec<String>>,
     },
+    /// The live viewer: run a scene and watch it in a browser
+    /// (http://127.0.0.1:PORT/), changing the air, the hot plate and the
+    /// time scale as it runs.
+    Serve {
+        /// The scene file (TOML); omitted: the embedded default scene.
+        scene: Option<PathBuf>,
+        /// Port, 0 = any free one.
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// Address to listen on (loopback unless you say otherwise).
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+        /// Also write the live run's frames (.vtu) into this folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Replay a finished run in the live viewer's page (its conditions
+    /// fixed: the sliders are greyed out).
+    View {
+        /// The output folder of a `floe run`.
+        out_dir: PathBuf,
+        /// Port, 0 = any free one.
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// Address to listen on (loopback unless you say otherwise).
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+    },
     /// Pictures of a finished run: a PNG per frame into OUT_DIR/render/
     /// and an animated GIF (and an MP4 where ffmpeg is installed).
     Render(RenderArgs),
@@ -420,8 +448,10 @@ fn parse_size(s: &str) -> Result<usize, run::Error> {
 fn with_run_implied(mut args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
     let first = args.get(1).map(|a| a.to_string_lossy().into_owned());
     if let Some(first) = first {
-        let command =
-            ["run", "check", "surface", "render", "bench", "help"].contains(&first.as_str());
+        let command = [
+            "run", "check", "surface", "render", "serve", "bench", "help",
+        ]
+        .contains(&first.as_str());
         if !command && !first.starts_with('-') {
             args.insert(1, "run".into());
         }
@@ -480,6 +510,27 @@ pub fn main() -> i32 {
             })
         }
         Command::Render(a) => render_command(a),
+        Command::Serve {
+            scene,
+            port,
+            host,
+            out,
+        } => crate::serve::serve(&crate::serve::ServeOptions {
+            scene,
+            port,
+            host: Some(host),
+            out,
+            replay: None,
+            quiet: false,
+        }),
+        Command::View { out_dir, port, host } => {
+            crate::serve::serve(&crate::serve::ServeOptions {
+                port,
+                host: Some(host),
+                replay: Some(out_dir),
+                ..Default::default()
+            })
+        }
         Command::Bench(a) => bench_command(a),
     };
     match result {

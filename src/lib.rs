@@ -7,6 +7,7 @@
 //! - [`surface`] — surface meshes of the liquid and the solid (splashsurf_lib)
 //! - [`post`] — `floe surface` and `floe render` over a finished run's folder
 //! - [`render`] — a small software renderer (PNG, GIF)
+//! - [`serve`] — `floe serve`: the live viewer (HTTP + WebSocket, WebGL2 page)
 //! - [`checkpoint`] — checkpoint files
 //! - [`mesh`] — OBJ/PLY readers for mesh and point-cloud blocks
 //! - [`io`] — `.vtu`/`.pvd` (ParaView), `.ply` (Blender, Houdini), `stats.jsonl`
@@ -31,6 +32,7 @@ pub mod post;
 pub mod render;
 pub mod run;
 pub mod scene;
+pub mod serve;
 pub mod sink;
 pub mod surface;
 

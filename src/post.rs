@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The resolved scene of the run in `out`.
-fn run_scene(out: &Path) -> Result<SceneFile, Error> {
+pub(crate) fn run_scene(out: &Path) -> Result<SceneFile, Error> {
     let path = out.join("scene.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| {
         Error(format!(
@@ -28,7 +28,7 @@ fn run_scene(out: &Path) -> Result<SceneFile, Error> {
 
 /// The frames of the run in `out`, in order: its `.vtu` frames, or its
 /// `.ply` ones when it wrote no `.vtu`.
-fn frame_files(out: &Path) -> Result<Vec<(u32, PathBuf)>, Error> {
+pub(crate) fn frame_files(out: &Path) -> Result<Vec<(u32, PathBuf)>, Error> {
     let dir = out.join("frames");
     let listed = |ext: &str| -> Vec<(u32, PathBuf)> {
         let mut v: Vec<(u32, PathBuf)> = std::fs::read_dir(&dir)

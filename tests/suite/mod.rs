@@ -11,6 +11,8 @@ mod obstacles;
 mod outputs;
 mod render;
 mod rigid;
+mod serve;
+mod serve_scene;
 mod solid;
 mod surfaces;
 mod topology;

@@ -1,0 +1,860 @@
+//! `floe serve` (and `floe view`, which replays a recorded run in the same
+//! page): the live viewer. One simulation runs on its own thread;
+//! a small HTTP server on loopback serves the viewer's page (embedded in
+//! the binary) and a WebSocket that streams frames to it and takes its
+//! controls. Every tab shares the one run and its controls (the last
+//! write wins).
+//!
+//! **Protocol** (`/ws`). The server sends a binary frame and a JSON text
+//! line of stats, then waits until the page answers `{"type":"ack"}`
+//! before it sends the next, so a slow page never backs up the run. The
+//! page sends `play`, `pause`, `step` (`frames`), `reset` and `controls`
+//! (`air_temperature` °C, `heat_transfer` W/(m²·K), `plate_temperature`
+//! °C or null for an insulated floor, `time_scale`); the engine validates
+//! controls (`Simulation::set_controls`) and a refused one comes back as
+//! `{"type":"error","message":...}`. A binary frame is, little-endian:
+//! `b"FLOE"`, u32 version (1), u32 particle count n, u32 frame, f64 time
+//! (s), f32 × 6 the container's min and max (m), f32 × 2 the temperature
+//! range (°C) of the quantisation, f32 the particle radius (m), then n × 3
+//! u16 positions quantised over
+//! the container, n u16 temperatures quantised over the range, n u8
+//! phases (0 liquid, 1 solid) and n u8 blend weights β × 255.
+//!
+//! **Safety.** Only loopback unless `--host` says otherwise (with a
+//! warning). Requests whose `Host` is not the server's own address, or
+//! whose `Origin` is not the server's own page, are refused with 403 (any
+//! web page could otherwise drive the socket). Only the page's own assets
+//! are served (exact paths; anything else 404), a request header over
+//! 8 KiB gets 431, a malformed one 400, a WebSocket message over 64 KiB
+//! closes that socket; none of these stops the server.
+
+use crate::run::Error;
+use crate::scene::{self, Source};
+use floe_core::Simulation;
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, RwLock};
+use std::time::{Duration, Instant};
+
+const INDEX_HTML: &str = include_str!("viewer/index.html");
+const VIEWER_JS: &str = include_str!("viewer/viewer.js");
+
+/// Largest request header the server reads (bytes).
+const MAX_HEADER: usize = 8 * 1024;
+/// Largest WebSocket message the page may send (bytes).
+const MAX_MESSAGE: usize = 64 * 1024;
+/// The container's floor among the boundary bodies (`CONTAINER_BODIES`).
+const FLOOR_BODY: usize = 2;
+
+/// What `floe serve` was asked to do.
+#[derive(Clone, Debug, Default)]
+pub struct ServeOptions {
+    /// Scene file; `None` runs the embedded default scene.
+    pub scene: Option<PathBuf>,
+    /// 0: any free port.
+    pub port: u16,
+    /// Address to listen on; default 127.0.0.1.
+    pub host: Option<String>,
+    /// Write frames of the live run here (as `floe run` does); default
+    /// nothing on disk.
+    pub out: Option<PathBuf>,
+    /// Replay the run recorded in this output folder instead (`floe
+    /// view`): its frames, its stats, no controls.
+    pub replay: Option<PathBuf>,
+    pub quiet: bool,
+}
+
+/// A running server (tests and embedders); `floe serve` waits on it.
+pub struct Server {
+    /// `host:port` it listens on.
+    pub address: String,
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Server {
+    /// Stop serving and running, and wait for both.
+    pub fn stop(mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        // Wake the accept loop.
+        let _ = TcpStream::connect(&self.address);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+
+    /// Wait until the server stops (it does not on its own).
+    pub fn wait(mut self) {
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+/// What the page asks of the run.
+#[derive(Debug)]
+enum Command {
+    Play,
+    Pause,
+    Step(u32),
+    Reset,
+    Controls(serde_json::Value, mpsc::Sender<Result<(), String>>),
+}
+
+/// The newest frame, for every socket.
+#[derive(Default)]
+struct Published {
+    number: u64,
+    frame: Arc<Vec<u8>>,
+    stats: Arc<String>,
+}
+
+/// Start the server and the run; returns once it listens.
+pub fn start(opts: &ServeOptions) -> Result<Server, Error> {
+    let run = match &opts.replay {
+        Some(dir) => Run::replay(dir)?,
+        None => Run::live(opts)?,
+    };
+    let host = opts.host.clone().unwrap_or_else(|| "127.0.0.1".into());
+    let listener = TcpListener::bind((host.as_str(), opts.port)).map_err(|e| {
+        Error(if e.kind() == std::io::ErrorKind::AddrInUse {
+            format!(
+                "port {} on {host} is in use: pass another with --port (e.g. --port {}), or --port 0 for any free one",
+                opts.port,
+                opts.port.wrapping_add(1).max(1024)
+            )
+        } else {
+            format!("cannot listen on {host}:{}: {e}", opts.port)
+        })
+    })?;
+    let local = listener
+        .local_addr()
+        .map_err(|e| Error(format!("cannot read the listening address: {e}")))?;
+    let address = format!("{host}:{}", local.port());
+    if !opts.quiet && !is_loopback(&host) {
+        eprintln!(
+            "warning: serving on {host}, not loopback: anyone who can reach this machine can drive the run"
+        );
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let published = Arc::new(RwLock::new(Published::default()));
+    let (commands, inbox) = mpsc::channel::<Command>();
+    let sim_thread = {
+        let (stop, published) = (stop.clone(), published.clone());
+        std::thread::spawn(move || run.serve(inbox, &published, &stop))
+    };
+    let allowed = allowed_hosts(&host, local.port());
+    let accept_thread = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            for stream in listener.incoming() {
+                if stop.load(Ordering::SeqCst) {
+                    break;
+                }
+                let Ok(stream) = stream else { continue };
+                let (allowed, published, commands, stop) = (
+                    allowed.clone(),
+                    published.clone(),
+                    commands.clone(),
+                    stop.clone(),
+                );
+                std::thread::spawn(move || {
+                    let _ = handle(stream, &allowed, &published, &commands, &stop);
+                });
+            }
+        })
+    };
+    Ok(Server {
+        address,
+        stop,
+        threads: vec![accept_thread, sim_thread],
+    })
+}
+
+fn is_loopback(host: &str) -> bool {
+    host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|a| a.is_loopback())
+}
+
+/// `Host` values the server answers to.
+fn allowed_hosts(host: &str, port: u16) -> Vec<String> {
+    let mut v = vec![format!("{host}:{port}")];
+    if is_loopback(host) {
+        v.push(format!("127.0.0.1:{port}"));
+        v.push(format!("localhost:{port}"));
+        v.push(format!("[::1]:{port}"));
+    }
+    v
+}
+
+/// What the server shows: a live simulation, or a recorded run.
+struct Run {
+    kind: Kind,
+    rate: f64,
+    bounds: [[f32; 3]; 2],
+    radius: f32,
+    /// The container's obstacles, the frame count and rate, for the page.
+    scene: serde_json::Value,
+    quiet: bool,
+}
+
+enum Kind {
+    Live {
+        sim: Box<Simulation>,
+        resolved: Box<scene::Scene>,
+        src: Source,
+        out: Option<PathBuf>,
+    },
+    Replay {
+        frames: Vec<(u32, PathBuf)>,
+        /// stats.jsonl's line of each frame number.
+        stats: std::collections::HashMap<u64, serde_json::Value>,
+        controls: serde_json::Value,
+        at: usize,
+    },
+}
+
+fn scene_json(file: &scene::SceneFile, replay: bool) -> serde_json::Value {
+    serde_json::json!({
+        "frames": file.simulation.frames,
+        "frame_rate": file.simulation.frame_rate,
+        "obstacles": file.obstacle.iter().map(|o| serde_json::json!({
+            "min": o.box_.min, "max": o.box_.max, "temperature": o.temperature,
+        })).collect::<Vec<_>>(),
+        "replay": replay,
+    })
+}
+
+impl Run {
+    fn live(opts: &ServeOptions) -> Result<Self, Error> {
+        let src = match &opts.scene {
+            Some(p) => Source::read(p)?,
+            None => Source::default_scene(),
+        };
+        let resolved = src.resolve(crate::run::available_memory())?;
+        let sim = scene::build(&resolved, &src)?;
+        if let Some(dir) = &opts.out {
+            std::fs::create_dir_all(dir.join("frames"))
+                .map_err(|e| Error(format!("cannot write into {}: {e}", dir.display())))?;
+        }
+        let f = &resolved.file;
+        Ok(Self {
+            rate: f.simulation.frame_rate,
+            bounds: [f.container.min, f.container.max],
+            radius: f.simulation.particle_radius,
+            scene: scene_json(f, false),
+            quiet: opts.quiet,
+            kind: Kind::Live {
+                sim: Box::new(sim),
+                resolved: Box::new(resolved),
+                src,
+                out: opts.out.clone(),
+            },
+        })
+    }
+
+    fn replay(dir: &std::path::Path) -> Result<Self, Error> {
+        let file = crate::post::run_scene(dir)?;
+        let frames = crate::post::frame_files(dir)?;
+        let stats = std::fs::read_to_string(dir.join("stats.jsonl"))
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter_map(|v| Some((v.get("frame")?.as_u64()?, v)))
+            .collect();
+        let controls = serde_json::json!({
+            "air_temperature": file.air.temperature,
+            "heat_transfer": file.air.heat_transfer,
+            "plate_temperature": file.container.floor_temperature,
+            "time_scale": file.thermal.time_scale,
+        });
+        Ok(Self {
+            rate: file.simulation.frame_rate,
+            bounds: [file.container.min, file.container.max],
+            radius: file.simulation.particle_radius,
+            scene: scene_json(&file, true),
+            quiet: true,
+            kind: Kind::Replay {
+                frames,
+                stats,
+                controls,
+                at: 0,
+            },
+        })
+    }
+
+    /// Publish the current frame and its stats.
+    fn publish(&mut self, published: &RwLock<Published>, ms_per_step: f64, ratio: f64) {
+        let (bytes, stats) = match &mut self.kind {
+            Kind::Live { sim, .. } => {
+                let p = &sim.particles;
+                let phase: Vec<u8> = p.phase.iter().map(|&ph| ph as u8).collect();
+                let frame = (sim.time() * self.rate).round() as u32;
+                let bytes = encode_frame(
+                    Points {
+                        x: &p.x,
+                        temperature: &p.temperature,
+                        phase: &phase,
+                        beta: &p.beta,
+                    },
+                    frame,
+                    sim.time(),
+                    self.bounds,
+                    self.radius,
+                );
+                let m = sim.measure();
+                let stats = serde_json::json!({
+                    "type": "stats",
+                    "frame": frame,
+                    "time": sim.time(),
+                    "particles": m.particles,
+                    "liquid": m.liquid,
+                    "solid": m.solid,
+                    "ms_per_step": ms_per_step,
+                    "sim_to_wall": ratio,
+                    "air_energy_j": sim.air_energy_j(),
+                    "mean_temperature": m.mean_temperature,
+                    "controls": controls_json(&sim.controls()),
+                    "scene": self.scene,
+                });
+                (bytes, stats)
+            }
+            Kind::Replay {
+                frames,
+                stats,
+                controls,
+                at,
+            } => {
+                let (n, path) = &frames[*at];
+                let Ok(points) = crate::io::frames::read(path) else {
+                    return;
+                };
+                let time = *n as f64 / self.rate;
+                let bytes = encode_frame(
+                    Points {
+                        x: &points.x,
+                        temperature: &points.temperature,
+                        phase: &points.phase,
+                        beta: &points.beta,
+                    },
+                    *n,
+                    time,
+                    self.bounds,
+                    self.radius,
+                );
+                let line = stats.get(&(*n as u64));
+                let field = |k: &str| {
+                    line.and_then(|l| l.get(k))
+                        .cloned()
+                        .unwrap_or(serde_json::json!(0))
+                };
+                let steps = line.and_then(|l| l["steps"].as_f64()).unwrap_or(0.0);
+                let ms = line.and_then(|l| l["wall_ms"].as_f64()).unwrap_or(0.0) / steps.max(1.0);
+                let stats = serde_json::json!({
+                    "type": "stats",
+                    "frame": n,
+                    "time": time,
+                    "particles": points.x.len(),
+                    "liquid": field("liquid"),
+                    "solid": field("solid"),
+                    "ms_per_step": ms,
+                    "sim_to_wall": ratio,
+                    "air_energy_j": field("air_energy_j"),
+                    "mean_temperature": field("mean_temperature"),
+                    "controls": controls,
+                    "scene": self.scene,
+                    "last": *at + 1 == frames.len(),
+                });
+                (bytes, stats)
+            }
+        };
+        let mut p = published.write().unwrap_or_else(|e| e.into_inner());
+        p.number += 1;
+        p.frame = Arc::new(bytes);
+        p.stats = Arc::new(stats.to_string());
+    }
+
+    /// Write the live frame into `--out`, if asked.
+    fn write(&self) {
+        let Kind::Live {
+            sim,
+            out: Some(dir),
+            ..
+        } = &self.kind
+        else {
+            return;
+        };
+        let frame = (sim.time() * self.rate).round() as u32;
+        let mut piece = Vec::new();
+        sim.solid.piece_labels(sim.particles.len(), &mut piece);
+        let path = dir.join(format!("frames/frame_{frame:05}.vtu"));
+        if let Err(e) = crate::io::vtu::write_frame(&path, &sim.particles, &piece) {
+            if !self.quiet {
+                eprintln!("warning: cannot write {}: {e}", path.display());
+            }
+        }
+    }
+
+    /// Frames while playing (or while steps are asked for), the page's
+    /// commands between them. A live run goes on past the scene's last
+    /// frame; a replay plays at the run's frame rate and stops at its last.
+    fn serve(
+        mut self,
+        inbox: mpsc::Receiver<Command>,
+        published: &RwLock<Published>,
+        stop: &AtomicBool,
+    ) {
+        let mut playing = true;
+        let mut steps_left = 0u32;
+        let mut wall = Instant::now();
+        self.publish(published, 0.0, 0.0);
+        self.write();
+        while !stop.load(Ordering::SeqCst) {
+            let wait = if playing || steps_left > 0 {
+                Duration::ZERO
+            } else {
+                Duration::from_millis(50)
+            };
+            match inbox.recv_timeout(wait) {
+                Ok(Command::Play) => playing = true,
+                Ok(Command::Pause) => playing = false,
+                Ok(Command::Step(n)) => {
+                    playing = false;
+                    steps_left = steps_left.saturating_add(n.min(10_000));
+                }
+                Ok(Command::Reset) => {
+                    match &mut self.kind {
+                        Kind::Live {
+                            sim, resolved, src, ..
+                        } => {
+                            if let Ok(fresh) = scene::build(resolved, src) {
+                                **sim = fresh;
+                            }
+                        }
+                        Kind::Replay { at, .. } => *at = 0,
+                    }
+                    self.publish(published, 0.0, 0.0);
+                    continue;
+                }
+                Ok(Command::Controls(v, reply)) => {
+                    let result = match &mut self.kind {
+                        Kind::Live { sim, .. } => apply_controls(sim, &v),
+                        Kind::Replay { .. } => {
+                            Err("a recorded run: its conditions are those it ran with".into())
+                        }
+                    };
+                    let _ = reply.send(result);
+                    self.publish(published, 0.0, 0.0);
+                    continue;
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+            if !(playing || steps_left > 0) {
+                wall = Instant::now();
+                continue;
+            }
+            let start = Instant::now();
+            let advanced = match &mut self.kind {
+                Kind::Live { sim, .. } => match sim.advance(1.0 / self.rate) {
+                    Ok(r) => Some(start.elapsed().as_secs_f64() * 1e3 / r.steps.max(1) as f64),
+                    Err(e) => {
+                        if !self.quiet {
+                            eprintln!("the run stopped: {e}; reset it from the page");
+                        }
+                        None
+                    }
+                },
+                Kind::Replay { frames, at, .. } => {
+                    if *at + 1 < frames.len() {
+                        // At the recorded run's own pace.
+                        let due = Duration::from_secs_f64(1.0 / self.rate);
+                        std::thread::sleep(due.saturating_sub(wall.elapsed()));
+                        *at += 1;
+                        Some(0.0)
+                    } else {
+                        None
+                    }
+                }
+            };
+            match advanced {
+                Some(ms) => {
+                    steps_left = steps_left.saturating_sub(1);
+                    let ratio = (1.0 / self.rate) / wall.elapsed().as_secs_f64().max(1e-9);
+                    wall = Instant::now();
+                    self.publish(published, ms, ratio);
+                    self.write();
+                }
+                None => {
+                    playing = false;
+                    steps_left = 0;
+                }
+            }
+        }
+    }
+}
+
+fn controls_json(c: &floe_core::Controls) -> serde_json::Value {
+    serde_json::json!({
+        "air_temperature": c.air_temperature,
+        "heat_transfer": c.air_heat_transfer,
+        "plate_temperature": c.body_temperature.get(FLOOR_BODY).copied().flatten(),
+        "time_scale": c.thermal_time_scale,
+    })
+}
+
+/// Set the controls the page sent (absent keys keep their values).
+fn apply_controls(sim: &mut Simulation, v: &serde_json::Value) -> Result<(), String> {
+    let mut c = sim.controls();
+    let number = |key: &str| -> Result<Option<f64>, String> {
+        match v.get(key) {
+            None => Ok(None),
+            Some(x) => x
+                .as_f64()
+                .map(Some)
+                .ok_or_else(|| format!("{key} must be a number")),
+        }
+    };
+    if let Some(t) = number("air_temperature")? {
+        c.air_temperature = t;
+    }
+    if let Some(h) = number("heat_transfer")? {
+        c.air_heat_transfer = h;
+    }
+    if let Some(s) = number("time_scale")? {
+        c.thermal_time_scale = s;
+    }
+    if let Some(p) = v.get("plate_temperature") {
+        let held = if p.is_null() {
+            None
+        } else {
+            Some(
+                p.as_f64()
+                    .ok_or("plate_temperature must be a number or null")?,
+            )
+        };
+        if let Some(slot) = c.body_temperature.get_mut(FLOOR_BODY) {
+            *slot = held;
+        }
+    }
+    sim.set_controls(c).map_err(|e| e.to_string())
+}
+
+/// A frame's particles, as the page draws them.
+struct Points<'a> {
+    x: &'a [floe_core::Vec3],
+    temperature: &'a [f64],
+    phase: &'a [u8],
+    beta: &'a [f32],
+}
+
+/// The binary frame of the module doc.
+fn encode_frame(p: Points, frame: u32, time: f64, bounds: [[f32; 3]; 2], radius: f32) -> Vec<u8> {
+    let n = p.x.len();
+    let (t0, t1) = p
+        .temperature
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| {
+            (a.min(t), b.max(t))
+        });
+    let (t0, t1) = if n == 0 {
+        (0.0, 1.0)
+    } else {
+        (t0 as f32, (t1 as f32).max(t0 as f32 + 1e-3))
+    };
+    let mut b = Vec::with_capacity(60 + n * 10);
+    b.extend_from_slice(b"FLOE");
+    for v in [1u32, n as u32, frame] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend_from_slice(&time.to_le_bytes());
+    for v in bounds.iter().flatten().chain(&[t0, t1, radius]) {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    let q = |v: f32, lo: f32, hi: f32| {
+        (((v - lo) / (hi - lo)).clamp(0.0, 1.0) * 65535.0).round() as u16
+    };
+    let [lo, hi] = bounds;
+    for x in p.x {
+        for k in 0..3 {
+            b.extend_from_slice(&q(x[k], lo[k], hi[k]).to_le_bytes());
+        }
+    }
+    for &t in p.temperature {
+        b.extend_from_slice(&q(t as f32, t0, t1).to_le_bytes());
+    }
+    b.extend_from_slice(p.phase);
+    b.extend(
+        p.beta
+            .iter()
+            .map(|&v| (v.clamp(0.0, 1.0) * 255.0).round() as u8),
+    );
+    b
+}
+
+/// A parsed request head.
+struct Head {
+    path: String,
+    headers: Vec<(String, String)>,
+}
+
+impl Head {
+    fn header(&self, name: &str) -> Option<&str> {
+        self.headers
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(name))
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+/// Read a request head without consuming it (the WebSocket handshake
+/// reads it again); `Err(status)` when it is malformed or too large.
+fn peek_head(stream: &TcpStream) -> Result<Head, u16> {
+    let mut buf = vec![0u8; MAX_HEADER + 1];
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        let n = stream.peek(&mut buf).map_err(|_| 400u16)?;
+        if n == 0 {
+            return Err(400);
+        }
+        if let Some(end) = buf[..n].windows(4).position(|w| w == b"\r\n\r\n") {
+            let text = std::str::from_utf8(&buf[..end]).map_err(|_| 400u16)?;
+            let mut lines = text.split("\r\n");
+            let request = lines.next().ok_or(400u16)?;
+            let mut parts = request.split(' ');
+            let (method, path, version) = (parts.next(), parts.next(), parts.next());
+            if method != Some("GET") {
+                return Err(
+                    if method.is_some_and(|m| m.chars().all(|c| c.is_ascii_uppercase())) {
+                        405
+                    } else {
+                        400
+                    },
+                );
+            }
+            if !version.is_some_and(|v| v.starts_with("HTTP/1.")) || parts.next().is_some() {
+                return Err(400);
+            }
+            let mut headers = Vec::new();
+            for line in lines {
+                let (k, v) = line.split_once(':').ok_or(400u16)?;
+                headers.push((k.trim().to_string(), v.trim().to_string()));
+            }
+            return Ok(Head {
+                path: path.ok_or(400u16)?.to_string(),
+                headers,
+            });
+        }
+        if n > MAX_HEADER {
+            return Err(431);
+        }
+        if Instant::now() > deadline {
+            return Err(408);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn respond(mut stream: &TcpStream, status: u16, kind: &str, body: &[u8]) -> std::io::Result<()> {
+    let reason = match status {
+        200 => "OK",
+        400 => "Bad Request",
+        403 => "Forbidden",
+        404 => "Not Found",
+        405 => "Method Not Allowed",
+        408 => "Request Timeout",
+        431 => "Request Header Fields Too Large",
+        _ => "Error",
+    };
+    write!(
+        stream,
+        "HTTP/1.1 {status} {reason}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n",
+        body.len()
+    )?;
+    stream.write_all(body)?;
+    stream.flush()
+}
+
+/// One connection: a page asset, a refusal, or a WebSocket.
+fn handle(
+    stream: TcpStream,
+    allowed: &[String],
+    published: &RwLock<Published>,
+    commands: &mpsc::Sender<Command>,
+    stop: &AtomicBool,
+) -> std::io::Result<()> {
+    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+    let head = match peek_head(&stream) {
+        Ok(h) => h,
+        Err(status) => {
+            return respond(&stream, status, "text/plain", b"bad request\n");
+        }
+    };
+    // Consume what was peeked for plain requests.
+    let host_ok = head
+        .header("Host")
+        .is_some_and(|h| allowed.iter().any(|a| a == h));
+    let origin_ok = head
+        .header("Origin")
+        .is_none_or(|o| allowed.iter().any(|a| o == format!("http://{a}")));
+    if !host_ok || !origin_ok {
+        return respond(
+            &stream,
+            403,
+            "text/plain",
+            b"forbidden: foreign Host or Origin\n",
+        );
+    }
+    match head.path.as_str() {
+        "/ws"
+            if head
+                .header("Upgrade")
+                .is_some_and(|u| u.eq_ignore_ascii_case("websocket")) =>
+        {
+            socket(stream, published, commands, stop)
+        }
+        "/" | "/index.html" => {
+            drain(&stream);
+            respond(
+                &stream,
+                200,
+                "text/html; charset=utf-8",
+                INDEX_HTML.as_bytes(),
+            )
+        }
+        "/viewer.js" => {
+            drain(&stream);
+            respond(
+                &stream,
+                200,
+                "text/javascript; charset=utf-8",
+                VIEWER_JS.as_bytes(),
+            )
+        }
+        _ => {
+            drain(&stream);
+            respond(&stream, 404, "text/plain", b"not found\n")
+        }
+    }
+}
+
+/// Read what the client sent (its request head), so that closing the
+/// socket does not reset the connection before the answer is read.
+fn drain(mut stream: &TcpStream) {
+    let mut buf = [0u8; MAX_HEADER + 1];
+    let _ = stream.read(&mut buf);
+}
+
+/// A WebSocket: frames after acks, commands in.
+fn socket(
+    stream: TcpStream,
+    published: &RwLock<Published>,
+    commands: &mpsc::Sender<Command>,
+    stop: &AtomicBool,
+) -> std::io::Result<()> {
+    let config = tungstenite::protocol::WebSocketConfig::default()
+        .max_message_size(Some(MAX_MESSAGE))
+        .max_frame_size(Some(MAX_MESSAGE));
+    let mut ws = match tungstenite::accept_with_config(stream, Some(config)) {
+        Ok(ws) => ws,
+        Err(_) => return Ok(()),
+    };
+    ws.get_ref()
+        .set_read_timeout(Some(Duration::from_millis(20)))?;
+    let mut acked = true;
+    let mut sent = 0u64;
+    use tungstenite::Message;
+    while !stop.load(Ordering::SeqCst) {
+        match ws.read() {
+            Ok(Message::Text(text)) => {
+                let reply = on_message(text.as_str(), commands, &mut acked);
+                if let Some(r) = reply {
+                    if ws.send(Message::text(r)).is_err() {
+                        break;
+                    }
+                }
+            }
+            Ok(Message::Close(_)) => break,
+            Ok(_) => {}
+            Err(tungstenite::Error::Io(e))
+                if e.kind() == std::io::ErrorKind::WouldBlock
+                    || e.kind() == std::io::ErrorKind::TimedOut => {}
+            Err(_) => break,
+        }
+        if acked {
+            let (number, frame, stats) = {
+                let p = published.read().unwrap_or_else(|e| e.into_inner());
+                (p.number, p.frame.clone(), p.stats.clone())
+            };
+            if number > sent {
+                if ws.send(Message::text(stats.as_str())).is_err()
+                    || ws.send(Message::binary(frame.as_slice().to_vec())).is_err()
+                {
+                    break;
+                }
+                sent = number;
+                acked = false;
+            }
+        }
+    }
+    let _ = ws.close(None);
+    Ok(())
+}
+
+/// Act on one message of the page; the text to answer, if any.
+fn on_message(text: &str, commands: &mpsc::Sender<Command>, acked: &mut bool) -> Option<String> {
+    let error = |m: &str| Some(serde_json::json!({"type": "error", "message": m}).to_string());
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else {
+        return error("not JSON");
+    };
+    let command = match v.get("type").and_then(|t| t.as_str()) {
+        Some("ack") => {
+            *acked = true;
+            return None;
+        }
+        Some("play") => Command::Play,
+        Some("pause") => Command::Pause,
+        Some("reset") => Command::Reset,
+        Some("step") => Command::Step(v.get("frames").and_then(|f| f.as_u64()).unwrap_or(1) as u32),
+        Some("controls") => {
+            let (reply, answer) = mpsc::channel();
+            if commands.send(Command::Controls(v.clone(), reply)).is_err() {
+                return error("the run has stopped");
+            }
+            return match answer.recv_timeout(Duration::from_secs(30)) {
+                Ok(Ok(())) => Some(r#"{"type":"controls_ok"}"#.into()),
+                Ok(Err(m)) => error(&m),
+                Err(_) => error("the run did not answer"),
+            };
+        }
+        _ => return error("unknown message type: use ack, play, pause, step, reset or controls"),
+    };
+    if commands.send(command).is_err() {
+        return error("the run has stopped");
+    }
+    None
+}
+
+/// `floe serve` and `floe view`: start and serve until Ctrl-C.
+pub fn serve(opts: &ServeOptions) -> Result<(), Error> {
+    let server = start(opts)?;
+    println!(
+        "floe viewer on http://{}/ ({}; Ctrl-C stops it){}",
+        server.address,
+        match &opts.replay {
+            Some(dir) => format!("replaying {}", dir.display()),
+            None => "a live run".into(),
+        },
+        opts.out
+            .as_ref()
+            .map(|o| format!("; frames into {}", o.display()))
+            .unwrap_or_default()
+    );
+    server.wait();
+    Ok(())
+}

@@ -1,0 +1,260 @@
+//! `floe serve`: the viewer's page and socket, over real connections. Its
+//! own run of at most a few hundred particles; the browser test is
+//! `viewer.rs`.
+
+use floe::serve::{start, ServeOptions, Server};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+use tungstenite::Message;
+
+pub use super::serve_scene::SCENE;
+
+pub fn server(name: &str) -> Server {
+    let dir = super::scratch_dir(name);
+    let scene = dir.join("pool.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    start(&ServeOptions {
+        scene: Some(scene),
+        port: 0,
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// Send raw bytes, return the status code of the answer (0: closed
+/// without one).
+fn raw(address: &str, request: &[u8]) -> u16 {
+    let mut s = TcpStream::connect(address).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let _ = s.write_all(request);
+    let mut answer = Vec::new();
+    let _ = s.read_to_end(&mut answer);
+    let text = String::from_utf8_lossy(&answer);
+    text.split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0)
+}
+
+fn get(address: &str, path: &str, extra: &str) -> u16 {
+    raw(
+        address,
+        format!("GET {path} HTTP/1.1\r\nHost: {address}\r\n{extra}\r\n").as_bytes(),
+    )
+}
+
+#[test]
+fn the_server_serves_its_page_and_refuses_everything_else() {
+    let server = server("serve_http");
+    let a = server.address.clone();
+    assert_eq!(get(&a, "/", ""), 200);
+    assert_eq!(get(&a, "/viewer.js", ""), 200);
+    assert_eq!(
+        get(&a, "/index.html", &format!("Origin: http://{a}\r\n")),
+        200
+    );
+    assert_eq!(get(&a, "/../Cargo.toml", ""), 404, "path traversal");
+    assert_eq!(get(&a, "/%2e%2e/Cargo.toml", ""), 404);
+    assert_eq!(get(&a, "/src/serve.rs", ""), 404);
+    assert_eq!(
+        raw(&a, b"GET / HTTP/1.1\r\nHost: evil.example:80\r\n\r\n"),
+        403,
+        "foreign Host"
+    );
+    assert_eq!(
+        get(&a, "/", "Origin: http://evil.example\r\n"),
+        403,
+        "foreign Origin"
+    );
+    assert_eq!(
+        raw(
+            &a,
+            format!("POST / HTTP/1.1\r\nHost: {a}\r\n\r\n").as_bytes()
+        ),
+        405
+    );
+    assert_eq!(raw(&a, b"\x00\x01garbage\r\n\r\n"), 400, "malformed");
+    let huge = format!(
+        "GET / HTTP/1.1\r\nHost: {a}\r\nX: {}\r\n\r\n",
+        "y".repeat(20_000)
+    );
+    assert_eq!(raw(&a, huge.as_bytes()), 431, "oversized header");
+    // A foreign page cannot open the socket.
+    let mut req =
+        tungstenite::client::IntoClientRequest::into_client_request(format!("ws://{a}/ws"))
+            .unwrap();
+    req.headers_mut()
+        .insert("Origin", "http://evil.example".parse().unwrap());
+    assert!(
+        tungstenite::connect(req).is_err(),
+        "a foreign Origin's socket"
+    );
+    // Still serving.
+    assert_eq!(get(&a, "/", ""), 200);
+    server.stop();
+}
+
+type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>;
+
+/// The next stats line and frame (acknowledging it).
+fn next(ws: &mut Ws) -> (serde_json::Value, Vec<u8>) {
+    let mut stats = None;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        match ws.read().unwrap() {
+            Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["type"] == "stats" {
+                    stats = Some(v);
+                }
+            }
+            Message::Binary(b) => {
+                ws.send(Message::text(r#"{"type":"ack"}"#)).unwrap();
+                return (stats.expect("stats before the frame"), b.to_vec());
+            }
+            _ => {}
+        }
+    }
+    panic!("no frame within a minute");
+}
+
+/// The answer to a command (the first text that is not stats).
+fn answer(ws: &mut Ws) -> serde_json::Value {
+    loop {
+        match ws.read().unwrap() {
+            Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["type"] != "stats" {
+                    return v;
+                }
+            }
+            Message::Binary(_) => ws.send(Message::text(r#"{"type":"ack"}"#)).unwrap(),
+            _ => {}
+        }
+    }
+}
+
+/// Pause, then take `n` frames one step at a time; returns the air's heat
+/// per simulated second over them (W).
+fn air_rate(ws: &mut Ws, n: u32) -> f64 {
+    let (s0, _) = next(ws);
+    ws.send(Message::text(format!(r#"{{"type":"step","frames":{n}}}"#)))
+        .unwrap();
+    let mut last = s0.clone();
+    while last["frame"].as_u64() < Some(s0["frame"].as_u64().unwrap() + n as u64) {
+        last = next(ws).0;
+    }
+    let dt = last["time"].as_f64().unwrap() - s0["time"].as_f64().unwrap();
+    (last["air_energy_j"].as_f64().unwrap() - s0["air_energy_j"].as_f64().unwrap()) / dt
+}
+
+#[test]
+fn the_socket_streams_frames_and_takes_the_controls() {
+    let server = server("serve_ws");
+    let (mut ws, _) = tungstenite::connect(format!("ws://{}/ws", server.address)).unwrap();
+    let (stats, frame) = next(&mut ws);
+    let n = stats["particles"].as_u64().unwrap() as usize;
+    assert_eq!(&frame[..4], b"FLOE");
+    assert_eq!(
+        u32::from_le_bytes(frame[8..12].try_into().unwrap()) as usize,
+        n
+    );
+    assert_eq!(
+        frame.len(),
+        60 + n * 10,
+        "header, positions, temperatures, phases, β"
+    );
+    // Paused, it moves only when stepped, by as many frames as asked.
+    ws.send(Message::text(r#"{"type":"pause"}"#)).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let still = air_rate(&mut ws, 2);
+    assert!(
+        still.abs() < 1.0,
+        "water at the air's temperature gains nothing: {still} W"
+    );
+    // Warmer air: the water gains heat from it, per simulated second.
+    ws.send(Message::text(
+        r#"{"type":"controls","air_temperature":80.0}"#,
+    ))
+    .unwrap();
+    assert_eq!(answer(&mut ws)["type"], "controls_ok");
+    let warm = air_rate(&mut ws, 3);
+    println!("heat from the air: {still:.3} W at 20 °C, {warm:.1} W at 80 °C");
+    assert!(warm > 1.0, "{warm} W");
+    // The engine refuses what makes no sense, and says which control.
+    ws.send(Message::text(
+        r#"{"type":"controls","air_temperature":-500.0}"#,
+    ))
+    .unwrap();
+    let e = answer(&mut ws);
+    assert_eq!(e["type"], "error");
+    assert!(e["message"].as_str().unwrap().contains("air"), "{e}");
+    ws.send(Message::text("not json")).unwrap();
+    assert_eq!(answer(&mut ws)["type"], "error");
+    // Reset: frame 0 and the scene's own controls again.
+    ws.send(Message::text(r#"{"type":"reset"}"#)).unwrap();
+    let mut s = next(&mut ws).0;
+    while s["frame"] != 0 {
+        s = next(&mut ws).0;
+    }
+    assert_eq!(s["controls"]["air_temperature"], 20.0);
+    // An oversized message closes this socket, not the server.
+    let _ = ws.send(Message::text("x".repeat(200_000)));
+    let closed = (0..100).any(|_| ws.read().is_err());
+    assert!(closed, "the socket stayed open");
+    let (mut again, _) = tungstenite::connect(format!("ws://{}/ws", server.address)).unwrap();
+    let (stats, _) = next(&mut again);
+    assert_eq!(stats["particles"].as_u64().unwrap() as usize, n);
+    server.stop();
+}
+
+#[test]
+fn a_recorded_run_replays_frame_by_frame_and_refuses_controls() {
+    let dir = super::scratch_dir("serve_view");
+    let scene = dir.join("pool.toml");
+    std::fs::write(&scene, SCENE.replace("frames = 30", "frames = 4")).unwrap();
+    let out = dir.join("out");
+    floe::run::run(&floe::run::RunOptions {
+        scene: Some(scene),
+        out: Some(out.clone()),
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let server = start(&ServeOptions {
+        port: 0,
+        replay: Some(out),
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let (mut ws, _) = tungstenite::connect(format!("ws://{}/ws", server.address)).unwrap();
+    ws.send(Message::text(r#"{"type":"pause"}"#)).unwrap();
+    let mut s = next(&mut ws).0;
+    while s["frame"] != 0 {
+        ws.send(Message::text(r#"{"type":"reset"}"#)).unwrap();
+        s = next(&mut ws).0;
+    }
+    assert_eq!(s["scene"]["replay"], true);
+    assert_eq!(s["particles"], 120);
+    ws.send(Message::text(
+        r#"{"type":"controls","air_temperature":80.0}"#,
+    ))
+    .unwrap();
+    let e = answer(&mut ws);
+    assert!(
+        e["message"].as_str().unwrap().contains("recorded run"),
+        "{e}"
+    );
+    // Frame by frame to the last, where it stops.
+    ws.send(Message::text(r#"{"type":"step","frames":10}"#))
+        .unwrap();
+    while s["last"] != true {
+        s = next(&mut ws).0;
+    }
+    assert_eq!(s["frame"], 4);
+    assert!((s["time"].as_f64().unwrap() - 4.0 / 30.0).abs() < 1e-9);
+    server.stop();
+}
