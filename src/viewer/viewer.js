@@ -140,11 +140,18 @@ function draw() {
   gl.uniformMatrix4fv(gl.getUniformLocation(linesProg, "proj"), false, proj);
   const lineSets = [[boxLines(frame.lo, frame.hi), [0.3, 0.32, 0.38, 1]]];
   for (const o of (scene && scene.obstacles) || []) lineSets.push([boxLines(o.min, o.max), [0.55, 0.25, 0.2, 1]]);
+  // The floor as a grid, red or blue while it is held hot or cold (the
+  // hot plate), grey while insulated.
   const plate = stats && stats.controls && stats.controls.plate_temperature;
-  if (plate !== null && plate !== undefined) {
+  {
     const [lo, hi] = [frame.lo, frame.hi], y = lo[1] + 1e-4, v = [];
-    for (let k = 0; k <= 20; k++) { const t = k / 20; v.push(lo[0], y, lo[2] + t * (hi[2] - lo[2]), hi[0], y, lo[2] + t * (hi[2] - lo[2])); }
-    lineSets.push([v, plate > 30 ? [0.85, 0.3, 0.15, 1] : [0.2, 0.4, 0.85, 1]]);
+    for (let k = 0; k <= 20; k++) {
+      const t = k / 20;
+      v.push(lo[0], y, lo[2] + t * (hi[2] - lo[2]), hi[0], y, lo[2] + t * (hi[2] - lo[2]));
+      v.push(lo[0] + t * (hi[0] - lo[0]), y, lo[2], lo[0] + t * (hi[0] - lo[0]), y, hi[2]);
+    }
+    const held = plate !== null && plate !== undefined;
+    lineSets.push([v, !held ? [0.6, 0.62, 0.66, 1] : plate > 30 ? [0.85, 0.3, 0.15, 1] : [0.2, 0.4, 0.85, 1]]);
   }
   for (const [v, colour] of lineSets) {
     gl.bindBuffer(gl.ARRAY_BUFFER, buffers.lines);

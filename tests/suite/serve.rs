@@ -93,6 +93,26 @@ fn the_server_serves_its_page_and_refuses_everything_else() {
     );
     // Still serving.
     assert_eq!(get(&a, "/", ""), 200);
+    // A port in use: said so, with another to try.
+    let port = a.rsplit(':').next().unwrap().parse().unwrap();
+    let e = start(&ServeOptions {
+        scene: Some(super::scratch_dir("serve_http").join("none.toml")),
+        port,
+        quiet: true,
+        ..Default::default()
+    });
+    assert!(e.is_err(), "a missing scene file");
+    let dir = super::scratch_dir("serve_http_busy");
+    std::fs::write(dir.join("pool.toml"), SCENE).unwrap();
+    let e = start(&ServeOptions {
+        scene: Some(dir.join("pool.toml")),
+        port,
+        quiet: true,
+        ..Default::default()
+    })
+    .err()
+    .expect("the port is taken");
+    assert!(e.0.contains("in use") && e.0.contains("--port"), "{e}");
     server.stop();
 }
 
@@ -208,6 +228,12 @@ fn the_socket_streams_frames_and_takes_the_controls() {
     let (stats, _) = next(&mut again);
     assert_eq!(stats["particles"].as_u64().unwrap() as usize, n);
     server.stop();
+    // Without --out nothing was written: the scene file is alone.
+    let files: Vec<_> = std::fs::read_dir(super::scratch_dir_path("serve_ws"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(files, ["pool.toml"], "serve wrote {files:?}");
 }
 
 #[test]
