@@ -302,32 +302,17 @@ impl Canvas {
         if area.abs() < 1e-9 {
             return;
         }
-        let xs = v.map(|p| p.0);
-        let ys = v.map(|p| p.1);
-        let x0 = xs
-            .iter()
-            .cloned()
-            .fold(f32::INFINITY, f32::min)
-            .floor()
-            .max(0.0) as i32;
-        let x1 = xs
-            .iter()
-            .cloned()
-            .fold(f32::NEG_INFINITY, f32::max)
-            .ceil()
-            .min(self.width as f32 - 1.0) as i32;
-        let y0 = ys
-            .iter()
-            .cloned()
-            .fold(f32::INFINITY, f32::min)
-            .floor()
-            .max(0.0) as i32;
-        let y1 = ys
-            .iter()
-            .cloned()
-            .fold(f32::NEG_INFINITY, f32::max)
-            .ceil()
-            .min(self.height as f32 - 1.0) as i32;
+        // The pixel box the triangle covers, inside the canvas.
+        let span = |c: [f32; 3], size: u32| {
+            let lo = c.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = c.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            (
+                lo.floor().max(0.0) as i32,
+                hi.ceil().min(size as f32 - 1.0) as i32,
+            )
+        };
+        let (x0, x1) = span(v.map(|p| p.0), self.width);
+        let (y0, y1) = span(v.map(|p| p.1), self.height);
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);

@@ -52,16 +52,33 @@ fn bytes_of<T: Copy, const N: usize>(
     values.flat_map(to).collect()
 }
 
-/// Write one frame to any writer.
-pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Result<()> {
-    let n = p.len();
+/// The file's opening up to its one piece of `points` points and `cells`
+/// cells.
+fn begin(w: &mut dyn Write, points: usize, cells: usize) -> io::Result<()> {
     writeln!(w, r#"<?xml version="1.0"?>"#)?;
     writeln!(
         w,
         r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt32">"#
     )?;
     writeln!(w, "  <UnstructuredGrid>")?;
-    writeln!(w, r#"    <Piece NumberOfPoints="{n}" NumberOfCells="{n}">"#)?;
+    writeln!(
+        w,
+        r#"    <Piece NumberOfPoints="{points}" NumberOfCells="{cells}">"#
+    )
+}
+
+/// Close the cells, the piece and the file.
+fn end(w: &mut dyn Write) -> io::Result<()> {
+    writeln!(w, "      </Cells>")?;
+    writeln!(w, "    </Piece>")?;
+    writeln!(w, "  </UnstructuredGrid>")?;
+    writeln!(w, "</VTKFile>")
+}
+
+/// Write one frame to any writer.
+pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Result<()> {
+    let n = p.len();
+    begin(w, n, n)?;
     writeln!(
         w,
         r#"      <PointData Scalars="density" Vectors="velocity">"#
@@ -130,10 +147,7 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Re
         &bytes_of(1..=n as i32, i32::to_le_bytes),
     )?;
     array(w, "UInt8", "types", 1, &vec![1u8; n])?;
-    writeln!(w, "      </Cells>")?;
-    writeln!(w, "    </Piece>")?;
-    writeln!(w, "  </UnstructuredGrid>")?;
-    writeln!(w, "</VTKFile>")
+    end(w)
 }
 
 /// Write a surface mesh to `path` (atomically).
@@ -144,13 +158,7 @@ pub fn write_mesh(path: &Path, mesh: &crate::surface::Mesh) -> io::Result<()> {
 /// Write a surface mesh to any writer.
 pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Result<()> {
     let (n, m) = (mesh.vertices.len(), mesh.triangles.len());
-    writeln!(w, r#"<?xml version="1.0"?>"#)?;
-    writeln!(
-        w,
-        r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt32">"#
-    )?;
-    writeln!(w, "  <UnstructuredGrid>")?;
-    writeln!(w, r#"    <Piece NumberOfPoints="{n}" NumberOfCells="{m}">"#)?;
+    begin(w, n, m)?;
     writeln!(w, "      <Points>")?;
     let points = bytes_of(mesh.vertices.iter().flatten().copied(), f32::to_le_bytes);
     array(w, "Float32", "Points", 3, &points)?;
@@ -164,10 +172,7 @@ pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Resu
     let offsets = bytes_of((1..=m as i32).map(|k| 3 * k), i32::to_le_bytes);
     array(w, "Int32", "offsets", 1, &offsets)?;
     array(w, "UInt8", "types", 1, &vec![5u8; m])?;
-    writeln!(w, "      </Cells>")?;
-    writeln!(w, "    </Piece>")?;
-    writeln!(w, "  </UnstructuredGrid>")?;
-    writeln!(w, "</VTKFile>")
+    end(w)
 }
 
 /// Write the ParaView series file listing `(time, relative file)` entries.
