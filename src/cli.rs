@@ -443,16 +443,20 @@ fn parse_size(s: &str) -> Result<usize, run::Error> {
     Ok(n as usize)
 }
 
-/// `floe SCENE …` is `floe run SCENE …`: insert `run` when the first
-/// argument is neither a command nor an option.
+/// The subcommands, as typed.
+const COMMANDS: [&str; 8] = [
+    "run", "check", "surface", "render", "serve", "view", "bench", "help",
+];
+
+/// `floe SCENE …` is `floe run SCENE …`, and `floe --frames 10` is `floe
+/// run --frames 10`: insert `run` when the first argument is neither a
+/// command nor a request for help.
 fn with_run_implied(mut args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
     let first = args.get(1).map(|a| a.to_string_lossy().into_owned());
     if let Some(first) = first {
-        let command = [
-            "run", "check", "surface", "render", "serve", "bench", "help",
-        ]
-        .contains(&first.as_str());
-        if !command && !first.starts_with('-') {
+        let command = COMMANDS.contains(&first.as_str());
+        let help = ["-h", "--help"].contains(&first.as_str());
+        if !command && !help {
             args.insert(1, "run".into());
         }
     }
@@ -480,7 +484,7 @@ pub fn main() -> i32 {
             run::run(&opts).map(|s| {
                 let out = s.out.display();
                 println!(
-                    "Done: {} frames of {} particles, {} steps in {:.1} s.\nOutput: {out}/\n  frames.pvd    open in ParaView (File > Open, Apply; colour by velocity or density; 'Point Gaussian' draws particles)\n  frames/       one .vtu per frame{}\n  stats.jsonl   one JSON line per frame\n  scene.toml    the scene with every default filled in",
+                    "Done: {} frames of {} particles, {} steps in {:.1} s.\nOutput: {out}/\n  frames.pvd    open in ParaView (File > Open, Apply; colour by velocity or density; 'Point Gaussian' draws particles)\n  frames/       one .vtu per frame{}\n  stats.jsonl   one JSON line per frame\n  scene.toml    the scene with every default filled in\nNext: `floe render {out}` for pictures and a GIF, `floe surface {out}` for meshes (Blender, Houdini), `floe view {out}` to replay it in a browser",
                     s.frames_written,
                     s.particles,
                     s.steps,
@@ -542,6 +546,38 @@ pub fn main() -> i32 {
             } else {
                 1
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scene_or_an_option_first_means_run_and_every_command_is_known() {
+        let args = |v: &[&str]| -> Vec<String> {
+            with_run_implied(v.iter().map(|a| a.into()).collect())
+                .into_iter()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect()
+        };
+        assert_eq!(args(&["floe", "dam.toml"]), ["floe", "run", "dam.toml"]);
+        assert_eq!(
+            args(&["floe", "--frames", "2"]),
+            ["floe", "run", "--frames", "2"]
+        );
+        assert_eq!(args(&["floe", "--help"]), ["floe", "--help"]);
+        assert_eq!(args(&["floe"]), ["floe"]);
+        // Every subcommand clap knows is in COMMANDS.
+        use clap::CommandFactory;
+        for sub in Cli::command().get_subcommands() {
+            assert!(
+                COMMANDS.contains(&sub.get_name()),
+                "{} is not in COMMANDS",
+                sub.get_name()
+            );
+            assert_eq!(args(&["floe", sub.get_name()])[1], sub.get_name());
         }
     }
 }
