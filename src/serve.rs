@@ -181,8 +181,15 @@ fn is_loopback(host: &str) -> bool {
             .is_ok_and(|a| a.is_loopback())
 }
 
-/// `Host` values the server answers to.
+/// `Host` values the server answers to (`*:port`: any name, when it
+/// listens on every interface).
 fn allowed_hosts(host: &str, port: u16) -> Vec<String> {
+    if host
+        .parse::<std::net::IpAddr>()
+        .is_ok_and(|a| a.is_unspecified())
+    {
+        return vec![format!("*:{port}")];
+    }
     let mut v = vec![format!("{host}:{port}")];
     if is_loopback(host) {
         v.push(format!("127.0.0.1:{port}"));
@@ -190,6 +197,14 @@ fn allowed_hosts(host: &str, port: u16) -> Vec<String> {
         v.push(format!("[::1]:{port}"));
     }
     v
+}
+
+/// True when a request's `Host` is one of `allowed` ([`allowed_hosts`]).
+fn host_allowed(allowed: &[String], host: &str) -> bool {
+    allowed.iter().any(|a| match a.strip_prefix("*:") {
+        Some(port) => host.rsplit_once(':').is_some_and(|(_, p)| p == port),
+        None => a == host,
+    })
 }
 
 /// What the server shows: a live simulation, or a recorded run.
@@ -696,12 +711,14 @@ fn handle(
         }
     };
     // Consume what was peeked for plain requests.
-    let host_ok = head
-        .header("Host")
-        .is_some_and(|h| allowed.iter().any(|a| a == h));
+    // The Host must be the server's own address (on every interface, any
+    // name with its port), and a page's Origin that same host: the page
+    // served from here, not another one.
+    let host = head.header("Host").unwrap_or("");
+    let host_ok = host_allowed(allowed, host);
     let origin_ok = head
         .header("Origin")
-        .is_none_or(|o| allowed.iter().any(|a| o == format!("http://{a}")));
+        .is_none_or(|o| o == format!("http://{host}"));
     if !host_ok || !origin_ok {
         return respond(
             &stream,
@@ -766,6 +783,9 @@ fn socket(
     };
     ws.get_ref()
         .set_read_timeout(Some(Duration::from_millis(20)))?;
+    // A page that stops reading loses its socket, not the server a thread.
+    ws.get_ref()
+        .set_write_timeout(Some(Duration::from_secs(10)))?;
     let mut acked = true;
     let mut sent = 0u64;
     use tungstenite::Message;
@@ -857,4 +877,26 @@ pub fn serve(opts: &ServeOptions) -> Result<(), Error> {
     );
     server.wait();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_servers_own_address_is_a_host_it_answers_to() {
+        let loopback = allowed_hosts("127.0.0.1", 8080);
+        for ok in ["127.0.0.1:8080", "localhost:8080", "[::1]:8080"] {
+            assert!(host_allowed(&loopback, ok), "{ok}");
+        }
+        for bad in ["127.0.0.1:8081", "evil.example:8080", "localhost", ""] {
+            assert!(!host_allowed(&loopback, bad), "{bad}");
+        }
+        // On every interface: any name, its own port only.
+        let everywhere = allowed_hosts("0.0.0.0", 8080);
+        assert!(host_allowed(&everywhere, "192.168.1.5:8080"));
+        assert!(!host_allowed(&everywhere, "192.168.1.5:80"));
+        let one = allowed_hosts("192.168.1.5", 9000);
+        assert!(host_allowed(&one, "192.168.1.5:9000") && !host_allowed(&one, "localhost:9000"));
+    }
 }
