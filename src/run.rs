@@ -149,7 +149,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
     io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
         .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
 
-    pool(&resolved)?.install(|| {
+    let pool = std::sync::Arc::new(pool(&resolved)?);
+    pool.install(|| {
         let settle = resolved.setup.settle_time();
         if settle > 0.0 && !opts.quiet {
             eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
@@ -173,6 +174,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
             scene_text: &text,
             checkpoint_every: opts.checkpoint_every.unwrap_or(0),
             quiet: opts.quiet,
+            pool: pool.clone(),
         };
         frame_loop(&mut sim, &ctx, 0, Vec::new())
     })
@@ -224,7 +226,8 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
     io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
         .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
     let series = cut_back(out, &resolved.file, frame)?;
-    pool(&resolved)?.install(|| {
+    let pool = std::sync::Arc::new(pool(&resolved)?);
+    pool.install(|| {
         let mut sim = scene::build_with(&resolved, &src, None)?;
         sim.restore(loaded.state).map_err(|e| {
             Error(format!(
@@ -245,6 +248,7 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
             scene_text: &loaded.scene,
             checkpoint_every: opts.checkpoint_every.unwrap_or(loaded.checkpoint_every),
             quiet: opts.quiet,
+            pool: pool.clone(),
         };
         frame_loop(&mut sim, &ctx, frame + 1, series)
     })
@@ -466,6 +470,8 @@ pub(crate) struct Context<'a> {
     pub(crate) scene_text: &'a str,
     pub(crate) checkpoint_every: u32,
     quiet: bool,
+    /// The run's worker threads, which the surfaces share.
+    pool: std::sync::Arc<rayon::ThreadPool>,
 }
 
 /// Compute and write frames `first..=frames` (frame 0 is the initial
@@ -477,9 +483,7 @@ fn frame_loop(
     first: u32,
     series: Vec<(f64, String)>,
 ) -> Result<RunSummary, Error> {
-    let (out, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
-    let frames = scene.file.simulation.frames;
-    let rate = scene.file.simulation.frame_rate;
+    let (out, scene) = (ctx.out, ctx.scene);
     let formats = &scene.file.output.format;
     let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
     let mut sinks: Vec<Box<dyn sink::Sink>> = Vec::new();
@@ -490,12 +494,41 @@ fn frame_loop(
         sinks.push(Box::new(sink::Ply::new(out)));
     }
     let surface = &scene.file.output.surface;
-    if surface.enabled {
+    let times = surface.enabled.then(sink::SurfaceTimes::default);
+    if let Some(times) = &times {
         let radius = scene.setup.params.particle_radius;
-        sinks.push(Box::new(sink::Surface::new(out, radius, surface.clone())));
+        sinks.push(Box::new(sink::Surface::new(
+            out,
+            radius,
+            surface.clone(),
+            ctx.pool.clone(),
+            times.clone(),
+        )));
     }
-    // Last: it writes what the sinks before it measured (`surface_ms`).
-    sinks.push(Box::new(sink::Stats::open(out).map_err(failed)?));
+    // Last: its lines wait for the surfaces' times (`surface_ms`).
+    sinks.push(Box::new(sink::Stats::open(out, times).map_err(failed)?));
+    let result = frames_into(sim, ctx, first, &mut sinks);
+    // Whatever happened, what was handed to the sinks is written.
+    let finished = sinks
+        .iter_mut()
+        .try_for_each(|s| s.finish())
+        .map_err(failed);
+    let summary = result?;
+    finished?;
+    Ok(summary)
+}
+
+/// The frame loop of [`frame_loop`], handing each frame to `sinks`.
+fn frames_into(
+    sim: &mut Simulation,
+    ctx: &Context,
+    first: u32,
+    sinks: &mut [Box<dyn sink::Sink>],
+) -> Result<RunSummary, Error> {
+    let (out, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
+    let frames = scene.file.simulation.frames;
+    let rate = scene.file.simulation.frame_rate;
+    let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
     let mut piece = Vec::new();
     let progress = Progress::new(frames, quiet);
     let start = Instant::now();
@@ -574,9 +607,8 @@ fn frame_loop(
             particles: &sim.particles,
             piece: &piece,
             stats: &stats,
-            surface_ms: Default::default(),
         };
-        for s in &mut sinks {
+        for s in sinks.iter_mut() {
             s.frame(&f).map_err(failed)?;
         }
         progress.frame(

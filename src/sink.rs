@@ -5,10 +5,11 @@
 
 use crate::io::{self, stats::FrameStats};
 use crate::surface::{self, MeshFormat, SurfaceSettings};
-use floe_core::Particles;
-use std::cell::Cell;
+use floe_core::{Particles, Vec3};
+use std::collections::{BTreeMap, VecDeque};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{mpsc, Arc, Mutex};
 
 /// One frame, as every sink sees it.
 pub struct Frame<'a> {
@@ -19,14 +20,18 @@ pub struct Frame<'a> {
     /// Each particle's piece of the solid (−1: none).
     pub piece: &'a [i32],
     pub stats: &'a FrameStats,
-    /// Set by the surface sink: its wall time for this frame (ms), which
-    /// the stats sink, last, writes as `surface_ms`.
-    pub surface_ms: Cell<Option<f64>>,
 }
+
+/// An error of a sink: the file it could not write, and why.
+pub type SinkError = (PathBuf, std::io::Error);
 
 /// Where frames go. An error names the file it could not write.
 pub trait Sink {
-    fn frame(&mut self, frame: &Frame) -> Result<(), (PathBuf, std::io::Error)>;
+    fn frame(&mut self, frame: &Frame) -> Result<(), SinkError>;
+    /// Write what is still in hand (at the end of a run, or when it stops).
+    fn finish(&mut self) -> Result<(), SinkError> {
+        Ok(())
+    }
 }
 
 /// `frames/frame_NNNNN.vtu` and the series `frames.pvd` that lists them.
@@ -47,7 +52,7 @@ impl Vtu {
 }
 
 impl Sink for Vtu {
-    fn frame(&mut self, f: &Frame) -> Result<(), (PathBuf, std::io::Error)> {
+    fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
         let rel = format!("frames/frame_{:05}.vtu", f.index);
         let path = self.out.join(&rel);
         io::vtu::write_frame(&path, f.particles, f.piece).map_err(|e| (path, e))?;
@@ -71,81 +76,180 @@ impl Ply {
 }
 
 impl Sink for Ply {
-    fn frame(&mut self, f: &Frame) -> Result<(), (PathBuf, std::io::Error)> {
+    fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
         let path = self.out.join(format!("frames/frame_{:05}.ply", f.index));
         io::ply::write_frame(&path, f.particles, f.piece).map_err(|e| (path, e))
     }
 }
 
-/// `stats.jsonl`, a line appended per frame.
+/// The surfaces' wall time (ms) of each frame, from the surface sink's
+/// worker to the stats sink.
+pub type SurfaceTimes = Arc<Mutex<BTreeMap<u32, f64>>>;
+
+/// `stats.jsonl`, a line appended per frame. With surfaces on, a frame's
+/// line waits until its surfaces are made, to carry their `surface_ms`;
+/// lines are written in frame order.
 pub struct Stats {
     path: PathBuf,
     file: std::fs::File,
+    surfaces: Option<SurfaceTimes>,
+    waiting: VecDeque<FrameStats>,
 }
 
 impl Stats {
     /// Append to `out/stats.jsonl` (created when missing).
-    pub fn open(out: &Path) -> Result<Self, (PathBuf, std::io::Error)> {
+    pub fn open(out: &Path, surfaces: Option<SurfaceTimes>) -> Result<Self, SinkError> {
         let path = out.join("stats.jsonl");
         let file = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&path)
             .map_err(|e| (path.clone(), e))?;
-        Ok(Self { path, file })
+        Ok(Self {
+            path,
+            file,
+            surfaces,
+            waiting: VecDeque::new(),
+        })
+    }
+
+    /// Write the waiting lines whose surfaces are done (all of them when
+    /// `all`).
+    fn flush(&mut self, all: bool) -> Result<(), SinkError> {
+        while let Some(next) = self.waiting.front() {
+            let ms = match &self.surfaces {
+                Some(t) => {
+                    let done = t
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .remove(&next.frame);
+                    if done.is_none() && !all {
+                        break;
+                    }
+                    done
+                }
+                None => None,
+            };
+            let mut line = self.waiting.pop_front().expect("a waiting line");
+            line.surface_ms = ms;
+            let text = format!("{}\n", line.to_line());
+            self.file
+                .write_all(text.as_bytes())
+                .and_then(|_| self.file.flush())
+                .map_err(|e| (self.path.clone(), e))?;
+        }
+        Ok(())
     }
 }
 
 impl Sink for Stats {
-    fn frame(&mut self, f: &Frame) -> Result<(), (PathBuf, std::io::Error)> {
-        let line = match f.surface_ms.get() {
-            Some(ms) => {
-                let mut stats = f.stats.clone();
-                stats.surface_ms = Some(ms);
-                format!("{}\n", stats.to_line())
-            }
-            None => format!("{}\n", f.stats.to_line()),
-        };
-        self.file
-            .write_all(line.as_bytes())
-            .and_then(|_| self.file.flush())
-            .map_err(|e| (self.path.clone(), e))
+    fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
+        self.waiting.push_back(f.stats.clone());
+        self.flush(false)
+    }
+
+    fn finish(&mut self) -> Result<(), SinkError> {
+        self.flush(true)
     }
 }
 
+/// A frame for the surface worker: its number, positions and β.
+type SurfaceJob = (u32, Vec<Vec3>, Vec<f32>);
+
 /// `surfaces/liquid_NNNNN.<ext>` and `surfaces/solid_NNNNN.<ext>`: the
-/// surface meshes of the liquid and of the solid ([`crate::surface`]).
+/// surface meshes of the liquid and of the solid ([`crate::surface`]),
+/// made on a thread of their own while the next frame is simulated: the
+/// step's threads only copy the positions. At most one frame waits
+/// behind the one being made (a slow surface slows the run down rather
+/// than piling up copies). The reconstruction runs on the run's worker
+/// threads (`pool`), so `--threads` holds for it too.
 pub struct Surface {
-    out: PathBuf,
-    radius: f32,
-    settings: SurfaceSettings,
+    jobs: Option<mpsc::SyncSender<SurfaceJob>>,
+    errors: mpsc::Receiver<SinkError>,
+    worker: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Surface {
     /// A surface sink writing into `out/surfaces` for particles of radius
-    /// `radius` (m).
-    pub fn new(out: &Path, radius: f32, settings: SurfaceSettings) -> Self {
+    /// `radius` (m); each frame's time goes into `times`.
+    pub fn new(
+        out: &Path,
+        radius: f32,
+        settings: SurfaceSettings,
+        pool: Arc<rayon::ThreadPool>,
+        times: SurfaceTimes,
+    ) -> Self {
+        let (jobs, inbox) = mpsc::sync_channel::<SurfaceJob>(1);
+        let (report, errors) = mpsc::channel();
+        let out = out.to_path_buf();
+        let worker = std::thread::spawn(move || {
+            for (index, x, beta) in inbox {
+                let made =
+                    pool.install(|| write_surfaces(&out, index, &x, &beta, radius, &settings));
+                match made {
+                    Ok(ms) => {
+                        times
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .insert(index, ms);
+                    }
+                    Err(e) => {
+                        let _ = report.send(e);
+                        break;
+                    }
+                }
+            }
+        });
         Self {
-            out: out.to_path_buf(),
-            radius,
-            settings,
+            jobs: Some(jobs),
+            errors,
+            worker: Some(worker),
         }
     }
 }
 
 impl Sink for Surface {
-    fn frame(&mut self, f: &Frame) -> Result<(), (PathBuf, std::io::Error)> {
+    fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
+        if let Ok(e) = self.errors.try_recv() {
+            return Err(e);
+        }
         let p = f.particles;
-        let ms = write_surfaces(
-            &self.out,
-            f.index,
-            &p.x,
-            &p.beta,
-            self.radius,
-            &self.settings,
-        )?;
-        f.surface_ms.set(Some(ms));
+        let mut job = (f.index, p.x.clone(), p.beta.clone());
+        while let Some(jobs) = &self.jobs {
+            match jobs.try_send(job) {
+                Ok(()) => break,
+                Err(mpsc::TrySendError::Full(back)) => {
+                    job = back;
+                    help_the_pool();
+                }
+                // The worker stopped: its error says why.
+                Err(mpsc::TrySendError::Disconnected(_)) => return self.finish(),
+            }
+        }
         Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), SinkError> {
+        self.jobs = None;
+        if let Some(worker) = self.worker.take() {
+            while !worker.is_finished() {
+                help_the_pool();
+            }
+            let _ = worker.join();
+        }
+        match self.errors.try_recv() {
+            Ok(e) => Err(e),
+            Err(_) => Ok(()),
+        }
+    }
+}
+
+/// Wait a moment without holding up the pool: the frame loop runs on one
+/// of the pool's threads, which the surfaces' work may need (with
+/// `--threads 1`, it is the only one), so it runs pool work meanwhile.
+fn help_the_pool() {
+    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+        std::thread::sleep(std::time::Duration::from_millis(1));
     }
 }
 

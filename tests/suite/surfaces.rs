@@ -190,3 +190,37 @@ fn meshio_opens_the_surface_meshes() {
         String::from_utf8_lossy(&result.stderr)
     );
 }
+
+#[test]
+fn surfaces_made_beside_a_run_of_one_thread_finish_with_it() {
+    // The surfaces' worker shares the run's pool; with one thread the frame
+    // loop must run the surfaces' work itself while it waits, or both wait
+    // for ever.
+    let (done, wait) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let dir = scratch_dir("surfaces_one_thread");
+        let scene = dir.join("blocks.toml");
+        std::fs::write(&scene, SCENE).unwrap();
+        let out = dir.join("out");
+        run(&RunOptions {
+            scene: Some(scene),
+            out: Some(out.clone()),
+            threads: Some(1),
+            surface: true,
+            quiet: true,
+            ..Default::default()
+        })
+        .unwrap();
+        let _ = done.send(out);
+    });
+    let out = wait
+        .recv_timeout(std::time::Duration::from_secs(120))
+        .expect("the run with surfaces on one thread did not finish");
+    for frame in 0..=2 {
+        assert!(path(&out, "liquid", frame, "obj").exists());
+        assert!(path(&out, "solid", frame, "obj").exists());
+    }
+    let lines = std::fs::read_to_string(out.join("stats.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 3);
+    assert!(lines.lines().all(|l| l.contains("surface_ms")));
+}
