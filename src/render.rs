@@ -206,16 +206,8 @@ impl Canvas {
         self.depth.iter().filter(|d| d.is_finite()).count()
     }
 
-    /// Spheres of radius `radius` at `centres`, each its colour; returns
-    /// how many were in view.
-    pub fn spheres(
-        &mut self,
-        cam: &Camera,
-        centres: &[Vec3],
-        radius: f32,
-        colours: &[[f32; 3]],
-    ) -> usize {
-        let mut seen = 0;
+    /// Spheres of radius `radius` at `centres`, each its colour.
+    pub fn spheres(&mut self, cam: &Camera, centres: &[Vec3], radius: f32, colours: &[[f32; 3]]) {
         for (p, c) in centres.iter().zip(colours) {
             let Some((sx, sy, z)) = cam.project(*p) else {
                 continue;
@@ -228,7 +220,6 @@ impl Canvas {
             {
                 continue;
             }
-            seen += 1;
             let view = (cam.eye - *p).normalize();
             let (x0, x1) = ((sx - rad).floor() as i32, (sx + rad).ceil() as i32);
             let (y0, y1) = ((sy - rad).floor() as i32, (sy + rad).ceil() as i32);
@@ -246,7 +237,6 @@ impl Canvas {
                 }
             }
         }
-        seen
     }
 
     /// A triangle mesh, each vertex its colour, shaded by its vertex

@@ -1,7 +1,9 @@
 //! Outputs as sinks: the frame loop hands every frame to the sinks the run
 //! asked for (VTU frames with their series file, PLY frames, surface
-//! meshes, the stats line), each of which writes it its own way. Pictures
-//! and the live viewer come as more sinks, without touching the loop.
+//! meshes, the stats line), each of which writes it its own way, and
+//! finishes them however the run ends. (Pictures are made afterwards from
+//! the frames, `post.rs`; the live viewer runs a loop of its own,
+//! `serve.rs`.)
 
 use crate::io::{self, stats::FrameStats};
 use crate::surface::{self, MeshFormat, SurfaceSettings};

@@ -60,7 +60,6 @@ impl Default for SurfaceSettings {
 impl SurfaceSettings {
     /// What is wrong with these settings, naming the key, or `None`.
     pub fn problem(&self) -> Option<(&'static str, String)> {
-        let positive = |v: f32| v.is_finite() && v > 0.0;
         if !(self.iso_level.is_finite() && self.iso_level > 0.0 && self.iso_level < 1.0) {
             return Some((
                 "iso_level",
@@ -70,23 +69,18 @@ impl SurfaceSettings {
                 ),
             ));
         }
-        if !positive(self.cube_size) || self.cube_size > 10.0 {
-            return Some((
-                "cube_size",
-                format!(
-                    "must be above 0 and at most 10 particle radii, not {} (0.5–1 is usual)",
-                    self.cube_size
-                ),
-            ));
-        }
-        if !positive(self.smoothing_length) || self.smoothing_length > 10.0 {
-            return Some((
-                "smoothing_length",
-                format!(
-                    "must be above 0 and at most 10 particle radii, not {} (1.5–2.5 is usual)",
-                    self.smoothing_length
-                ),
-            ));
+        for (key, v, usual) in [
+            ("cube_size", self.cube_size, "0.5–1"),
+            ("smoothing_length", self.smoothing_length, "1.5–2.5"),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10.0) {
+                return Some((
+                    key,
+                    format!(
+                        "must be above 0 and at most 10 particle radii, not {v} ({usual} is usual)"
+                    ),
+                ));
+            }
         }
         if self.smoothing_iterations > 1000 {
             return Some((

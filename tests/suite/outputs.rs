@@ -207,7 +207,7 @@ fn the_default_scene_resolves_and_names_its_output_folder() {
 /// A tool outside the Rust toolchain: skipped with a message on a developer's
 /// machine that lacks it, a failure under CI (`CI=true`), where `.ci/run`
 /// installs it.
-pub fn require_tool(available: bool, what: &str) -> bool {
+fn require_tool(available: bool, what: &str) -> bool {
     if available {
         return true;
     }
@@ -218,13 +218,38 @@ pub fn require_tool(available: bool, what: &str) -> bool {
     false
 }
 
-#[test]
-fn meshio_opens_vtu_and_ply_frames() {
-    let has_meshio = std::process::Command::new("python3")
+/// True when python3 can import meshio (else skipped or, under CI, a
+/// failure: [`require_tool`]).
+pub fn has_meshio() -> bool {
+    let found = std::process::Command::new("python3")
         .args(["-c", "import meshio"])
         .output()
         .is_ok_and(|o| o.status.success());
-    if !require_tool(has_meshio, "python3 with meshio") {
+    require_tool(found, "python3 with meshio")
+}
+
+/// Run `tests/python/<script>` with `args`; it must succeed (`what` says
+/// what it could not read otherwise).
+pub fn run_python(script: &str, args: &[String], what: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/python")
+        .join(script);
+    let result = std::process::Command::new("python3")
+        .arg(path)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "meshio could not read {what}:\n{}{}",
+        String::from_utf8_lossy(&result.stdout),
+        String::from_utf8_lossy(&result.stderr)
+    );
+}
+
+#[test]
+fn meshio_opens_vtu_and_ply_frames() {
+    if !has_meshio() {
         return;
     }
     let dir = scratch_dir("meshio");
@@ -240,19 +265,8 @@ fn meshio_opens_vtu_and_ply_frames() {
         ..Default::default()
     };
     let summary = run(&opts).unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_frames.py");
-    let result = std::process::Command::new("python3")
-        .arg(script)
-        .arg(&out)
-        .arg(summary.particles.to_string())
-        .output()
-        .unwrap();
-    assert!(
-        result.status.success(),
-        "meshio could not read the frames:\n{}{}",
-        String::from_utf8_lossy(&result.stdout),
-        String::from_utf8_lossy(&result.stderr)
-    );
+    let args = [out.display().to_string(), summary.particles.to_string()];
+    run_python("read_frames.py", &args, "the frames");
 }
 
 #[test]

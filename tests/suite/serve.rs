@@ -284,3 +284,28 @@ fn a_recorded_run_replays_frame_by_frame_and_refuses_controls() {
     assert!((s["time"].as_f64().unwrap() - 4.0 / 30.0).abs() < 1e-9);
     server.stop();
 }
+
+#[test]
+fn with_out_the_live_run_writes_frames_others_read() {
+    let dir = super::scratch_dir("serve_out");
+    std::fs::write(dir.join("pool.toml"), SCENE).unwrap();
+    let out = dir.join("live");
+    let server = start(&ServeOptions {
+        scene: Some(dir.join("pool.toml")),
+        port: 0,
+        out: Some(out.clone()),
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let frame = out.join("frames/frame_00002.vtu");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !frame.exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    server.stop();
+    for k in 0..=2 {
+        let points = floe::io::frames::read(&out.join(format!("frames/frame_{k:05}.vtu"))).unwrap();
+        assert_eq!(points.x.len(), 120, "frame {k}");
+    }
+}

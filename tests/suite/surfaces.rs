@@ -2,7 +2,8 @@
 //! meshes of each part that hold its particles' volume, the same whether
 //! made during the run or afterwards, in files other tools open.
 
-use super::{outputs::require_tool, scratch_dir};
+use super::outputs::{has_meshio, run_python};
+use super::scratch_dir;
 use floe::post::surfaces;
 use floe::run::{run, RunOptions};
 use std::collections::HashMap;
@@ -163,32 +164,16 @@ fn surfaces_made_after_a_run_match_those_made_during_it_and_a_bad_frame_is_named
 
 #[test]
 fn meshio_opens_the_surface_meshes() {
-    let has_meshio = std::process::Command::new("python3")
-        .args(["-c", "import meshio"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !require_tool(has_meshio, "python3 with meshio") {
+    if !has_meshio() {
         return;
     }
     let (out, _) = run_scene("surfaces_meshio", true, &["obj", "ply", "vtu"]);
-    let mut counts = Vec::new();
+    let mut args = vec![out.display().to_string()];
     for part in ["liquid", "solid"] {
         let m = floe::mesh::read(&path(&out, part, 1, "obj")).unwrap();
-        counts.push(format!("{part}:{}:{}", m.vertices.len(), m.triangles.len()));
+        args.push(format!("{part}:{}:{}", m.vertices.len(), m.triangles.len()));
     }
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_surfaces.py");
-    let result = std::process::Command::new("python3")
-        .arg(script)
-        .arg(&out)
-        .args(&counts)
-        .output()
-        .unwrap();
-    assert!(
-        result.status.success(),
-        "meshio could not read the surfaces:\n{}{}",
-        String::from_utf8_lossy(&result.stdout),
-        String::from_utf8_lossy(&result.stderr)
-    );
+    run_python("read_surfaces.py", &args, "the surfaces");
 }
 
 #[test]

@@ -47,8 +47,9 @@ const HELD_FLOOR: f32 = 0.1;
 /// neighbours held fixed overshoots when all of them move at once: unrelaxed
 /// (ω = 1), and already at ω = 0.75, the density solve diverged on a water
 /// column 25 particles deep; ω = 0.5 (the value IISPH uses) converges
-/// (measured: 6–11 iterations a step in the benchmark dam breaks, 31 in a
-/// resting 20-layer column, 63 at 40 layers).
+/// (measured before the Chebyshev acceleration: 6–11 iterations a step in
+/// the benchmark dam breaks, 31 in a resting 20-layer column, 63 at 40
+/// layers).
 pub(crate) const RELAXATION: f32 = 0.5;
 
 /// Chebyshev acceleration of the Jacobi iterations (Golub & Varga 1961;
@@ -77,7 +78,8 @@ const CHEBYSHEV_FROM: u32 = 2;
 /// 20-layer column moving at 2 cm/s (rms) for as long as it ran. With
 /// 80% carried over and the rest solved afresh each step, an error fades
 /// within a few steps: the column's rms speed falls to 5 mm/s at 3 s and
-/// keeps falling (2 cm/s before), at 31 instead of 22 iterations a step.
+/// keeps falling (2 cm/s before), at 31 instead of 22 iterations a step
+/// (unaccelerated Jacobi).
 const WARM_START_FACTOR: f32 = 0.8;
 
 /// True when particle `i` has too few neighbours to take part in the
