@@ -36,8 +36,9 @@ pub fn dir(out: &Path) -> PathBuf {
     out.join("checkpoints")
 }
 
-fn path(out: &Path, frame: u32) -> PathBuf {
-    dir(out).join(format!("checkpoint_{frame:05}.bin"))
+/// The checkpoint of frame `frame`, relative to the output folder.
+pub(crate) fn file_of(frame: u32) -> String {
+    format!("checkpoints/checkpoint_{frame:05}.bin")
 }
 
 #[derive(serde::Serialize)]
@@ -70,19 +71,11 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// Write the checkpoint of frame `frame` of the run `ctx` and keep only
 /// the last two; returns its path.
-pub(crate) fn write(
-    out: &Path,
-    frame: u32,
-    sim: &Simulation,
-    ctx: &Context,
-) -> Result<PathBuf, Error> {
-    let folder = dir(out);
-    std::fs::create_dir_all(&folder).map_err(|e| {
-        Error(format!(
-            "cannot create the checkpoint folder {}: {e}",
-            folder.display()
-        ))
-    })?;
+pub(crate) fn write(frame: u32, sim: &Simulation, ctx: &Context) -> Result<PathBuf, Error> {
+    let out = ctx.out;
+    let rel = file_of(frame);
+    out.reserve([rel.clone()])
+        .map_err(|e| Error(format!("cannot write the checkpoint of frame {frame}: {e}")))?;
     let payload = postcard::to_stdvec(&Saved {
         scene_file: ctx.scene_file,
         scene: ctx.scene_text,
@@ -94,9 +87,8 @@ pub(crate) fn write(
             "cannot encode the checkpoint of frame {frame}: {e}"
         ))
     })?;
-    let file = path(out, frame);
     let version = env!("CARGO_PKG_VERSION").as_bytes();
-    io::write_atomic(&file, |w| {
+    out.write(&rel, |w| {
         w.write_all(MAGIC)?;
         w.write_all(&FORMAT.to_le_bytes())?;
         w.write_all(&(version.len() as u32).to_le_bytes())?;
@@ -106,32 +98,39 @@ pub(crate) fn write(
         w.write_all(&fnv1a(&payload).to_le_bytes())?;
         w.write_all(&payload)
     })
-    .map_err(|e| {
+    .map_err(|(file, e)| {
         Error(format!(
             "cannot write the checkpoint {}: {e} (is the disk full?)",
             file.display()
         ))
     })?;
-    for old in list(out).iter().rev().skip(2) {
-        let _ = std::fs::remove_file(&old.1);
+    for (old, _) in list(out.root()).iter().rev().skip(2) {
+        out.remove(&file_of(*old));
     }
-    Ok(file)
+    Ok(out.path(&rel))
 }
 
-/// The checkpoints in `out`, oldest first: (frame, path).
+/// floe's checkpoints in `out` (those its manifest lists; by name in a
+/// folder from before manifests), oldest first: (frame, path).
 pub fn list(out: &Path) -> Vec<(u32, PathBuf)> {
-    let mut found: Vec<(u32, PathBuf)> = std::fs::read_dir(dir(out))
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let frame = name
-                .strip_prefix("checkpoint_")?
+    let names: Vec<String> = match io::out_dir::listed(out) {
+        Some(listed) => listed,
+        None => std::fs::read_dir(dir(out))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| format!("checkpoints/{}", e.file_name().to_string_lossy()))
+            .collect(),
+    };
+    let mut found: Vec<(u32, PathBuf)> = names
+        .iter()
+        .filter_map(|rel| {
+            let frame = rel
+                .strip_prefix("checkpoints/checkpoint_")?
                 .strip_suffix(".bin")?
                 .parse()
                 .ok()?;
-            Some((frame, e.path()))
+            Some((frame, out.join(rel)))
         })
         .collect();
     found.sort();

@@ -52,6 +52,10 @@ enum Command {
         /// Also write the live run's frames (.vtu) into this folder.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Write into an --out folder that holds files floe did not write
+        /// (beside them: floe never overwrites or removes those).
+        #[arg(long)]
+        force: bool,
     },
     /// Replay a finished run in the live viewer's page (its conditions
     /// fixed: the sliders are greyed out).
@@ -98,7 +102,8 @@ struct RunArgs {
     #[arg(long, value_name = "OUT_DIR", conflicts_with_all = ["scene", "out"])]
     resume: Option<PathBuf>,
     /// Write into an output folder that holds files floe did not write
-    /// (they stay; floe's own outputs there are replaced).
+    /// (beside them: floe never overwrites or removes a file it did not
+    /// write, as its .floe-manifest.json records).
     #[arg(long)]
     force: bool,
     /// Also write each frame's surface meshes (OUT/surfaces/; settings in
@@ -519,11 +524,13 @@ pub fn main() -> i32 {
             port,
             host,
             out,
+            force,
         } => crate::serve::serve(&crate::serve::ServeOptions {
             scene,
             port,
             host: Some(host),
             out,
+            force,
             replay: None,
             quiet: false,
         }),

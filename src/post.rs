@@ -2,15 +2,19 @@
 //! (surface meshes of every frame) and `floe render` (pictures and an
 //! animation). Both read the run's resolved `scene.toml` and its frames
 //! (`io::frames`); a frame that cannot be read is named and skipped, the
-//! others are still made.
+//! others are still made. Each makes its files in a staging folder and
+//! swaps them in for the previous ones only when all are made
+//! ([`crate::io::out_dir::Batch`]): a pass that fails leaves the previous
+//! surfaces or pictures as they were.
 
-use crate::io;
+use crate::io::{self, out_dir::OutDir};
 use crate::render::{self, Camera, Canvas, ColourBy, RenderSettings};
-use crate::run::{io_error, Error};
+use crate::run::{io_error, open_out, tell_left, Error};
 use crate::scene::{self, SceneFile};
 use crate::sink;
 use crate::surface::MeshFormat;
 use floe_core::Vec3;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -27,22 +31,29 @@ pub(crate) fn run_scene(out: &Path) -> Result<SceneFile, Error> {
 }
 
 /// The frames of the run in `out`, in order: its `.vtu` frames, or its
-/// `.ply` ones when it wrote no `.vtu`.
+/// `.ply` ones when it wrote no `.vtu` (those its manifest lists; by name
+/// in a folder from before manifests).
 pub(crate) fn frame_files(out: &Path) -> Result<Vec<(u32, PathBuf)>, Error> {
     let dir = out.join("frames");
-    let listed = |ext: &str| -> Vec<(u32, PathBuf)> {
-        let mut v: Vec<(u32, PathBuf)> = std::fs::read_dir(&dir)
+    let names: Vec<String> = match crate::io::out_dir::listed(out) {
+        Some(listed) => listed,
+        None => std::fs::read_dir(&dir)
             .into_iter()
             .flatten()
             .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let n = name
-                    .strip_prefix("frame_")?
+            .map(|e| format!("frames/{}", e.file_name().to_string_lossy()))
+            .collect(),
+    };
+    let listed = |ext: &str| -> Vec<(u32, PathBuf)> {
+        let mut v: Vec<(u32, PathBuf)> = names
+            .iter()
+            .filter_map(|rel| {
+                let n = rel
+                    .strip_prefix("frames/frame_")?
                     .strip_suffix(ext)?
                     .parse()
                     .ok()?;
-                Some((n, e.path()))
+                Some((n, out.join(rel)))
             })
             .collect();
         v.sort();
@@ -99,6 +110,21 @@ pub fn surfaces(
     formats: Option<&[String]>,
     quiet: bool,
 ) -> Result<SurfacesSummary, Error> {
+    let dir = open_out(out, Default::default(), quiet)?;
+    let result = surfaces_in(&dir, formats, quiet);
+    let finished = dir.finish().map_err(Error);
+    let summary = result?;
+    finished?;
+    Ok(summary)
+}
+
+/// [`surfaces`] in the opened folder `dir`.
+fn surfaces_in(
+    dir: &OutDir,
+    formats: Option<&[String]>,
+    quiet: bool,
+) -> Result<SurfacesSummary, Error> {
+    let out = dir.root();
     let file = run_scene(out)?;
     let mut settings = file.output.surface.clone();
     if let Some(f) = formats {
@@ -124,12 +150,13 @@ pub fn surfaces(
     let frames = frame_files(out)?;
     let mut times = Vec::new();
     let mut skipped = Vec::new();
+    let batch = dir.batch().map_err(Error)?;
     for (n, path) in &frames {
         let Some(points) = read_or_skip(path, &mut skipped, quiet) else {
             continue;
         };
-        let ms = sink::write_surfaces(out, *n, &points.x, &points.beta, radius, &settings)
-            .map_err(|(p, e)| io_error("the surface", &p, e))?;
+        let ms = sink::write_surfaces(&batch, *n, &points.x, &points.beta, radius, &settings)
+            .map_err(|(p, e)| io_error("the surface", &out.join(p), e))?;
         if !quiet {
             eprintln!(
                 "frame {n}: {} particles, surfaces in {ms:.0} ms",
@@ -138,6 +165,8 @@ pub fn surfaces(
         }
         times.push(ms);
     }
+    let left = batch.commit("surfaces/").map_err(Error)?;
+    tell_left(&left, out, quiet);
     times.sort_by(f64::total_cmp);
     Ok(SurfacesSummary {
         frames: times.len(),
@@ -145,6 +174,9 @@ pub fn surfaces(
         skipped,
     })
 }
+
+/// The animation of `floe render`, relative to the output folder.
+const GIF: &str = "render/animation.gif";
 
 /// How much of the liquid's surface covers what lies behind it
 /// (`--style surface`).
@@ -239,7 +271,7 @@ fn vertex_colours(
 /// that exists (OBJ, then PLY).
 fn surface_mesh(out: &Path, part: &str, n: u32) -> Result<crate::mesh::Mesh, Error> {
     for format in [MeshFormat::Obj, MeshFormat::Ply] {
-        let path = sink::surface_path(out, part, n, format);
+        let path = out.join(sink::surface_file(part, n, format));
         if path.exists() {
             return crate::mesh::read_maybe_empty(&path).map_err(Error);
         }
@@ -255,6 +287,17 @@ fn surface_mesh(out: &Path, part: &str, n: u32) -> Result<crate::mesh::Mesh, Err
 /// `render/animation.gif` of them (and `animation.mp4` where ffmpeg is
 /// installed).
 pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
+    let dir = open_out(out, Default::default(), o.quiet)?;
+    let result = render_in(&dir, o);
+    let finished = dir.finish().map_err(Error);
+    let summary = result?;
+    finished?;
+    Ok(summary)
+}
+
+/// [`render`] in the opened folder `out_dir`.
+fn render_in(out_dir: &OutDir, o: &RenderOptions) -> Result<RenderSummary, Error> {
+    let out = out_dir.root();
     let file = run_scene(out)?;
     let mut settings: RenderSettings = file.render.clone();
     settings.eye = o.eye.or(settings.eye);
@@ -325,19 +368,14 @@ pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
             )));
         }
     }
-    let dir = out.join("render");
-    std::fs::create_dir_all(&dir).map_err(|e| io_error("the pictures", &dir, e))?;
-    // The pictures of an earlier render go: the animation is of these.
-    for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with("frame_") && name.ends_with(".png") || name == "animation.mp4" {
-            let _ = std::fs::remove_file(e.path());
-        }
-    }
-    let gif_path = dir.join("animation.gif");
-    let gif_tmp = dir.join(".animation.gif.tmp");
-    let gif_file =
-        std::fs::File::create(&gif_tmp).map_err(|e| io_error("the animation", &gif_tmp, e))?;
+    // Everything is made in a staging folder, then swapped in for the
+    // pictures of an earlier render: the animation is of these.
+    let batch = out_dir.batch().map_err(Error)?;
+    let gif_path = out.join(GIF);
+    let gif_file = batch
+        .path(GIF)
+        .and_then(std::fs::File::create)
+        .map_err(|e| io_error("the animation", &gif_path, e))?;
     let mut gif = gif::Encoder::new(std::io::BufWriter::new(gif_file), w as u16, h as u16, &[])
         .map_err(|e| Error(format!("cannot start {}: {e}", gif_path.display())))?;
     gif.set_repeat(gif::Repeat::Infinite)
@@ -385,12 +423,14 @@ pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
             }
         }
         render::overlay(&mut canvas, by, *n as f64 / rate as f64);
-        let png_path = dir.join(format!("frame_{n:05}.png"));
+        let rel = format!("render/frame_{n:05}.png");
+        let png_path = out.join(&rel);
         let png = canvas
             .png()
             .map_err(|e| Error(format!("{}: {e}", png_path.display())))?;
-        io::write_atomic(&png_path, |w| std::io::Write::write_all(w, &png))
-            .map_err(|e| io_error("the picture", &png_path, e))?;
+        batch
+            .write(&rel, |w| w.write_all(&png))
+            .map_err(|(p, e)| io_error("the picture", &p, e))?;
         let rgb = canvas.rgb8();
         let mut gif_frame = gif::Frame::from_rgb_speed(w as u16, h as u16, &rgb, 10);
         gif_frame.delay = delay;
@@ -405,9 +445,17 @@ pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
             );
         }
     }
-    drop(gif);
-    std::fs::rename(&gif_tmp, &gif_path).map_err(|e| io_error("the animation", &gif_path, e))?;
-    let mp4 = mp4(&dir, rate as f64 / every as f64);
+    gif.into_inner()
+        .map_err(std::io::Error::other)
+        .and_then(|mut w| w.flush())
+        .map_err(|e| io_error("the animation", &gif_path, e))?;
+    let mp4 = batch
+        .path("render")
+        .ok()
+        .and_then(|staged| mp4(&staged, rate as f64 / every as f64))
+        .map(|_| out.join("render/animation.mp4"));
+    let left = batch.commit("render/").map_err(Error)?;
+    tell_left(&left, out, o.quiet);
     Ok(RenderSummary {
         pictures,
         gif: gif_path,

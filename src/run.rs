@@ -4,6 +4,7 @@
 
 use crate::io::{
     self,
+    out_dir::{self, OutDir},
     stats::{FrameStats, StageMs},
 };
 use crate::scene::{self, Format, SceneError, Source};
@@ -126,6 +127,30 @@ pub(crate) fn io_error(what: &str, path: &Path, e: std::io::Error) -> Error {
     ))
 }
 
+/// Open the output folder `out` for a command ([`OutDir::open`]), telling
+/// of a take-over on stderr unless `quiet`.
+pub(crate) fn open_out(out: &Path, how: out_dir::Open, quiet: bool) -> Result<OutDir, Error> {
+    let dir = OutDir::open(out, how).map_err(Error)?;
+    if let Some(w) = dir.take_over_warning() {
+        if !quiet {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(dir)
+}
+
+/// Tell of the files of an earlier run left because they changed.
+pub(crate) fn tell_left(left: &[String], out: &Path, quiet: bool) {
+    if !left.is_empty() && !quiet {
+        eprintln!(
+            "warning: left {} file(s) in {} that changed since floe wrote them (they are yours now): {}",
+            left.len(),
+            out.display(),
+            left.join(", ")
+        );
+    }
+}
+
 /// Run a scene to the end, writing every frame (or go on with a stopped
 /// one, `opts.resume`).
 pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
@@ -137,17 +162,42 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
         .out
         .clone()
         .unwrap_or_else(|| scene::default_out_dir(opts.scene.as_deref()));
-    if !opts.force {
-        check_out_dir(&out, opts.scene.as_deref())?;
+    let how = out_dir::Open {
+        create: true,
+        force: opts.force,
+        inputs: scene::input_files(&resolved.file, &src),
+    };
+    let dir = open_out(&out, how, opts.quiet)?;
+    let result = start_run(opts, &dir, src, resolved);
+    let finished = dir.finish().map_err(Error);
+    let summary = result?;
+    finished?;
+    Ok(summary)
+}
+
+/// [`run`] into the opened folder `dir`: the names of the first frames
+/// reserved (so that a name the user's file holds stops the run before
+/// anything is removed), the earlier run's outputs removed, the resolved
+/// scene written, then the frame loop.
+fn start_run(
+    opts: &RunOptions,
+    dir: &OutDir,
+    src: Source,
+    resolved: scene::Scene,
+) -> Result<RunSummary, Error> {
+    let out = dir.root();
+    let mut names = vec![SCENE_COPY.to_string(), sink::STATS.to_string()];
+    if resolved.file.output.format.contains(&Format::Vtu) {
+        names.push(sink::SERIES.into());
     }
-    let frames_dir = out.join("frames");
-    std::fs::create_dir_all(&frames_dir)
-        .map_err(|e| io_error("the output folder", &frames_dir, e))?;
-    remove_stale_outputs(&out);
-    let scene_copy = out.join("scene.toml");
+    dir.reserve(names).map_err(Error)?;
+    let mut ahead = 0;
+    let every = opts.checkpoint_every.unwrap_or(0);
+    reserve_ahead(dir, &mut ahead, 0, &resolved.file, every).map_err(Error)?;
+    tell_left(&dir.clear(), out, opts.quiet);
     let text = scene::to_toml(&resolved.file);
-    io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
-        .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
+    dir.write(SCENE_COPY, |w| w.write_all(text.as_bytes()))
+        .map_err(|(p, e)| io_error("the resolved scene", &p, e))?;
 
     let pool = std::sync::Arc::new(pool(&resolved)?);
     pool.install(|| {
@@ -168,7 +218,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
         };
         let mut sim = scene::build_with(&resolved, &src, Some(&mut progress))?;
         let ctx = Context {
-            out: &out,
+            out: dir,
             scene: &resolved,
             scene_file: &src.file,
             scene_text: &text,
@@ -176,9 +226,30 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
             quiet: opts.quiet,
             pool: pool.clone(),
         };
-        frame_loop(&mut sim, &ctx, 0, Vec::new())
+        frame_loop(&mut sim, &ctx, 0, ahead, Vec::new())
     })
 }
+
+/// Reserve the files of the frames from `frame` on ([`OutDir::reserve_frames`]):
+/// the sinks' and the checkpoints due every `every` frames.
+fn reserve_ahead(
+    dir: &OutDir,
+    ahead: &mut u32,
+    frame: u32,
+    file: &scene::SceneFile,
+    every: u32,
+) -> Result<(), String> {
+    let frames = file.simulation.frames;
+    dir.reserve_frames(ahead, frame, Some(frames), |f, v| {
+        sink::frame_files(file, f, v);
+        if every > 0 && f > 0 && f % every == 0 && f < frames {
+            v.push(checkpoint::file_of(f));
+        }
+    })
+}
+
+/// The resolved scene's copy in the output folder.
+const SCENE_COPY: &str = "scene.toml";
 
 /// The worker threads the scene asks for.
 fn pool(resolved: &scene::Scene) -> Result<rayon::ThreadPool, Error> {
@@ -198,8 +269,23 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
             "--resume takes the scene saved with the checkpoint: give no scene file".into(),
         ));
     }
+    let how = out_dir::Open {
+        force: opts.force,
+        ..Default::default()
+    };
+    let dir = open_out(out, how, opts.quiet)?;
+    let result = resume_in(opts, &dir);
+    let finished = dir.finish().map_err(Error);
+    let summary = result?;
+    finished?;
+    Ok(summary)
+}
+
+/// [`resume`] in the opened folder `dir`.
+fn resume_in(opts: &RunOptions, dir: &OutDir) -> Result<RunSummary, Error> {
+    let out = dir.root();
     let (frame, loaded) = checkpoint::latest(out, opts.quiet)?;
-    let copy = out.join("scene.toml");
+    let copy = out.join(SCENE_COPY);
     if let Ok(text) = std::fs::read_to_string(&copy) {
         if !same_scene(&text, &loaded.scene) {
             return Err(Error(format!(
@@ -209,7 +295,6 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
             )));
         }
     }
-    remove_temporaries(out);
     let src = Source {
         file: loaded.scene_file.clone(),
         text: loaded.scene.clone(),
@@ -222,10 +307,12 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
         )));
     }
     let text = scene::to_toml(&resolved.file);
-    let scene_copy = out.join("scene.toml");
-    io::write_atomic(&scene_copy, |w| w.write_all(text.as_bytes()))
-        .map_err(|e| io_error("the resolved scene", &scene_copy, e))?;
-    let series = cut_back(out, &resolved.file, frame)?;
+    let mut ahead = frame + 1;
+    let every = opts.checkpoint_every.unwrap_or(loaded.checkpoint_every);
+    reserve_ahead(dir, &mut ahead, frame + 1, &resolved.file, every).map_err(Error)?;
+    dir.write(SCENE_COPY, |w| w.write_all(text.as_bytes()))
+        .map_err(|(p, e)| io_error("the resolved scene", &p, e))?;
+    let series = cut_back(dir, &resolved.file, frame)?;
     let pool = std::sync::Arc::new(pool(&resolved)?);
     pool.install(|| {
         let mut sim = scene::build_with(&resolved, &src, None)?;
@@ -242,15 +329,15 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
             );
         }
         let ctx = Context {
-            out,
+            out: dir,
             scene: &resolved,
             scene_file: &src.file,
             scene_text: &loaded.scene,
-            checkpoint_every: opts.checkpoint_every.unwrap_or(loaded.checkpoint_every),
+            checkpoint_every: every,
             quiet: opts.quiet,
             pool: pool.clone(),
         };
-        frame_loop(&mut sim, &ctx, frame + 1, series)
+        frame_loop(&mut sim, &ctx, frame + 1, ahead, series)
     })
 }
 
@@ -277,16 +364,26 @@ fn same_scene(a: &str, b: &str) -> bool {
     }
 }
 
+/// The frame of a file floe writes per frame (`frames/frame_N.*`,
+/// `surfaces/<part>_N.*`), or `None`.
+fn frame_of(rel: &str) -> Option<u32> {
+    let (folder, name) = rel.split_once('/')?;
+    match folder {
+        "frames" => name.strip_prefix("frame_")?.split('.').next()?.parse().ok(),
+        "surfaces" => sink::surface_frame(name),
+        _ => None,
+    }
+}
+
 /// Cut a stopped run's outputs back to frame `frame`: stats lines and
-/// series entries after it dropped, frame files after it removed. Returns
-/// the series up to it.
+/// series entries after it dropped, floe's frame and surface files after
+/// it removed. Returns the series up to it.
 fn cut_back(
-    out: &Path,
+    dir: &OutDir,
     resolved: &scene::SceneFile,
     frame: u32,
 ) -> Result<Vec<(f64, String)>, Error> {
-    let stats = out.join("stats.jsonl");
-    let kept: String = std::fs::read_to_string(&stats)
+    let kept: String = std::fs::read_to_string(dir.path(sink::STATS))
         .unwrap_or_default()
         .lines()
         .filter(|l| {
@@ -297,41 +394,25 @@ fn cut_back(
         })
         .map(|l| format!("{l}\n"))
         .collect();
-    io::write_atomic(&stats, |w| w.write_all(kept.as_bytes()))
-        .map_err(|e| io_error("stats", &stats, e))?;
-    if let Ok(entries) = std::fs::read_dir(out.join("frames")) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let later = name
-                .strip_prefix("frame_")
-                .and_then(|n| n.split('.').next())
-                .and_then(|n| n.parse::<u32>().ok())
-                .is_some_and(|f| f > frame);
-            if later {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-    if let Ok(entries) = std::fs::read_dir(out.join("surfaces")) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if crate::sink::surface_frame(&name).is_some_and(|f| f > frame) {
-                let _ = std::fs::remove_file(e.path());
-            }
+    dir.write(sink::STATS, |w| w.write_all(kept.as_bytes()))
+        .map_err(|(p, e)| io_error("stats", &p, e))?;
+    for rel in dir.owned("") {
+        if frame_of(&rel).is_some_and(|f| f > frame) {
+            dir.remove(&rel);
         }
     }
     let rate = resolved.simulation.frame_rate;
     let vtu = resolved.output.format.contains(&Format::Vtu);
     let series: Vec<(f64, String)> = if vtu {
         (0..=frame)
-            .map(|f| (f as f64 / rate, format!("frames/frame_{f:05}.vtu")))
+            .map(|f| (f as f64 / rate, sink::frame_file(f, "vtu")))
             .collect()
     } else {
         Vec::new()
     };
     if vtu {
-        let pvd = out.join("frames.pvd");
-        io::vtu::write_pvd(&pvd, &series).map_err(|e| io_error("the series file", &pvd, e))?;
+        dir.write(sink::SERIES, |w| io::vtu::write_pvd_to(w, &series))
+            .map_err(|(p, e)| io_error("the series file", &p, e))?;
     }
     Ok(series)
 }
@@ -366,104 +447,9 @@ pub mod interrupt {
     }
 }
 
-/// Names floe writes in an output folder (and in its `frames/` and
-/// `checkpoints/`): anything else there is the user's.
-fn ours(name: &str, folder: &str) -> bool {
-    let tmp = name.starts_with('.') && name.contains(".tmp");
-    tmp || match folder {
-        "" => [
-            "frames",
-            "surfaces",
-            "render",
-            "checkpoints",
-            "frames.pvd",
-            "stats.jsonl",
-            "scene.toml",
-        ]
-        .contains(&name),
-        "frames" => {
-            name.starts_with("frame_") && (name.ends_with(".vtu") || name.ends_with(".ply"))
-        }
-        "surfaces" => crate::sink::surface_frame(name).is_some(),
-        "render" => {
-            (name.starts_with("frame_") && name.ends_with(".png"))
-                || name == "animation.gif"
-                || name == "animation.mp4"
-        }
-        _ => name.starts_with("checkpoint_") && name.ends_with(".bin"),
-    }
-}
-
-/// Refuse an output folder that holds files floe did not write, or the
-/// scene being run: a run overwrites and removes what is there.
-fn check_out_dir(out: &Path, scene: Option<&Path>) -> Result<(), Error> {
-    if let Some(scene) = scene.and_then(|s| s.canonicalize().ok()) {
-        let copy = out.join("scene.toml").canonicalize().ok();
-        if copy.as_deref() == Some(scene.as_path()) {
-            return Err(Error(format!(
-                "--out {}: the run would overwrite its own scene file {} with the resolved scene: choose another output folder",
-                out.display(),
-                scene.display()
-            )));
-        }
-    }
-    for folder in ["", "frames", "surfaces", "render", "checkpoints"] {
-        let Ok(entries) = std::fs::read_dir(out.join(folder)) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if !ours(&name, folder) {
-                return Err(Error(format!(
-                    "--out {}: it holds {} which floe did not write, and a run replaces what is there: choose an empty or new folder, or pass --force to write there anyway",
-                    out.display(),
-                    e.path().display()
-                )));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Remove temporary files a killed run left in `out`.
-fn remove_temporaries(out: &Path) {
-    for folder in ["", "frames", "surfaces", "render", "checkpoints"] {
-        for e in std::fs::read_dir(out.join(folder))
-            .into_iter()
-            .flatten()
-            .flatten()
-        {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with('.') && name.contains(".tmp") {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-}
-
-/// Remove frames, stats, checkpoints and temporary files of an earlier
-/// run in the same folder, so that a shorter run does not leave stale
-/// frames behind.
-fn remove_stale_outputs(out: &Path) {
-    remove_temporaries(out);
-    for (_, file) in checkpoint::list(out) {
-        let _ = std::fs::remove_file(file);
-    }
-    if let Ok(entries) = std::fs::read_dir(out.join("frames")) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with("frame_") && (name.ends_with(".vtu") || name.ends_with(".ply")) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-    let _ = std::fs::remove_file(out.join("stats.jsonl"));
-    let _ = std::fs::remove_file(out.join("frames.pvd"));
-}
-
 /// What the frame loop needs to know of the run.
 pub(crate) struct Context<'a> {
-    out: &'a Path,
+    pub(crate) out: &'a OutDir,
     scene: &'a scene::Scene,
     /// The scene file and the resolved scene, for checkpoints.
     pub(crate) scene_file: &'a str,
@@ -481,6 +467,7 @@ fn frame_loop(
     sim: &mut Simulation,
     ctx: &Context,
     first: u32,
+    ahead: u32,
     series: Vec<(f64, String)>,
 ) -> Result<RunSummary, Error> {
     let (out, scene) = (ctx.out, ctx.scene);
@@ -507,7 +494,7 @@ fn frame_loop(
     }
     // Last: its lines wait for the surfaces' times (`surface_ms`).
     sinks.push(Box::new(sink::Stats::open(out, times).map_err(failed)?));
-    let result = frames_into(sim, ctx, first, &mut sinks);
+    let result = frames_into(sim, ctx, first, ahead, &mut sinks);
     // Whatever happened, what was handed to the sinks is written.
     let finished = sinks
         .iter_mut()
@@ -523,9 +510,11 @@ fn frames_into(
     sim: &mut Simulation,
     ctx: &Context,
     first: u32,
+    mut ahead: u32,
     sinks: &mut [Box<dyn sink::Sink>],
 ) -> Result<RunSummary, Error> {
-    let (out, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
+    let (dir, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
+    let out = dir.root();
     let frames = scene.file.simulation.frames;
     let rate = scene.file.simulation.frame_rate;
     let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
@@ -601,6 +590,13 @@ fn frames_into(
             ));
         }
         sim.solid.piece_labels(sim.particles.len(), &mut piece);
+        reserve_ahead(dir, &mut ahead, frame, &scene.file, ctx.checkpoint_every).map_err(|e| {
+            Error(format!(
+                "{e}; frames up to {} are in {}",
+                frame.max(1) - 1,
+                out.display()
+            ))
+        })?;
         let f = sink::Frame {
             index: frame,
             time,
@@ -621,7 +617,7 @@ fn frames_into(
         let every = ctx.checkpoint_every;
         let stop = interrupt::requested() && frame < frames;
         if stop || (every > 0 && frame > 0 && frame % every == 0 && frame < frames) {
-            let file = checkpoint::write(out, frame, sim, ctx)?;
+            let file = checkpoint::write(frame, sim, ctx)?;
             if stop {
                 progress.finish();
                 return Err(Error(format!(

@@ -1283,6 +1283,22 @@ fn mesh_path(src: &Source, file: &str) -> PathBuf {
     }
 }
 
+/// The files a scene reads: its own file and the meshes and point clouds
+/// of its blocks (an output folder never writes over them).
+pub fn input_files(file: &SceneFile, src: &Source) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = file
+        .solid
+        .iter()
+        .flat_map(|b| [&b.mesh, &b.points])
+        .flatten()
+        .map(|m| mesh_path(src, &m.file))
+        .collect();
+    if !src.file.starts_with('<') {
+        v.push(PathBuf::from(&src.file));
+    }
+    v
+}
+
 /// The file of a `mesh` or `points` key (`key` names it in errors), read
 /// and placed: scaled, then offset. A mesh must be closed; a point cloud
 /// needs no faces.

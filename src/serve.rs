@@ -28,6 +28,7 @@
 //! 8 KiB gets 431, a malformed one 400, a WebSocket message over 64 KiB
 //! closes that socket; none of these stops the server.
 
+use crate::io::out_dir::OutDir;
 use crate::run::Error;
 use crate::scene::{self, Source};
 use floe_core::Simulation;
@@ -64,6 +65,9 @@ pub struct ServeOptions {
     /// Replay the run recorded in this output folder instead (`floe
     /// view`): its frames, its stats, no controls.
     pub replay: Option<PathBuf>,
+    /// Write into an `out` folder that holds files floe did not write
+    /// (beside them, never over them).
+    pub force: bool,
     pub quiet: bool,
 }
 
@@ -223,7 +227,9 @@ enum Kind {
         sim: Box<Simulation>,
         resolved: Box<scene::Scene>,
         src: Source,
-        out: Option<PathBuf>,
+        /// `--out`: the folder, and the first frame whose file is not
+        /// reserved yet.
+        out: Option<(OutDir, u32)>,
     },
     Replay {
         frames: Vec<(u32, PathBuf)>,
@@ -253,10 +259,22 @@ impl Run {
         };
         let resolved = src.resolve(crate::run::available_memory())?;
         let sim = scene::build(&resolved, &src)?;
-        if let Some(dir) = &opts.out {
-            std::fs::create_dir_all(dir.join("frames"))
-                .map_err(|e| Error(format!("cannot write into {}: {e}", dir.display())))?;
-        }
+        let out = match &opts.out {
+            Some(dir) => {
+                let how = crate::io::out_dir::Open {
+                    create: true,
+                    force: opts.force,
+                    inputs: scene::input_files(&resolved.file, &src),
+                };
+                let dir = crate::run::open_out(dir, how, opts.quiet)?;
+                let mut ahead = 0;
+                dir.reserve_frames(&mut ahead, 0, None, live_frame_file)
+                    .map_err(Error)?;
+                crate::run::tell_left(&dir.clear(), dir.root(), opts.quiet);
+                Some((dir, ahead))
+            }
+            None => None,
+        };
         let f = &resolved.file;
         Ok(Self {
             rate: f.simulation.frame_rate,
@@ -268,7 +286,7 @@ impl Run {
                 sim: Box::new(sim),
                 resolved: Box::new(resolved),
                 src,
-                out: opts.out.clone(),
+                out,
             },
         })
     }
@@ -395,20 +413,27 @@ impl Run {
     }
 
     /// Write the live frame into `--out`, if asked.
-    fn write(&self) {
+    fn write(&mut self) {
         let Kind::Live {
             sim,
-            out: Some(dir),
+            out: Some((dir, ahead)),
             ..
-        } = &self.kind
+        } = &mut self.kind
         else {
             return;
         };
         let frame = (sim.time() * self.rate).round() as u32;
         let mut piece = Vec::new();
         sim.solid.piece_labels(sim.particles.len(), &mut piece);
-        let path = dir.join(format!("frames/frame_{frame:05}.vtu"));
-        if let Err(e) = crate::io::vtu::write_frame(&path, &sim.particles, &piece) {
+        let written = dir
+            .reserve_frames(ahead, frame, None, live_frame_file)
+            .map_err(|e| (dir.path(&crate::sink::frame_file(frame, "vtu")), std::io::Error::other(e)))
+            .and_then(|()| {
+                dir.write(&crate::sink::frame_file(frame, "vtu"), |w| {
+                    crate::io::vtu::write_frame_to(w, &sim.particles, &piece)
+                })
+            });
+        if let Err((path, e)) = written {
             if !self.quiet {
                 eprintln!("warning: cannot write {}: {e}", path.display());
             }
@@ -511,7 +536,23 @@ impl Run {
                 }
             }
         }
+        if let Kind::Live {
+            out: Some((dir, _)),
+            ..
+        } = &self.kind
+        {
+            if let Err(e) = dir.finish() {
+                if !self.quiet {
+                    eprintln!("warning: {e}");
+                }
+            }
+        }
     }
+}
+
+/// The file the live run writes for a frame into `--out`.
+fn live_frame_file(frame: u32, names: &mut Vec<String>) {
+    names.push(crate::sink::frame_file(frame, "vtu"));
 }
 
 fn controls_json(c: &floe_core::Controls) -> serde_json::Value {

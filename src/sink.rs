@@ -5,12 +5,13 @@
 //! the frames, `post.rs`; the live viewer runs a loop of its own,
 //! `serve.rs`.)
 
-use crate::io::{self, stats::FrameStats};
+use crate::io::{self, out_dir::OutDir, stats::FrameStats};
+use crate::scene::{Format, SceneFile};
 use crate::surface::{self, MeshFormat, SurfaceSettings};
 use floe_core::{Particles, Vec3};
 use std::collections::{BTreeMap, VecDeque};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::{mpsc, Arc, Mutex};
 
 /// One frame, as every sink sees it.
@@ -36,18 +37,47 @@ pub trait Sink {
     }
 }
 
+/// The frame file `frames/frame_NNNNN.<ext>` of frame `index`.
+pub fn frame_file(index: u32, ext: &str) -> String {
+    format!("frames/frame_{index:05}.{ext}")
+}
+
+/// The series file of the `.vtu` frames.
+pub const SERIES: &str = "frames.pvd";
+/// The stats, a line per frame.
+pub const STATS: &str = "stats.jsonl";
+
+/// The files a run of `file` writes for frame `index` (its outputs' names,
+/// which the run reserves ahead, [`OutDir::reserve_frames`]).
+pub fn frame_files(file: &SceneFile, index: u32, names: &mut Vec<String>) {
+    for format in &file.output.format {
+        names.push(match format {
+            Format::Vtu => frame_file(index, "vtu"),
+            Format::Ply => frame_file(index, "ply"),
+        });
+    }
+    let surface = &file.output.surface;
+    if surface.enabled {
+        for part in ["liquid", "solid"] {
+            for &format in &surface.format {
+                names.push(surface_file(part, index, format));
+            }
+        }
+    }
+}
+
 /// `frames/frame_NNNNN.vtu` and the series `frames.pvd` that lists them.
 pub struct Vtu {
-    out: PathBuf,
+    out: OutDir,
     series: Vec<(f64, String)>,
 }
 
 impl Vtu {
     /// A VTU sink writing into `out`, its series starting with `series`
     /// (the frames of a run it goes on with).
-    pub fn new(out: &Path, series: Vec<(f64, String)>) -> Self {
+    pub fn new(out: &OutDir, series: Vec<(f64, String)>) -> Self {
         Self {
-            out: out.to_path_buf(),
+            out: out.clone(),
             series,
         }
     }
@@ -55,32 +85,31 @@ impl Vtu {
 
 impl Sink for Vtu {
     fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
-        let rel = format!("frames/frame_{:05}.vtu", f.index);
-        let path = self.out.join(&rel);
-        io::vtu::write_frame(&path, f.particles, f.piece).map_err(|e| (path, e))?;
+        let rel = frame_file(f.index, "vtu");
+        self.out
+            .write(&rel, |w| io::vtu::write_frame_to(w, f.particles, f.piece))?;
         self.series.push((f.time, rel));
-        let pvd = self.out.join("frames.pvd");
-        io::vtu::write_pvd(&pvd, &self.series).map_err(|e| (pvd, e))
+        self.out
+            .write(SERIES, |w| io::vtu::write_pvd_to(w, &self.series))
     }
 }
 
 /// `frames/frame_NNNNN.ply`.
 pub struct Ply {
-    out: PathBuf,
+    out: OutDir,
 }
 
 impl Ply {
-    pub fn new(out: &Path) -> Self {
-        Self {
-            out: out.to_path_buf(),
-        }
+    pub fn new(out: &OutDir) -> Self {
+        Self { out: out.clone() }
     }
 }
 
 impl Sink for Ply {
     fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
-        let path = self.out.join(format!("frames/frame_{:05}.ply", f.index));
-        io::ply::write_frame(&path, f.particles, f.piece).map_err(|e| (path, e))
+        self.out.write(&frame_file(f.index, "ply"), |w| {
+            io::ply::write_frame_to(w, f.particles, f.piece)
+        })
     }
 }
 
@@ -100,13 +129,9 @@ pub struct Stats {
 
 impl Stats {
     /// Append to `out/stats.jsonl` (created when missing).
-    pub fn open(out: &Path, surfaces: Option<SurfaceTimes>) -> Result<Self, SinkError> {
-        let path = out.join("stats.jsonl");
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .map_err(|e| (path.clone(), e))?;
+    pub fn open(out: &OutDir, surfaces: Option<SurfaceTimes>) -> Result<Self, SinkError> {
+        let path = out.path(STATS);
+        let file = out.append(STATS)?;
         Ok(Self {
             path,
             file,
@@ -175,7 +200,7 @@ impl Surface {
     /// A surface sink writing into `out/surfaces` for particles of radius
     /// `radius` (m); each frame's time goes into `times`.
     pub fn new(
-        out: &Path,
+        out: &OutDir,
         radius: f32,
         settings: SurfaceSettings,
         pool: Arc<rayon::ThreadPool>,
@@ -183,7 +208,7 @@ impl Surface {
     ) -> Self {
         let (jobs, inbox) = mpsc::sync_channel::<SurfaceJob>(1);
         let (report, errors) = mpsc::channel();
-        let out = out.to_path_buf();
+        let out = out.clone();
         let worker = std::thread::spawn(move || {
             for (index, x, beta) in inbox {
                 let made =
@@ -256,8 +281,39 @@ fn help_the_pool() {
 }
 
 /// The surface file `surfaces/<part>_NNNNN.<ext>` of frame `index`.
-pub fn surface_path(out: &Path, part: &str, index: u32, format: MeshFormat) -> PathBuf {
-    out.join(format!("surfaces/{part}_{index:05}.{}", format.extension()))
+pub fn surface_file(part: &str, index: u32, format: MeshFormat) -> String {
+    format!("surfaces/{part}_{index:05}.{}", format.extension())
+}
+
+/// Where files go: straight into the output folder (a run), or into a
+/// staging folder swapped in at the end (`floe surface`).
+pub trait Files {
+    /// Write the file `rel` (relative to the output folder).
+    fn put(
+        &self,
+        rel: &str,
+        f: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), SinkError>;
+}
+
+impl Files for OutDir {
+    fn put(
+        &self,
+        rel: &str,
+        f: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), SinkError> {
+        self.write(rel, f)
+    }
+}
+
+impl Files for io::out_dir::Batch {
+    fn put(
+        &self,
+        rel: &str,
+        f: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), SinkError> {
+        self.write(rel, f)
+    }
 }
 
 /// The frame of a file name floe writes into `surfaces/`, or `None`.
@@ -276,29 +332,26 @@ pub fn surface_frame(name: &str) -> Option<u32> {
 /// frame (positions `x`, blend weights `beta`) in every format asked for;
 /// returns the wall time (ms), reconstruction and writing together.
 pub fn write_surfaces(
-    out: &Path,
+    out: &dyn Files,
     index: u32,
     x: &[floe_core::Vec3],
     beta: &[f32],
     radius: f32,
     settings: &SurfaceSettings,
-) -> Result<f64, (PathBuf, std::io::Error)> {
+) -> Result<f64, SinkError> {
     let start = std::time::Instant::now();
-    let dir = out.join("surfaces");
-    std::fs::create_dir_all(&dir).map_err(|e| (dir.clone(), e))?;
     let (liquid, solid) = surface::split(x, beta);
     for (part, points) in [("liquid", liquid), ("solid", solid)] {
-        let path = surface_path(out, part, index, settings.format[0]);
-        let mesh = surface::reconstruct(&points, radius, settings)
-            .map_err(|e| (path, std::io::Error::other(e)))?;
+        let mesh = surface::reconstruct(&points, radius, settings).map_err(|e| {
+            let rel = surface_file(part, index, settings.format[0]);
+            (PathBuf::from(rel), std::io::Error::other(e))
+        })?;
         for &format in &settings.format {
-            let path = surface_path(out, part, index, format);
-            let written = match format {
-                MeshFormat::Obj => io::obj::write_mesh(&path, &mesh),
-                MeshFormat::Ply => io::ply::write_mesh(&path, &mesh),
-                MeshFormat::Vtu => io::vtu::write_mesh(&path, &mesh),
-            };
-            written.map_err(|e| (path, e))?;
+            out.put(&surface_file(part, index, format), &mut |w| match format {
+                MeshFormat::Obj => io::obj::write_mesh_to(w, &mesh),
+                MeshFormat::Ply => io::ply::write_mesh_to(w, &mesh),
+                MeshFormat::Vtu => io::vtu::write_mesh_to(w, &mesh),
+            })?;
         }
     }
     Ok(start.elapsed().as_secs_f64() * 1e3)

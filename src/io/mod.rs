@@ -1,44 +1,14 @@
-//! Output files. One file per format; every file is written atomically
-//! (a temporary file in the same folder, then a rename), so a reader or a
-//! crash never sees half a frame.
+//! Output files: one writer per format, each into any `Write`; the output
+//! folder ([`out_dir`]) writes every file atomically (a temporary name,
+//! then a rename, so a reader or a crash never sees half a frame) and
+//! records it as floe's.
 
 pub mod frames;
 pub mod obj;
+pub mod out_dir;
 pub mod ply;
 pub mod stats;
 pub mod vtu;
-
-use std::fs;
-use std::io::{self, BufWriter, Write};
-use std::path::Path;
-
-/// Write `path` atomically: `f` writes into a temporary sibling, which is
-/// renamed over `path` only when `f` succeeded.
-pub fn write_atomic(
-    path: &Path,
-    f: impl FnOnce(&mut dyn Write) -> io::Result<()>,
-) -> io::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let result = (|| {
-        let mut w = BufWriter::new(fs::File::create(&tmp)?);
-        f(&mut w)?;
-        w.flush()?;
-        drop(w);
-        fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
-}
 
 /// Standard base64 (RFC 4648) of `data`, appended to `out`.
 pub fn base64(data: &[u8], out: &mut String) {

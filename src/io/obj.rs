@@ -1,17 +1,10 @@
 //! Wavefront OBJ surface meshes (`v` and `f` lines, 1-based indices), for
 //! Blender, Houdini and most other tools. Units: m.
 
-use super::write_atomic;
 use crate::surface::Mesh;
 use std::io::{self, Write};
-use std::path::Path;
 
-/// Write `mesh` to `path` (atomically).
-pub fn write_mesh(path: &Path, mesh: &Mesh) -> io::Result<()> {
-    write_atomic(path, |w| write_mesh_to(w, mesh))
-}
-
-/// Write `mesh` to any writer.
+/// Write `mesh`.
 pub fn write_mesh_to(w: &mut dyn Write, mesh: &Mesh) -> io::Result<()> {
     writeln!(w, "# floe surface mesh; units m")?;
     for v in &mesh.vertices {

@@ -8,21 +8,14 @@
 //! piece of the solid, −1 for none).
 //! Blender imports the positions; Houdini keeps every property as an attribute.
 //!
-//! Surface meshes ([`write_mesh`]): a `vertex` element of `x y z` (float, m)
+//! Surface meshes ([`write_mesh_to`]): a `vertex` element of `x y z` (float, m)
 //! and a `face` element of `vertex_indices` (uchar count, int indices).
 
-use super::write_atomic;
 use floe_core::Particles;
 use std::io::{self, Write};
-use std::path::Path;
 
 /// Write one frame; `piece` is each particle's piece of the solid (−1:
 /// none, [`floe_core::solid::Solid::piece_labels`]).
-pub fn write_frame(path: &Path, p: &Particles, piece: &[i32]) -> io::Result<()> {
-    write_atomic(path, |w| write_frame_to(w, p, piece))
-}
-
-/// Write one frame to any writer.
 pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Result<()> {
     assert_eq!(piece.len(), p.len(), "one piece label per particle");
     writeln!(w, "ply")?;
@@ -70,12 +63,7 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Re
     Ok(())
 }
 
-/// Write a surface mesh to `path` (atomically).
-pub fn write_mesh(path: &Path, mesh: &crate::surface::Mesh) -> io::Result<()> {
-    write_atomic(path, |w| write_mesh_to(w, mesh))
-}
-
-/// Write a surface mesh to any writer.
+/// Write a surface mesh.
 pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Result<()> {
     writeln!(w, "ply")?;
     writeln!(w, "format binary_little_endian 1.0")?;

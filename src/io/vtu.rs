@@ -10,20 +10,13 @@
 //! the blend weight, 0 moves as solid, 1 as liquid), `piece` (Int32: the
 //! particle's piece of the solid, −1 for none).
 //!
-//! Surface meshes ([`write_mesh`]) are unstructured grids of triangles
+//! Surface meshes ([`write_mesh_to`]) are unstructured grids of triangles
 //! (VTK cell type 5), points in m. [`read_points`] reads back what
 //! [`write_frame_to`] wrote: the positions and one named point array.
 
-use super::{base64, write_atomic};
+use super::base64;
 use floe_core::Particles;
 use std::io::{self, Write};
-use std::path::Path;
-
-/// Write one frame; `piece` is each particle's piece of the solid (−1:
-/// none, [`floe_core::solid::Solid::piece_labels`]).
-pub fn write_frame(path: &Path, p: &Particles, piece: &[i32]) -> io::Result<()> {
-    write_atomic(path, |w| write_frame_to(w, p, piece))
-}
 
 fn array(
     w: &mut dyn Write,
@@ -150,12 +143,7 @@ pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Re
     end(w)
 }
 
-/// Write a surface mesh to `path` (atomically).
-pub fn write_mesh(path: &Path, mesh: &crate::surface::Mesh) -> io::Result<()> {
-    write_atomic(path, |w| write_mesh_to(w, mesh))
-}
-
-/// Write a surface mesh to any writer.
+/// Write a surface mesh.
 pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Result<()> {
     let (n, m) = (mesh.vertices.len(), mesh.triangles.len());
     begin(w, n, m)?;
@@ -176,18 +164,16 @@ pub fn write_mesh_to(w: &mut dyn Write, mesh: &crate::surface::Mesh) -> io::Resu
 }
 
 /// Write the ParaView series file listing `(time, relative file)` entries.
-pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> io::Result<()> {
-    write_atomic(path, |w| {
-        writeln!(w, r#"<?xml version="1.0"?>"#)?;
-        writeln!(
-            w,
-            r#"<VTKFile type="Collection" version="1.0" byte_order="LittleEndian">"#
-        )?;
-        writeln!(w, "  <Collection>")?;
-        for (t, file) in entries {
-            writeln!(w, r#"    <DataSet timestep="{t}" part="0" file="{file}"/>"#)?;
-        }
-        writeln!(w, "  </Collection>")?;
-        writeln!(w, "</VTKFile>")
-    })
+pub fn write_pvd_to(w: &mut dyn Write, entries: &[(f64, String)]) -> io::Result<()> {
+    writeln!(w, r#"<?xml version="1.0"?>"#)?;
+    writeln!(
+        w,
+        r#"<VTKFile type="Collection" version="1.0" byte_order="LittleEndian">"#
+    )?;
+    writeln!(w, "  <Collection>")?;
+    for (t, file) in entries {
+        writeln!(w, r#"    <DataSet timestep="{t}" part="0" file="{file}"/>"#)?;
+    }
+    writeln!(w, "  </Collection>")?;
+    writeln!(w, "</VTKFile>")
 }

@@ -1,8 +1,8 @@
 //! Checkpoint and resume (issue 10): a stopped run goes on from its last
 //! checkpoint and writes the frames an uninterrupted run writes, byte for
 //! byte; what cannot be resumed is refused with what to do; Ctrl-C stops at
-//! the end of a frame with a checkpoint; an output folder holding files
-//! floe did not write is refused.
+//! the end of a frame with a checkpoint (the output folder's rules are
+//! `ownership.rs`'s).
 
 use super::scratch_dir;
 use floe::run::{run, RunOptions};
@@ -131,7 +131,14 @@ fn what_cannot_be_resumed_is_refused_and_nothing_is_lost() {
     .unwrap();
     let newest = out.join("checkpoints/checkpoint_00004.bin");
     let bytes = std::fs::read(&newest).unwrap();
-    std::fs::write(&newest, &bytes[..bytes.len() / 2]).unwrap();
+    let cut = &bytes[..bytes.len() / 2];
+    std::fs::write(&newest, cut).unwrap();
+    // It changed since floe wrote it, so it is not floe's to replace: the
+    // resumed run, which would write it again, says so and writes nothing.
+    let e = resume(6).unwrap_err().to_string();
+    assert!(e.contains("checkpoint_00004.bin") && e.contains("changed since"), "{e}");
+    assert_eq!(std::fs::read(&newest).unwrap(), cut);
+    std::fs::rename(&newest, dir.join("damaged.bin")).unwrap();
     resume(6).unwrap();
     let lines = std::fs::read_to_string(out.join("stats.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 7, "frames 0..=6 once each");
@@ -207,43 +214,6 @@ fn what_cannot_be_resumed_is_refused_and_nothing_is_lost() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("give no scene file"), "{e}");
-}
-
-#[test]
-fn an_output_folder_with_files_floe_did_not_write_is_refused() {
-    let dir = scratch_dir("checkpoint_out_guard");
-    let scene = scene_in(&dir);
-    let out = dir.join("out");
-    std::fs::create_dir_all(&out).unwrap();
-    std::fs::write(out.join("thesis.tex"), "mine").unwrap();
-    let short = |force| RunOptions {
-        frames: Some(1),
-        force,
-        ..opts(Some(scene.clone()), &out)
-    };
-    let e = run(&short(false)).unwrap_err().to_string();
-    assert!(e.contains("thesis.tex") && e.contains("--force"), "{e}");
-    run(&short(true)).unwrap();
-    assert_eq!(
-        std::fs::read_to_string(out.join("thesis.tex")).unwrap(),
-        "mine"
-    );
-    // A killed run's temporary files are cleaned by the next run.
-    let tmp = out.join("frames/.frame_00001.vtu.tmp12345");
-    std::fs::write(&tmp, "half a frame").unwrap();
-    run(&short(true)).unwrap();
-    assert!(!tmp.exists());
-    // Running a scene that sits in its output folder as scene.toml.
-    let inside = dir.join("inside");
-    std::fs::create_dir_all(&inside).unwrap();
-    std::fs::write(inside.join("scene.toml"), MELT_AND_FREEZE).unwrap();
-    let e = run(&RunOptions {
-        frames: Some(1),
-        ..opts(Some(inside.join("scene.toml")), &inside)
-    })
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("its own scene file"), "{e}");
 }
 
 /// Ctrl-C (SIGINT, sent by the shell's `kill`) stops `floe run` at the end

@@ -9,6 +9,7 @@ mod heat;
 mod hydrostatic;
 mod obstacles;
 mod outputs;
+mod ownership;
 mod render;
 mod rigid;
 mod serve;
