@@ -194,6 +194,114 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
     Ok(rows)
 }
 
+/// One run of `floe bench --scene`: what was timed and the fastest
+/// particle at every frame time, for a side by side with another program
+/// (`benches/splishsplash/compare.sh` reads it as a JSON line).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SceneRun {
+    pub program: &'static str,
+    pub particles: usize,
+    pub threads: usize,
+    pub steps: u64,
+    pub simulated_s: f64,
+    /// Wall time of the steps (s): the frames' `advance` calls (each with
+    /// its density refresh at the frame's end), or the fixed steps; the
+    /// set-up and the readouts left out.
+    pub wall_s: f64,
+    pub ms_per_step: f64,
+    pub s_per_simulated_s: f64,
+    /// Mean iterations per step of the density and divergence solves.
+    pub pressure_iterations: f64,
+    pub divergence_iterations: f64,
+    /// (time s, fastest particle's speed m/s) at t = 0 and every frame
+    /// (with a fixed step: at the step nearest each frame time).
+    pub max_speed: Vec<(f64, f32)>,
+}
+
+/// `floe bench --scene FILE`: run the scene `path` for `duration`
+/// simulated seconds, `runs` times from its start on `threads` workers
+/// (0: one per core): by its own time step in frames of its frame rate,
+/// or with `dt` (s) every step exactly that long.
+pub fn scene_runs(
+    path: &std::path::Path,
+    duration: f64,
+    runs: usize,
+    threads: usize,
+    dt: Option<f64>,
+) -> Result<Vec<SceneRun>, Error> {
+    let src = Source::read(path)?;
+    let resolved = src.resolve(crate::run::available_memory())?;
+    let rate = resolved.file.simulation.frame_rate;
+    let pool = pool(threads)?;
+    let threads = pool.current_num_threads();
+    (0..runs.max(1))
+        .map(|_| {
+            pool.install(|| {
+                let mut sim = scene::build(&resolved, &src)?;
+                let mut run = SceneRun {
+                    program: "floe",
+                    particles: sim.particles.len(),
+                    threads,
+                    steps: 0,
+                    simulated_s: duration,
+                    wall_s: 0.0,
+                    ms_per_step: 0.0,
+                    s_per_simulated_s: 0.0,
+                    pressure_iterations: 0.0,
+                    divergence_iterations: 0.0,
+                    max_speed: vec![(0.0, sim.measure().max_speed)],
+                };
+                let (mut pressure, mut divergence) = (0u64, 0u64);
+                let frames = (duration * rate).round().max(1.0) as u64;
+                match dt {
+                    None => {
+                        for f in 1..=frames {
+                            let start = Instant::now();
+                            let r = sim.advance(1.0 / rate)?;
+                            run.wall_s += start.elapsed().as_secs_f64();
+                            run.steps += r.steps as u64;
+                            pressure += r.pressure_iterations;
+                            divergence += r.divergence_iterations;
+                            run.max_speed.push((f as f64 / rate, sim.measure().max_speed));
+                        }
+                    }
+                    Some(dt) => {
+                        let steps = (duration / dt).round().max(1.0) as u64;
+                        let mut next = 1;
+                        for k in 1..=steps {
+                            let start = Instant::now();
+                            let r = sim.step(dt as f32);
+                            run.wall_s += start.elapsed().as_secs_f64();
+                            if r.rejected || r.non_finite {
+                                return Err(Error(format!(
+                                    "{}: the step {k} of {dt} s {} (a fixed step is not taken again shorter): give a shorter --dt",
+                                    path.display(),
+                                    if r.rejected { "did not converge" } else { "made values that are not finite" }
+                                )));
+                            }
+                            run.steps += 1;
+                            pressure += r.solver.pressure_iterations as u64;
+                            divergence += r.solver.divergence_iterations as u64;
+                            // The step nearest each frame time.
+                            let t = k as f64 * dt;
+                            if next <= frames && (t - next as f64 / rate).abs() <= 0.5 * dt {
+                                run.max_speed.push((t, sim.measure().max_speed));
+                                next += 1;
+                            }
+                        }
+                    }
+                }
+                let steps = run.steps.max(1) as f64;
+                run.ms_per_step = run.wall_s * 1e3 / steps;
+                run.s_per_simulated_s = run.wall_s / duration;
+                run.pressure_iterations = pressure as f64 / steps;
+                run.divergence_iterations = divergence as f64 / steps;
+                Ok(run)
+            })
+        })
+        .collect()
+}
+
 /// The column of Martin & Moyce (1952) as the dam-break test runs it: base
 /// `a`, height `2a`, at the end of a `6a × 2.5a` closed tank four particles
 /// deep (quasi-2D), particle radius `r` (m).

@@ -49,6 +49,10 @@ enum Command {
         /// Address to listen on (loopback unless you say otherwise).
         #[arg(long, default_value = "127.0.0.1")]
         host: String,
+        /// A name the viewer is reached by (besides its IP addresses), for
+        /// the Host check; repeat for more.
+        #[arg(long = "allow-host", value_name = "NAME")]
+        allow_host: Vec<String>,
         /// Also write the live run's frames (.vtu) into this folder.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -68,6 +72,10 @@ enum Command {
         /// Address to listen on (loopback unless you say otherwise).
         #[arg(long, default_value = "127.0.0.1")]
         host: String,
+        /// A name the viewer is reached by (besides its IP addresses), for
+        /// the Host check; repeat for more.
+        #[arg(long = "allow-host", value_name = "NAME")]
+        allow_host: Vec<String>,
     },
     /// Pictures of a finished run: a PNG per frame into OUT_DIR/render/
     /// and an animated GIF (and an MP4 where ffmpeg is installed).
@@ -242,6 +250,16 @@ struct BenchArgs {
     /// surface, melt, events [default: all].
     #[arg(long, value_delimiter = ',', value_name = "TABLES")]
     only: Option<Vec<String>>,
+    /// Time this scene file instead of the tables: --runs runs of
+    /// --duration simulated seconds, each printed as a JSON line (steps,
+    /// wall time of the steps, iterations, the fastest particle's speed at
+    /// every frame).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["only", "fine"])]
+    scene: Option<PathBuf>,
+    /// With --scene: every step exactly this long (s) instead of the
+    /// scene's own time step.
+    #[arg(long, value_name = "SECONDS", requires = "scene")]
+    dt: Option<f64>,
 }
 
 /// The tables of `floe bench`, in the order they print.
@@ -307,6 +325,23 @@ fn bench_command(a: BenchArgs) -> Result<(), run::Error> {
             a.threads,
             4 * cores
         )));
+    }
+    if let Some(scene) = &a.scene {
+        if let Some(dt) =
+            a.dt.filter(|dt| !(dt.is_finite() && *dt > 0.0 && *dt <= a.duration))
+        {
+            return Err(run::Error(format!(
+                "--dt must be a time step in seconds, above 0 and at most --duration ({}), got {dt}",
+                a.duration
+            )));
+        }
+        for r in bench::scene_runs(scene, a.duration, a.runs, a.threads, a.dt)? {
+            println!(
+                "{}",
+                serde_json::to_string(&r).map_err(|e| run::Error(e.to_string()))?
+            );
+        }
+        return Ok(());
     }
     let only = match &a.only {
         None => BENCH_TABLES.to_vec(),
@@ -523,21 +558,29 @@ pub fn main() -> i32 {
             scene,
             port,
             host,
+            allow_host,
             out,
             force,
         } => crate::serve::serve(&crate::serve::ServeOptions {
             scene,
             port,
             host: Some(host),
+            allow_hosts: allow_host,
             out,
             force,
             replay: None,
             quiet: false,
         }),
-        Command::View { out_dir, port, host } => {
+        Command::View {
+            out_dir,
+            port,
+            host,
+            allow_host,
+        } => {
             crate::serve::serve(&crate::serve::ServeOptions {
                 port,
                 host: Some(host),
+                allow_hosts: allow_host,
                 replay: Some(out_dir),
                 ..Default::default()
             })

@@ -6,15 +6,15 @@
 # iterations), XSPH 0.02 and no other viscosity in both.
 #
 #   benches/splishsplash/compare.sh                        # RUNS=5, 1 s
-#   RUNS=1 DURATION=0.2 FLOE=/tmp/floe-base FLOE_STANDIN=1 benches/splishsplash/compare.sh
+#   RUNS=1 DURATION=0.2 THREADS=2 benches/splishsplash/compare.sh
 #
 # Runs, in RUNS alternating rounds (floe, SPlisHSPlasH with boundary
 # particles [Akinci et al. 2012], SPlisHSPlasH with volume maps [Bender et
 # al. 2019]), on 1 and 2 threads (THREADS="1 2"):
 #   - each program's own CFL step (0.4 d / |v|, at most 5 ms): seconds
 #     per simulated second;
-#   - fixed 2 ms and 3 ms steps (SPlisHSPlasH cflMethod 0; floe dt_max
-#     with cfl = 1, so that its CFL bound never cuts a step): ms per step.
+#   - fixed 2 ms and 3 ms steps (SPlisHSPlasH cflMethod 0; floe
+#     `bench --scene --dt`, every step exactly that long): ms per step.
 # It fails unless both programs start from the same positions (1e-6 m),
 # and says where a program's fastest speed per 0.1 s is more than 10% off
 # floe's. Timings: floe's are `floe bench --scene`'s; SPlisHSPlasH's its
@@ -23,9 +23,7 @@
 # SPlisHSPlasH comes from PyPI (pySPlisHSPlasH 2.19.0, CPython 3.11,
 # x86-64 Linux), installed into target/splishsplash-venv on the first run
 # with numpy and meshio. FLOE=path uses that floe binary instead of
-# building one; FLOE_STANDIN=1 replaces `floe bench --scene` by
-# floe_bench_standin.py (`floe run` and its stats.jsonl), for testing this
-# script with a floe that has no `bench --scene` yet.
+# building one.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
@@ -59,13 +57,10 @@ else
   (cd "$root" && cargo build --release -q)
   floe=$root/target/release/floe
 fi
-floe_bench() { # scene duration threads
-  if [ "${FLOE_STANDIN:-0}" = 1 ]; then
-    py "$here/floe_bench_standin.py" "$floe" "$1" "$2" "$3"
-  else
-    "$floe" bench --scene "$1" --duration "$2" --threads "$3" --runs 1 2>/dev/null
-  fi
+floe_bench() { # scene duration threads [dt]
+  "$floe" bench --scene "$1" --duration "$2" --threads "$3" --runs 1 ${4:+--dt "$4"} 2>/dev/null
 }
+step_of() { case $1 in 2ms) echo 0.002 ;; 3ms) echo 0.003 ;; *) echo "" ;; esac; }
 
 # Scenes in a kept folder: SPlisHSPlasH caches its boundary sampling and
 # volume map (minutes to build) in Cache/ beside the scene file.
@@ -76,8 +71,8 @@ cp -r "$venv/bin/data/models" "$scenes/models"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-# floe: own CFL (the scene as it is), 2 ms and 3 ms fixed (dt_max, cfl = 1).
-# SPlisHSPlasH: the same three, each with boundary particles and with
+# floe: the scene as it is (its fixed steps are `--dt`). SPlisHSPlasH:
+# own CFL, 2 ms and 3 ms fixed, each with boundary particles and with
 # volume maps (the tank's faces moved out for those: see the JSON's note).
 py - "$here" "$scenes" <<'PY'
 import json, re, sys
@@ -85,12 +80,8 @@ here, scenes = sys.argv[1], sys.argv[2]
 toml = open(f"{here}/dam_break_10k.toml").read()
 base = json.load(open(f"{here}/dam_break_10k.json"))
 lo, hi = base["Tank"]["min"], base["Tank"]["max"]
+open(f"{scenes}/floe.toml", "w").write(toml)
 for mode, dt in (("cfl", None), ("2ms", 0.002), ("3ms", 0.003)):
-    t = toml
-    if dt:
-        t = re.sub(r"^dt_max\s*=.*$", f"dt_max = {dt}", t, flags=re.M)
-        t = re.sub(r"^cfl\s*=.*$", "cfl = 1.0", t, flags=re.M)
-    open(f"{scenes}/floe_{mode}.toml", "w").write(t)
     for boundary, method in (("particles", 0), ("volume_maps", 2)):
         s = json.loads(json.dumps(base))
         del s["Tank"]
@@ -112,7 +103,7 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)
 echo "machine: $(nproc) cores, $cpu; threads: $threads_list; $duration simulated s per run; $runs rounds"
 
 # Same start: floe's frame 0 and SPlisHSPlasH's positions before its first step.
-"$floe" run "$scenes/floe_cfl.toml" --frames 0 --out "$work/floe0" --force >/dev/null 2>&1
+"$floe" run "$scenes/floe.toml" --frames 0 --out "$work/floe0" --force >/dev/null 2>&1
 for boundary in particles volume_maps; do
   py "$here/run_splishsplash.py" "$scenes/${boundary}_cfl.json" 0 "check" \
     --positions "$work/$boundary.npy" --threads 1 >/dev/null
@@ -147,7 +138,7 @@ for k in $(seq "$runs"); do
   for threads in $threads_list; do
     for mode in cfl 2ms 3ms; do
       tag="\"round\": $k, \"threads\": $threads, \"mode\": \"$mode\""
-      floe_bench "$scenes/floe_$mode.toml" "$duration" "$threads" | sed "s/^{/{$tag, /"
+      floe_bench "$scenes/floe.toml" "$duration" "$threads" "$(step_of $mode)" | sed "s/^{/{$tag, /"
       for boundary in particles volume_maps; do
         py "$here/run_splishsplash.py" "$scenes/${boundary}_$mode.json" "$duration" \
           "splishsplash-$boundary" --threads "$threads" 2>/dev/null | sed "s/^{/{$tag, /"
@@ -194,7 +185,7 @@ else:
     print("every fastest speed per 0.1 s within 10% of floe's")
 
 def table(title, modes, key, unit):
-    print(f"\n{title} ({unit}; median [min–max] over rounds; ratio floe/SPlisHSPlasH per round):")
+    print(f"\n{title} ({unit}; median [min–max] over rounds; ratio floe/SPlisHSPlasH per round, < 1: floe faster):")
     head = f"{'step':<6}{'thr':>4}  " + "".join(f"{short[p]:>22}" for p in progs) + \
         f"{'floe/particles':>24}{'floe/volume maps':>24}"
     print(head)

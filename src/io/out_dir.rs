@@ -146,7 +146,10 @@ pub type Error = String;
 /// `rel` is a relative path of `/`-separated names, none of them `.`,
 /// `..` or empty.
 fn valid_rel(rel: &str) -> bool {
-    !rel.is_empty() && rel.split('/').all(|c| !c.is_empty() && c != "." && c != "..")
+    !rel.is_empty()
+        && rel
+            .split('/')
+            .all(|c| !c.is_empty() && c != "." && c != "..")
 }
 
 /// Modification time of `m` in ns since 1970.
@@ -274,7 +277,8 @@ fn legacy_name(rel: &str) -> bool {
         "" => ["frames.pvd", "stats.jsonl", "scene.toml"].contains(&name),
         "frames" => numbered("frame_", &["vtu", "ply"]),
         "surfaces" => {
-            numbered("liquid_", &["obj", "ply", "vtu"]) || numbered("solid_", &["obj", "ply", "vtu"])
+            numbered("liquid_", &["obj", "ply", "vtu"])
+                || numbered("solid_", &["obj", "ply", "vtu"])
         }
         "render" => {
             numbered("frame_", &["png"]) || name == "animation.gif" || name == "animation.mp4"
@@ -291,7 +295,7 @@ fn entries_of(root: &Path) -> Vec<(String, fs::FileType)> {
     let mut found = Vec::new();
     for folder in FOLDERS {
         let dir = root.join(folder);
-        if folder != "" && fs::symlink_metadata(&dir).is_ok_and(|m| !m.is_dir()) {
+        if !folder.is_empty() && fs::symlink_metadata(&dir).is_ok_and(|m| !m.is_dir()) {
             continue;
         }
         for e in fs::read_dir(&dir).into_iter().flatten().flatten() {
@@ -400,9 +404,8 @@ impl OutDir {
             Err(e) if !how.force => return Err(e),
             Err(_) | Ok(None) => {
                 let present = entries_of(root);
-                let scene_parses = fs::read_to_string(root.join("scene.toml")).is_ok_and(|t| {
-                    crate::scene::parse(&t, "scene.toml").is_ok()
-                });
+                let scene_parses = fs::read_to_string(root.join("scene.toml"))
+                    .is_ok_and(|t| crate::scene::parse(&t, "scene.toml").is_ok());
                 let ours: Vec<&String> = present
                     .iter()
                     .filter(|(rel, kind)| kind.is_file() && legacy_name(rel))
@@ -584,7 +587,9 @@ impl OutDir {
         let path = self.path(rel);
         let tmp = {
             let mut inner = self.lock();
-            inner.writable(rel).map_err(|e| (path.clone(), io::Error::other(e)))?;
+            inner
+                .writable(rel)
+                .map_err(|e| (path.clone(), io::Error::other(e)))?;
             inner.temporary(&path)
         };
         let entry = write_renamed(&path, &tmp, &mut f).map_err(|e| (path.clone(), e))?;
@@ -1006,7 +1011,10 @@ mod tests {
         assert!(e.contains("changed since floe wrote it"), "{e}");
         assert_eq!(out.clear(), vec!["frames/b.txt".to_string()]);
         assert!(!dir.join("a.txt").exists());
-        assert_eq!(fs::read_to_string(dir.join("frames/b.txt")).unwrap(), "edited");
+        assert_eq!(
+            fs::read_to_string(dir.join("frames/b.txt")).unwrap(),
+            "edited"
+        );
         assert_eq!(fs::read_to_string(dir.join("mine.txt")).unwrap(), "mine");
         out.finish().unwrap();
         assert!(load(&dir).unwrap().unwrap().files.is_empty());
@@ -1017,13 +1025,15 @@ mod tests {
     fn what_a_dead_process_reserved_is_floes_and_its_temporaries_go() {
         let dir = scratch("dead");
         let out = OutDir::open(&dir, create()).unwrap();
-        out.reserve(["x.bin".to_string(), "y.bin".to_string()]).unwrap();
+        out.reserve(["x.bin".to_string(), "y.bin".to_string()])
+            .unwrap();
         drop(out);
         // As if the process died after writing x.bin: its reservations
         // name a process that is gone.
-        let text = fs::read_to_string(dir.join(MANIFEST))
-            .unwrap()
-            .replace(&format!("\"writing\": {}", std::process::id()), "\"writing\": 4000000000");
+        let text = fs::read_to_string(dir.join(MANIFEST)).unwrap().replace(
+            &format!("\"writing\": {}", std::process::id()),
+            "\"writing\": 4000000000",
+        );
         fs::write(dir.join(MANIFEST), text).unwrap();
         fs::write(dir.join("x.bin"), "half").unwrap();
         fs::write(dir.join(".floe-tmp.4000000000.1.y.bin"), "tmp").unwrap();
@@ -1048,13 +1058,22 @@ mod tests {
         let b = out.batch().unwrap();
         b.write("render/1.png", |w| w.write_all(b"new 1")).unwrap();
         drop(b);
-        assert_eq!(fs::read_to_string(dir.join("render/1.png")).unwrap(), "old 1");
-        assert_eq!(fs::read_to_string(dir.join("render/2.png")).unwrap(), "old 2");
+        assert_eq!(
+            fs::read_to_string(dir.join("render/1.png")).unwrap(),
+            "old 1"
+        );
+        assert_eq!(
+            fs::read_to_string(dir.join("render/2.png")).unwrap(),
+            "old 2"
+        );
         // One that succeeds replaces the folder's old files with its own.
         let b = out.batch().unwrap();
         b.write("render/1.png", |w| w.write_all(b"new 1")).unwrap();
         b.commit("render/").unwrap();
-        assert_eq!(fs::read_to_string(dir.join("render/1.png")).unwrap(), "new 1");
+        assert_eq!(
+            fs::read_to_string(dir.join("render/1.png")).unwrap(),
+            "new 1"
+        );
         assert!(!dir.join("render/2.png").exists());
         assert_eq!(out.owned("render/"), vec!["render/1.png".to_string()]);
         let leftovers: Vec<_> = fs::read_dir(&dir)
@@ -1079,9 +1098,13 @@ mod tests {
             ..create()
         };
         let out = OutDir::open(&dir, force).unwrap();
-        let e = out.reserve(["frames/frame_00000.vtu".to_string()]).unwrap_err();
+        let e = out
+            .reserve(["frames/frame_00000.vtu".to_string()])
+            .unwrap_err();
         assert!(e.contains("symbolic link"), "{e}");
-        assert!(out.write("frames/frame_00000.vtu", |w| w.write_all(b"x")).is_err());
+        assert!(out
+            .write("frames/frame_00000.vtu", |w| w.write_all(b"x"))
+            .is_err());
         assert_eq!(fs::read_dir(&elsewhere).unwrap().count(), 0);
         let _ = fs::remove_dir_all(&dir);
         let _ = fs::remove_dir_all(&elsewhere);

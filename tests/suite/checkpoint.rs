@@ -136,7 +136,10 @@ fn what_cannot_be_resumed_is_refused_and_nothing_is_lost() {
     // It changed since floe wrote it, so it is not floe's to replace: the
     // resumed run, which would write it again, says so and writes nothing.
     let e = resume(6).unwrap_err().to_string();
-    assert!(e.contains("checkpoint_00004.bin") && e.contains("changed since"), "{e}");
+    assert!(
+        e.contains("checkpoint_00004.bin") && e.contains("changed since"),
+        "{e}"
+    );
     assert_eq!(std::fs::read(&newest).unwrap(), cut);
     std::fs::rename(&newest, dir.join("damaged.bin")).unwrap();
     resume(6).unwrap();

@@ -7,23 +7,28 @@ use std::path::Path;
 fn architecture_names_every_source_file() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let arch = std::fs::read_to_string(root.join("ARCHITECTURE.md")).unwrap();
-    // Paths relative to each crate's `src/`, as the code map writes them.
-    let dirs = [
-        ("crates/floe-core/src", ""),
-        ("crates/floe-core/src", "sph/"),
-        ("src", ""),
-        ("src", "io/"),
-    ];
-    for (src, sub) in dirs {
-        for entry in std::fs::read_dir(root.join(src).join(sub)).unwrap() {
+    // Paths relative to each crate's `src/`, as the code map writes them,
+    // in every folder below it.
+    fn walk(dir: &Path, sub: &str, found: &mut Vec<String>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
-            if path.extension().is_some_and(|e| e == "rs") {
-                let rel = format!("{sub}{}", path.file_name().unwrap().to_string_lossy());
-                assert!(
-                    arch.contains(&format!("`{rel}`")),
-                    "ARCHITECTURE.md does not mention `{rel}` ({src})"
-                );
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            if path.is_dir() {
+                walk(&path, &format!("{sub}{name}/"), found);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                found.push(format!("{sub}{name}"));
             }
+        }
+    }
+    for src in ["crates/floe-core/src", "src"] {
+        let mut found = Vec::new();
+        walk(&root.join(src), "", &mut found);
+        assert!(found.len() > 10, "{src}: {found:?}");
+        for rel in found {
+            assert!(
+                arch.contains(&format!("`{rel}`")),
+                "ARCHITECTURE.md does not mention `{rel}` ({src})"
+            );
         }
     }
 }

@@ -98,7 +98,10 @@ fn a_users_file_under_a_name_floe_writes_is_never_overwritten() {
     assert!(e.contains("thesis.tex") && e.contains("--force"), "{e}");
     run(&opts(&scene, &out, true)).unwrap();
     run(&opts(&scene, &out, false)).unwrap();
-    assert_eq!(std::fs::read_to_string(out.join("thesis.tex")).unwrap(), "mine");
+    assert_eq!(
+        std::fs::read_to_string(out.join("thesis.tex")).unwrap(),
+        "mine"
+    );
     assert!(!listed(&out).contains(&"thesis.tex".to_string()));
     assert!(listed(&out).contains(&"frames/frame_00002.vtu".to_string()));
 }
@@ -113,7 +116,10 @@ fn only_floes_own_temporary_files_are_cleaned_up() {
     // drafts that merely look temporary.
     let ours = out.join("frames/.floe-tmp.4000000000.7.frame_00001.vtu");
     std::fs::write(&ours, "half a frame").unwrap();
-    let drafts = [out.join(".draft.tmp.md"), out.join("frames/.frame_00001.vtu.tmp12345")];
+    let drafts = [
+        out.join(".draft.tmp.md"),
+        out.join("frames/.frame_00001.vtu.tmp12345"),
+    ];
     for d in &drafts {
         std::fs::write(d, "the user's").unwrap();
     }
@@ -140,7 +146,10 @@ fn the_input_scene_is_never_overwritten_even_with_force() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("scene.toml"), "{e}");
-        assert_eq!(std::fs::read_to_string(inside.join("scene.toml")).unwrap(), TINY);
+        assert_eq!(
+            std::fs::read_to_string(inside.join("scene.toml")).unwrap(),
+            TINY
+        );
     }
     // A run's own resolved scene.toml run again into its own folder: it is
     // floe's, but the input of this run.
@@ -153,7 +162,10 @@ fn the_input_scene_is_never_overwritten_even_with_force() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("input of this command"), "{e}");
-        assert_eq!(std::fs::read_to_string(out.join("scene.toml")).unwrap(), resolved);
+        assert_eq!(
+            std::fs::read_to_string(out.join("scene.toml")).unwrap(),
+            resolved
+        );
     }
 }
 
@@ -202,7 +214,10 @@ fn a_failed_render_leaves_the_previous_pictures_as_they_were() {
     };
     let e = render(&out, &surface).unwrap_err().to_string();
     assert!(e.contains("floe surface"), "{e}");
-    assert!(contents(&out.join("render")) == before, "the pictures changed");
+    assert!(
+        contents(&out.join("render")) == before,
+        "the pictures changed"
+    );
     // A render of fewer frames replaces them all: no stale picture stays.
     let one = RenderOptions {
         frames: Some(vec![1]),
@@ -242,8 +257,14 @@ fn a_file_changed_since_floe_wrote_it_is_the_users() {
     let stats = std::fs::read_to_string(out.join("stats.jsonl")).unwrap() + "my note\n";
     std::fs::write(out.join("stats.jsonl"), &stats).unwrap();
     let e = run(&opts(&scene, &out, true)).unwrap_err().to_string();
-    assert!(e.contains("stats.jsonl") && e.contains("changed since floe wrote it"), "{e}");
-    assert_eq!(std::fs::read_to_string(out.join("stats.jsonl")).unwrap(), stats);
+    assert!(
+        e.contains("stats.jsonl") && e.contains("changed since floe wrote it"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("stats.jsonl")).unwrap(),
+        stats
+    );
     assert!(out.join("frames/frame_00001.vtu").exists());
 }
 
@@ -275,7 +296,10 @@ fn a_folder_of_an_earlier_floe_is_taken_over_with_a_warning() {
     );
     // The earlier run's frame 2 went as stale; the notes stayed.
     assert!(!out.join("frames/frame_00002.vtu").exists());
-    assert_eq!(std::fs::read_to_string(out.join("notes.txt")).unwrap(), "mine");
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
     let files = listed(&out);
     assert!(files.contains(&"frames/frame_00001.vtu".to_string()));
     assert!(!files.contains(&"notes.txt".to_string()));
@@ -295,7 +319,10 @@ fn a_folder_of_an_earlier_floe_is_taken_over_with_a_warning() {
     std::fs::create_dir_all(other.join("frames")).unwrap();
     std::fs::write(other.join("frames/frame_00000.vtu"), "the user's").unwrap();
     let e = run(&opts(&scene, &other, false)).unwrap_err().to_string();
-    assert!(e.contains("frame_00000.vtu") && e.contains("--force"), "{e}");
+    assert!(
+        e.contains("frame_00000.vtu") && e.contains("--force"),
+        "{e}"
+    );
 }
 
 /// A run killed (SIGKILL, no chance to tidy up) leaves nothing that the
@@ -346,6 +373,9 @@ fn a_killed_run_leaves_only_files_floe_knows_are_its_own() {
         ..opts(&scene, &out, false)
     })
     .unwrap();
-    let left: Vec<String> = contents(&out.join("frames")).into_iter().map(|e| e.0).collect();
+    let left: Vec<String> = contents(&out.join("frames"))
+        .into_iter()
+        .map(|e| e.0)
+        .collect();
     assert_eq!(left, ["frame_00000.vtu", "frame_00001.vtu"]);
 }

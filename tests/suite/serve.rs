@@ -309,3 +309,121 @@ fn with_out_the_live_run_writes_frames_others_read() {
         assert_eq!(points.x.len(), 120, "frame {k}");
     }
 }
+
+/// A server on every interface answering to `viewer.lab` besides its
+/// addresses; the address to connect to on loopback.
+fn public_server(name: &str) -> (Server, String) {
+    let dir = super::scratch_dir(name);
+    let scene = dir.join("pool.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let server = start(&ServeOptions {
+        scene: Some(scene),
+        port: 0,
+        host: Some("0.0.0.0".into()),
+        allow_hosts: vec!["viewer.lab".into()],
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let port = server.address.rsplit(':').next().unwrap().to_string();
+    (server, format!("127.0.0.1:{port}"))
+}
+
+/// This machine's address on its default route, when it has one (no
+/// packet is sent: a UDP socket only picks its source address).
+fn lan_address() -> Option<std::net::IpAddr> {
+    let s = std::net::UdpSocket::bind("0.0.0.0:0").ok()?;
+    s.connect("10.255.255.255:9").ok()?;
+    let ip = s.local_addr().ok()?.ip();
+    (!ip.is_loopback() && !ip.is_unspecified()).then_some(ip)
+}
+
+#[test]
+fn on_every_interface_only_its_own_addresses_and_allowed_names_are_answered() {
+    let (server, a) = public_server("serve_public");
+    let port = a.rsplit(':').next().unwrap();
+    let host = |h: &str| {
+        raw(
+            &a,
+            format!("GET / HTTP/1.1\r\nHost: {h}\r\n\r\n").as_bytes(),
+        )
+    };
+    assert_eq!(host(&a), 200, "the address reached");
+    assert_eq!(
+        host(&format!("localhost:{port}")),
+        200,
+        "loopback's own name"
+    );
+    assert_eq!(host(&format!("viewer.lab:{port}")), 200, "--allow-host");
+    // DNS rebinding: a foreign page's name resolving to this machine.
+    assert_eq!(host(&format!("evil.example:{port}")), 403);
+    assert_eq!(host(&format!("viewer.lab.evil.example:{port}")), 403);
+    assert_eq!(
+        host(&format!("127.0.0.1:{}", port.parse::<u16>().unwrap() + 1)),
+        403
+    );
+    // Two Hosts or two Origins: malformed, whichever comes first.
+    let twice = |extra: &str| {
+        raw(
+            &a,
+            format!("GET / HTTP/1.1\r\nHost: {a}\r\n{extra}\r\n").as_bytes(),
+        )
+    };
+    assert_eq!(twice(&format!("Host: evil.example:{port}\r\n")), 400);
+    assert_eq!(twice(&format!("Host: {a}\r\n")), 400);
+    assert_eq!(
+        twice(&format!(
+            "Origin: http://{a}\r\nOrigin: http://evil.example\r\n"
+        )),
+        400
+    );
+    assert_eq!(raw(&a, b"GET / HTTP/1.1\r\n\r\n"), 400, "no Host");
+    // A socket from a foreign name is refused too.
+    let mut req =
+        tungstenite::client::IntoClientRequest::into_client_request(format!("ws://{a}/ws"))
+            .unwrap();
+    req.headers_mut()
+        .insert("Host", format!("evil.example:{port}").parse().unwrap());
+    assert!(tungstenite::connect(req).is_err());
+    // Reached on this machine's other address, that address is the Host;
+    // the loopback address is not (it is not the one reached).
+    if let Some(ip) = lan_address() {
+        let lan = std::net::SocketAddr::new(ip, port.parse().unwrap()).to_string();
+        let at = |h: &str| {
+            raw(
+                &lan,
+                format!("GET / HTTP/1.1\r\nHost: {h}\r\n\r\n").as_bytes(),
+            )
+        };
+        assert_eq!(at(&lan), 200, "{lan}");
+        assert_eq!(at(&a), 403, "{a} on {lan}");
+    } else {
+        eprintln!(
+            "note: no address besides loopback here; the LAN half of the Host test is skipped"
+        );
+    }
+    assert_eq!(host(&a), 200, "still serving");
+    server.stop();
+}
+
+#[test]
+fn at_most_sixteen_connections_are_served_at_once() {
+    let (server, a) = public_server("serve_cap");
+    // Sixteen connections that send nothing hold every place.
+    let idle: Vec<TcpStream> = (0..16).map(|_| TcpStream::connect(&a).unwrap()).collect();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut status = get(&a, "/", "");
+    while status != 503 && Instant::now() < deadline {
+        // The accept loop may not have taken all sixteen yet.
+        std::thread::sleep(Duration::from_millis(20));
+        status = get(&a, "/", "");
+    }
+    assert_eq!(status, 503, "the seventeenth connection");
+    drop(idle);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while get(&a, "/", "") != 200 {
+        assert!(Instant::now() < deadline, "places not given back");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    server.stop();
+}

@@ -27,6 +27,20 @@ impl Rows {
         r
     }
 
+    /// Make these rows equal to `o`, reusing this one's memory.
+    pub fn copy_from(&mut self, o: &Rows) {
+        let Rows {
+            start,
+            len,
+            cap,
+            data,
+        } = o;
+        self.start.clone_from(start);
+        self.len.clone_from(len);
+        self.cap.clone_from(cap);
+        self.data.clone_from(data);
+    }
+
     /// The same, reusing this one's memory.
     pub fn refill(&mut self, keys: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) {
         self.len.clear();

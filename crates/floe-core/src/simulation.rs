@@ -44,6 +44,9 @@ pub struct Simulation {
     wall_energy_j: f64,
     /// The particles before the step in progress, to take it again.
     snapshot: Particles,
+    /// The solid before the step in progress changed it (when its stage 4
+    /// did: `StepReport::solid_saved`), to take it again.
+    solid_snapshot: Solid,
     /// Length and start-of-step density error of the last accepted step.
     last_step: Option<(f32, f32)>,
 }
@@ -333,6 +336,7 @@ impl Simulation {
             air_energy_j: 0.0,
             wall_energy_j: 0.0,
             snapshot: Particles::default(),
+            solid_snapshot: Solid::default(),
             last_step: None,
         };
         sim.refresh_density();
@@ -374,34 +378,36 @@ impl Simulation {
     /// One step of length `dt` (s), every `reorder_interval` steps after
     /// reordering the particles. A step whose density solve runs out of
     /// iterations above twice its tolerance (and above the compression it
-    /// started with) is undone: the state is as before and the report says
-    /// `rejected` (the frame loop, [`Simulation::advance`], then takes it
-    /// shorter).
+    /// started with) is undone: the state (particles and solid, bit for
+    /// bit) is as before and the report says `rejected` (the frame loop,
+    /// [`Simulation::advance`], then takes it shorter).
     pub fn step(&mut self, dt: f32) -> StepReport {
         let params = &self.params;
         let interval = params.reorder_interval as u64;
         if params.motion && interval > 0 && self.steps.is_multiple_of(interval) {
             step::reorder(&mut self.particles, &mut self.solid, &mut self.ws);
         }
-        // Only a density solve can reject a step; snapshot for it.
+        // Only a density solve can reject a step; snapshot for it (the
+        // solid when stage 4 changes it).
         let can_reject = params.motion && params.solver.density_tolerance().is_some();
         if can_reject {
             self.snapshot.copy_from(&self.particles);
         }
-        let mut r = self.step_once(dt, false);
+        let mut r = self.step_once(dt, false, can_reject);
         if !r.rejected && !step::all_finite(&self.particles) {
             r.non_finite = true;
             // Find the stage: the step again from its start, checked after
             // every stage; then back to the start, which is finite.
             if can_reject {
-                self.particles.copy_from(&self.snapshot);
-                r.non_finite_stage = self.step_once(dt, true).non_finite_stage;
-                std::mem::swap(&mut self.particles, &mut self.snapshot);
+                self.undo(r.solid_saved);
+                let again = self.step_once(dt, true, true);
+                r.non_finite_stage = again.non_finite_stage;
+                self.undo(again.solid_saved);
             }
             return r;
         }
         if r.rejected {
-            std::mem::swap(&mut self.particles, &mut self.snapshot);
+            self.undo(r.solid_saved);
             return r;
         }
         self.steps += 1;
@@ -411,8 +417,18 @@ impl Simulation {
         r
     }
 
-    /// [`step::step`] on this simulation's state.
-    fn step_once(&mut self, dt: f32, checked: bool) -> StepReport {
+    /// Back to the start of the step: the particles from their snapshot,
+    /// the solid from its own when the step saved it.
+    fn undo(&mut self, solid_saved: bool) {
+        self.particles.copy_from(&self.snapshot);
+        if solid_saved {
+            self.solid.copy_from(&self.solid_snapshot);
+        }
+    }
+
+    /// [`step::step`] on this simulation's state (keeping the solid's
+    /// start for [`Simulation::undo`] when `undoable`).
+    fn step_once(&mut self, dt: f32, checked: bool, undoable: bool) -> StepReport {
         // In thermal-only mode nothing moves: the lists and densities the
         // first step found stay valid.
         let mode = step::Mode {
@@ -433,6 +449,7 @@ impl Simulation {
             &mut self.body_force,
             dt,
             mode,
+            undoable.then_some(&mut self.solid_snapshot),
         );
         self.lists_current = !self.params.motion;
         r
@@ -781,6 +798,168 @@ mod tests {
         let mut sim = Simulation::new(params, particles, boundary, min - margin, max + margin);
         sim.set_tets(crate::tetra::lattice_tetrahedra(&keys));
         sim
+    }
+
+    /// What a step changes of the state, for bit-for-bit comparisons: the
+    /// particles, and the solid without the scratch of its changes.
+    fn state_of(sim: &Simulation) -> (String, String) {
+        let mut solid = crate::solid::Solid::default();
+        solid.copy_from(&sim.solid);
+        (format!("{:?}", sim.particles), format!("{solid:?}"))
+    }
+
+    /// A 4³ block of ice beside water driven into the floor at 2 m/s, one
+    /// pressure iteration a step (so that a 5 ms step is rejected); the ice particle of the block's top corner
+    /// nearest the water `about_to_melt` (in 80 °C air), or else the
+    /// water particle nearest the ice about to freeze (in −40 °C air), a
+    /// millijoule from it (any step, 5 ms or 0.5 ms, takes it across).
+    fn about_to_change(about_to_melt: bool) -> (Simulation, usize) {
+        let r = 0.02;
+        let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
+        let water = Material::water().heat.state;
+        let mut params = Params {
+            particle_radius: r,
+            thermal_time_scale: 100.0,
+            air_temperature: if about_to_melt { 80.0 } else { -40.0 },
+            container_min: min,
+            container_max: max,
+            ..Params::default()
+        };
+        if let crate::params::PressureSolver::Dfsph(d) = &mut params.solver {
+            d.min_iterations = 1;
+            d.max_iterations = 1;
+        }
+        let lattice = Lattice::new(min, max, r);
+        let mut particles = Particles::default();
+        let mass = 1000.0 * (2.0 * r).powi(3);
+        let mut keys = Vec::new();
+        lattice.box_points(Vec3::ZERO, Vec3::splat(0.16), |x| {
+            keys.push(
+                ((x - Vec3::splat(r)) / (2.0 * r))
+                    .round()
+                    .as_i64vec3()
+                    .to_array(),
+            );
+            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, -1.0, Phase::Solid)
+        });
+        let ice = particles.len();
+        lattice.box_points(
+            Vec3::new(0.16, 0.0, 0.0),
+            Vec3::new(0.32, 0.16, 0.16),
+            |x| {
+                let v = Vec3::new(0.0, -2.0, 0.0);
+                particles.push(x, v, mass, 1000.0, 0, &water, 1.0, Phase::Liquid)
+            },
+        );
+        let corner = Vec3::new(0.16, 0.16, 0.16);
+        let nearest = |range: std::ops::Range<usize>| {
+            range
+                .min_by(|&a, &b| {
+                    let d = |i: usize| (particles.x[i] - corner).length_squared();
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap()
+        };
+        let i = if about_to_melt {
+            nearest(0..ice)
+        } else {
+            nearest(ice..particles.len())
+        };
+        let millijoule = 1e-3 / mass as f64;
+        particles.enthalpy[i] = if about_to_melt {
+            water.band_end() - millijoule
+        } else {
+            water.band_start() + millijoule
+        };
+        particles.temperature[i] = water.temperature(particles.enthalpy[i]);
+        particles.latent_fraction[i] = water.latent_fraction(particles.enthalpy[i]);
+        let kernel = CubicSpline::new(params.support());
+        let shape = ContainerShape {
+            min,
+            max,
+            closed_top: true,
+        };
+        let margin = Vec3::splat(2.0 * params.support());
+        let boundary = Boundary::sample(
+            &shape,
+            &[],
+            params.spacing(),
+            &kernel,
+            min - margin,
+            max + margin,
+        );
+        let mut sim = Simulation::new(params, particles, boundary, min - margin, max + margin);
+        sim.set_tets(crate::tetra::lattice_tetrahedra(&keys));
+        (sim, i)
+    }
+
+    /// A step rejected right after a particle melted or froze in it leaves
+    /// the solid (and every particle) bit for bit as it was, no liquid
+    /// particle in a tet or a cluster; the shorter step taken then gives
+    /// what a run that took that step directly has.
+    #[test]
+    fn a_rejected_step_leaves_no_trace_of_its_melting_or_freezing() {
+        for about_to_melt in [true, false] {
+            let what = if about_to_melt { "melt" } else { "freeze" };
+            let (mut retried, i) = about_to_change(about_to_melt);
+            let (mut direct, _) = about_to_change(about_to_melt);
+            let id = retried.particles.id[i];
+            // The reorder of the first step happens before its snapshot:
+            // compare from there.
+            let r = retried.step(0.005);
+            let before = {
+                let mut s = about_to_change(about_to_melt).0;
+                step::reorder(&mut s.particles, &mut s.solid, &mut s.ws);
+                state_of(&s)
+            };
+            assert!(r.rejected, "{what}: the 5 ms step must be rejected");
+            let changed = r.topology;
+            assert!(
+                changed.tets_added + changed.tets_dissolved > 0 && r.solid_saved,
+                "{what}: the rejected attempt changed the solid ({changed:?})"
+            );
+            let event = retried
+                .last_phase_changes()
+                .iter()
+                .any(|&(j, _)| retried.particles.id[j as usize] == id);
+            assert!(
+                event,
+                "{what}: the particle changed phase in the rejected attempt"
+            );
+            assert!(
+                state_of(&retried) == before,
+                "{what}: the rejected step left a trace"
+            );
+            let p = &retried.particles;
+            for j in 0..p.len() {
+                if p.phase[j] == Phase::Liquid {
+                    assert!(
+                        retried.solid.tets_of(j).is_empty() && retried.solid.owners(j).is_empty(),
+                        "{what}: liquid particle {} in the solid",
+                        p.id[j]
+                    );
+                }
+            }
+            // Both then take a shorter step with iterations enough to
+            // converge.
+            for sim in [&mut retried, &mut direct] {
+                if let crate::params::PressureSolver::Dfsph(d) = &mut sim.params_unchecked().solver
+                {
+                    d.max_iterations = 100;
+                }
+            }
+            let a = retried.step(0.0005);
+            let b = direct.step(0.0005);
+            assert!(!a.rejected && !b.rejected, "{what}: 0.5 ms steps converge");
+            assert_eq!(a.topology, b.topology, "{what}");
+            let (pa, sa) = state_of(&retried);
+            let (pb, sb) = state_of(&direct);
+            assert!(sa == sb, "{what}: the solids differ after the shorter step");
+            assert!(
+                pa == pb,
+                "{what}: the particles differ after the shorter step"
+            );
+        }
     }
 
     /// Once its buffers are sized, a step of the whole pipeline (liquid,

@@ -193,6 +193,9 @@ pub struct StepReport {
     pub times: StageTimes,
     /// What stage 4 changed in the solid.
     pub topology: crate::solid::Change,
+    /// Stage 4 copied the solid into the backup it was given before it
+    /// changed it ([`step`]'s `backup`).
+    pub solid_saved: bool,
     /// True when the step stopped after stage 5 because the density solve
     /// ran out of iterations above twice its tolerance and the starting
     /// compression
@@ -240,7 +243,10 @@ pub struct Mode {
 
 /// One time step of length `dt` (s). ARCHITECTURE.md, "The step". Writes
 /// the particles, the solid, and the force (N) of the liquid on each
-/// boundary body into `body_force`; `ws` is scratch.
+/// boundary body into `body_force`; `ws` is scratch. With a `backup`,
+/// stage 4 copies the solid into it before changing it
+/// (`StepReport::solid_saved`), so that the step can be undone.
+#[allow(clippy::too_many_arguments)]
 pub fn step(
     p: &mut Particles,
     solid: &mut Solid,
@@ -249,6 +255,7 @@ pub fn step(
     body_force: &mut [Vec3],
     dt: f32,
     mode: Mode,
+    backup: Option<&mut Solid>,
 ) -> StepReport {
     let Fixed {
         boundary,
@@ -315,7 +322,7 @@ pub fn step(
     // each particle gets its blend weight β.
     topology::relax_held_compression(&mut p.held_compression, dt);
     let mut view = topology::View::of(p);
-    let topology_change = topology::apply_events(
+    let (topology_change, solid_saved) = topology::apply_events(
         &mut view,
         params,
         solid,
@@ -323,6 +330,7 @@ pub fn step(
         &ws.fluid,
         &ws.ratio,
         &mut ws.melted,
+        backup,
     );
     topology::update_blend(&mut view, params, solid, &ws.ratio);
     times.topology = lap(&mut clock);
@@ -336,6 +344,7 @@ pub fn step(
             dt,
             heat,
             topology: topology_change,
+            solid_saved,
             times,
             ..Default::default()
         };
@@ -392,6 +401,7 @@ pub fn step(
             solver,
             heat,
             topology: topology_change,
+            solid_saved,
             times,
             rejected: true,
             ..Default::default()
@@ -490,6 +500,7 @@ pub fn step(
         contacts,
         times,
         topology: topology_change,
+        solid_saved,
         rejected: false,
         non_finite: false,
         non_finite_stage: None,

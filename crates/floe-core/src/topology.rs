@@ -19,11 +19,13 @@
 //! material freezes as it enters its range (`enthalpy`), so wax stiffens
 //! across its range as it softened.
 //!
-//! A step the frame loop takes again shorter (its density solve failed)
-//! keeps the solid's changes of the rejected attempt: a particle that then
-//! melts later than it did there is a solid particle without tets until it
-//! does (it moves with the liquid), which is what a tetless solid particle
-//! does anyway.
+//! A step the frame loop may take again shorter (its density solve may
+//! fail) gives this stage a `backup`: the solid is copied into it before
+//! the stage first changes it, and a rejected step copies it back
+//! (`Simulation::step`), so the solid after the shorter step is the one
+//! a run that took it directly has. The copy costs one pass over the
+//! solid's arrays, in steps where the stage has something to do (a melt,
+//! or a solid particle without tets to join).
 //!
 //! **β** follows the phase and the material's [`PhaseBlend`]: 1 for liquid,
 //! 0 for a solid particle of a binary material (ice), the latent fraction
@@ -112,6 +114,9 @@ impl<'a> View<'a> {
 /// from `ratio`, fades over [`MELT_RELAXATION`]), then join every solid particle in
 /// no tet (frozen this step, or left without tets) to the solid where it
 /// can be; `neighbours` are this step's neighbour lists, `list` scratch.
+/// With a `backup`, the solid is copied into it before it is first
+/// changed; the second value says whether it was.
+#[allow(clippy::too_many_arguments)]
 pub fn apply_events(
     p: &mut View,
     params: &Params,
@@ -120,7 +125,15 @@ pub fn apply_events(
     neighbours: &NeighborLists,
     ratio: &[f32],
     list: &mut Vec<u32>,
-) -> Change {
+    mut backup: Option<&mut Solid>,
+) -> (Change, bool) {
+    let mut saved = false;
+    let mut save = |solid: &Solid| {
+        if let Some(b) = backup.as_deref_mut().filter(|_| !saved) {
+            b.copy_from(solid);
+            saved = true;
+        }
+    };
     list.clear();
     list.extend(
         events
@@ -132,6 +145,9 @@ pub fn apply_events(
         p.pinned[i as usize] = false;
         p.held_compression[i as usize] = (ratio[i as usize] - 1.0).max(0.0);
     }
+    if !list.is_empty() {
+        save(solid);
+    }
     let mut change = solid.remove(p.solid, &params.materials, list);
     list.clear();
     let phase = p.solid.phase;
@@ -139,9 +155,12 @@ pub fn apply_events(
         (0..phase.len() as u32)
             .filter(|&i| phase[i as usize] == Phase::Solid && solid.tets_of(i as usize).is_empty()),
     );
+    if !list.is_empty() {
+        save(solid);
+    }
     let joined = solid.attach(p.solid, params, list, neighbours);
     change.absorb(joined);
-    change
+    (change, saved)
 }
 
 /// Set every particle's β from its state, and let the density solve leave

@@ -21,18 +21,22 @@
 //! phases (0 liquid, 1 solid) and n u8 blend weights β × 255.
 //!
 //! **Safety.** Only loopback unless `--host` says otherwise (with a
-//! warning). Requests whose `Host` is not the server's own address, or
-//! whose `Origin` is not the server's own page, are refused with 403 (any
-//! web page could otherwise drive the socket). Only the page's own assets
-//! are served (exact paths; anything else 404), a request header over
-//! 8 KiB gets 431, a malformed one 400, a WebSocket message over 64 KiB
-//! closes that socket; none of these stops the server.
+//! warning). A request is answered only when its `Host` names the server
+//! itself and its `Origin`, if any, is the server's own page ([`http`]:
+//! any web page could otherwise drive the socket, on a public interface
+//! through DNS rebinding); a duplicate `Host` or `Origin` is refused as
+//! malformed, and at most 16 connections are served at once. Only the
+//! page's own assets are served (exact paths; anything else 404), a
+//! request header over 8 KiB gets 431, a malformed one 400, a WebSocket
+//! message over 64 KiB closes that socket; none of these stops the server.
+
+mod http;
 
 use crate::io::out_dir::OutDir;
 use crate::run::Error;
 use crate::scene::{self, Source};
 use floe_core::Simulation;
-use std::io::{Read, Write};
+use http::{drain, respond};
 use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,8 +47,6 @@ use std::time::{Duration, Instant};
 const INDEX_HTML: &str = include_str!("viewer/index.html");
 const VIEWER_JS: &str = include_str!("viewer/viewer.js");
 
-/// Largest request header the server reads (bytes).
-const MAX_HEADER: usize = 8 * 1024;
 /// Largest WebSocket message the page may send (bytes).
 const MAX_MESSAGE: usize = 64 * 1024;
 /// The container's floor among the boundary bodies (`CONTAINER_BODIES`).
@@ -59,6 +61,9 @@ pub struct ServeOptions {
     pub port: u16,
     /// Address to listen on; default 127.0.0.1.
     pub host: Option<String>,
+    /// Names the server answers to besides its own addresses (`Host`
+    /// headers, [`http`]): those it is reached by on a public interface.
+    pub allow_hosts: Vec<String>,
     /// Write frames of the live run here (as `floe run` does); default
     /// nothing on disk.
     pub out: Option<PathBuf>,
@@ -140,7 +145,7 @@ pub fn start(opts: &ServeOptions) -> Result<Server, Error> {
     let address = format!("{host}:{}", local.port());
     if !opts.quiet && !is_loopback(&host) {
         eprintln!(
-            "warning: serving on {host}, not loopback: anyone who can reach this machine can drive the run"
+            "warning: serving on {host}, not loopback: anyone who can reach this machine can drive the run (it answers to its IP addresses; name others with --allow-host NAME)"
         );
     }
     let stop = Arc::new(AtomicBool::new(false));
@@ -150,23 +155,29 @@ pub fn start(opts: &ServeOptions) -> Result<Server, Error> {
         let (stop, published) = (stop.clone(), published.clone());
         std::thread::spawn(move || run.serve(inbox, &published, &stop))
     };
-    let allowed = allowed_hosts(&host, local.port());
+    let rules = http::HostRules::new(&host, local.port(), &opts.allow_hosts);
     let accept_thread = {
         let stop = stop.clone();
+        let slots = http::Slots::default();
         std::thread::spawn(move || {
             for stream in listener.incoming() {
                 if stop.load(Ordering::SeqCst) {
                     break;
                 }
                 let Ok(stream) = stream else { continue };
-                let (allowed, published, commands, stop) = (
-                    allowed.clone(),
+                let Some(slot) = slots.take() else {
+                    http::busy(stream);
+                    continue;
+                };
+                let (rules, published, commands, stop) = (
+                    rules.clone(),
                     published.clone(),
                     commands.clone(),
                     stop.clone(),
                 );
                 std::thread::spawn(move || {
-                    let _ = handle(stream, &allowed, &published, &commands, &stop);
+                    let _slot = slot;
+                    let _ = handle(stream, &rules, &published, &commands, &stop);
                 });
             }
         })
@@ -183,32 +194,6 @@ fn is_loopback(host: &str) -> bool {
         || host
             .parse::<std::net::IpAddr>()
             .is_ok_and(|a| a.is_loopback())
-}
-
-/// `Host` values the server answers to (`*:port`: any name, when it
-/// listens on every interface).
-fn allowed_hosts(host: &str, port: u16) -> Vec<String> {
-    if host
-        .parse::<std::net::IpAddr>()
-        .is_ok_and(|a| a.is_unspecified())
-    {
-        return vec![format!("*:{port}")];
-    }
-    let mut v = vec![format!("{host}:{port}")];
-    if is_loopback(host) {
-        v.push(format!("127.0.0.1:{port}"));
-        v.push(format!("localhost:{port}"));
-        v.push(format!("[::1]:{port}"));
-    }
-    v
-}
-
-/// True when a request's `Host` is one of `allowed` ([`allowed_hosts`]).
-fn host_allowed(allowed: &[String], host: &str) -> bool {
-    allowed.iter().any(|a| match a.strip_prefix("*:") {
-        Some(port) => host.rsplit_once(':').is_some_and(|(_, p)| p == port),
-        None => a == host,
-    })
 }
 
 /// What the server shows: a live simulation, or a recorded run.
@@ -427,7 +412,12 @@ impl Run {
         sim.solid.piece_labels(sim.particles.len(), &mut piece);
         let written = dir
             .reserve_frames(ahead, frame, None, live_frame_file)
-            .map_err(|e| (dir.path(&crate::sink::frame_file(frame, "vtu")), std::io::Error::other(e)))
+            .map_err(|e| {
+                (
+                    dir.path(&crate::sink::frame_file(frame, "vtu")),
+                    std::io::Error::other(e),
+                )
+            })
             .and_then(|()| {
                 dir.write(&crate::sink::frame_file(frame, "vtu"), |w| {
                     crate::io::vtu::write_frame_to(w, &sim.particles, &piece)
@@ -653,120 +643,26 @@ fn encode_frame(p: Points, frame: u32, time: f64, bounds: [[f32; 3]; 2], radius:
     b
 }
 
-/// A parsed request head.
-struct Head {
-    path: String,
-    headers: Vec<(String, String)>,
-}
-
-impl Head {
-    fn header(&self, name: &str) -> Option<&str> {
-        self.headers
-            .iter()
-            .find(|(k, _)| k.eq_ignore_ascii_case(name))
-            .map(|(_, v)| v.as_str())
-    }
-}
-
-/// Read a request head without consuming it (the WebSocket handshake
-/// reads it again); `Err(status)` when it is malformed or too large.
-fn peek_head(stream: &TcpStream) -> Result<Head, u16> {
-    let mut buf = vec![0u8; MAX_HEADER + 1];
-    let deadline = Instant::now() + Duration::from_secs(5);
-    loop {
-        let n = stream.peek(&mut buf).map_err(|_| 400u16)?;
-        if n == 0 {
-            return Err(400);
-        }
-        if let Some(end) = buf[..n].windows(4).position(|w| w == b"\r\n\r\n") {
-            let text = std::str::from_utf8(&buf[..end]).map_err(|_| 400u16)?;
-            let mut lines = text.split("\r\n");
-            let request = lines.next().ok_or(400u16)?;
-            let mut parts = request.split(' ');
-            let (method, path, version) = (parts.next(), parts.next(), parts.next());
-            if method != Some("GET") {
-                return Err(
-                    if method.is_some_and(|m| m.chars().all(|c| c.is_ascii_uppercase())) {
-                        405
-                    } else {
-                        400
-                    },
-                );
-            }
-            if !version.is_some_and(|v| v.starts_with("HTTP/1.")) || parts.next().is_some() {
-                return Err(400);
-            }
-            let mut headers = Vec::new();
-            for line in lines {
-                let (k, v) = line.split_once(':').ok_or(400u16)?;
-                headers.push((k.trim().to_string(), v.trim().to_string()));
-            }
-            return Ok(Head {
-                path: path.ok_or(400u16)?.to_string(),
-                headers,
-            });
-        }
-        if n > MAX_HEADER {
-            return Err(431);
-        }
-        if Instant::now() > deadline {
-            return Err(408);
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn respond(mut stream: &TcpStream, status: u16, kind: &str, body: &[u8]) -> std::io::Result<()> {
-    let reason = match status {
-        200 => "OK",
-        400 => "Bad Request",
-        403 => "Forbidden",
-        404 => "Not Found",
-        405 => "Method Not Allowed",
-        408 => "Request Timeout",
-        431 => "Request Header Fields Too Large",
-        _ => "Error",
-    };
-    write!(
-        stream,
-        "HTTP/1.1 {status} {reason}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n",
-        body.len()
-    )?;
-    stream.write_all(body)?;
-    stream.flush()
-}
-
 /// One connection: a page asset, a refusal, or a WebSocket.
 fn handle(
     stream: TcpStream,
-    allowed: &[String],
+    rules: &http::HostRules,
     published: &RwLock<Published>,
     commands: &mpsc::Sender<Command>,
     stop: &AtomicBool,
 ) -> std::io::Result<()> {
     stream.set_read_timeout(Some(Duration::from_secs(5)))?;
-    let head = match peek_head(&stream) {
+    let head = match http::peek_head(&stream) {
         Ok(h) => h,
         Err(status) => {
             return respond(&stream, status, "text/plain", b"bad request\n");
         }
     };
-    // Consume what was peeked for plain requests.
-    // The Host must be the server's own address (on every interface, any
-    // name with its port), and a page's Origin that same host: the page
-    // served from here, not another one.
-    let host = head.header("Host").unwrap_or("");
-    let host_ok = host_allowed(allowed, host);
-    let origin_ok = head
-        .header("Origin")
-        .is_none_or(|o| o == format!("http://{host}"));
-    if !host_ok || !origin_ok {
-        return respond(
-            &stream,
-            403,
-            "text/plain",
-            b"forbidden: foreign Host or Origin\n",
-        );
+    // The Host must name the server, and a page's Origin be that same
+    // host: the page served from here, not another one (`http`).
+    if let Err((status, text)) = rules.check(&head, stream.local_addr()?.ip()) {
+        drain(&stream);
+        return respond(&stream, status, "text/plain", text);
     }
     match head.path.as_str() {
         "/ws"
@@ -799,13 +695,6 @@ fn handle(
             respond(&stream, 404, "text/plain", b"not found\n")
         }
     }
-}
-
-/// Read what the client sent (its request head), so that closing the
-/// socket does not reset the connection before the answer is read.
-fn drain(mut stream: &TcpStream) {
-    let mut buf = [0u8; MAX_HEADER + 1];
-    let _ = stream.read(&mut buf);
 }
 
 /// A WebSocket: frames after acks, commands in.
@@ -918,26 +807,4 @@ pub fn serve(opts: &ServeOptions) -> Result<(), Error> {
     );
     server.wait();
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn only_the_servers_own_address_is_a_host_it_answers_to() {
-        let loopback = allowed_hosts("127.0.0.1", 8080);
-        for ok in ["127.0.0.1:8080", "localhost:8080", "[::1]:8080"] {
-            assert!(host_allowed(&loopback, ok), "{ok}");
-        }
-        for bad in ["127.0.0.1:8081", "evil.example:8080", "localhost", ""] {
-            assert!(!host_allowed(&loopback, bad), "{bad}");
-        }
-        // On every interface: any name, its own port only.
-        let everywhere = allowed_hosts("0.0.0.0", 8080);
-        assert!(host_allowed(&everywhere, "192.168.1.5:8080"));
-        assert!(!host_allowed(&everywhere, "192.168.1.5:80"));
-        let one = allowed_hosts("192.168.1.5", 9000);
-        assert!(host_allowed(&one, "192.168.1.5:9000") && !host_allowed(&one, "localhost:9000"));
-    }
 }
