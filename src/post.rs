@@ -9,7 +9,7 @@
 
 use crate::io::{self, out_dir::OutDir};
 use crate::render::{self, Camera, Canvas, ColourBy, RenderSettings};
-use crate::run::{io_error, open_out, tell_left, Error};
+use crate::run::{in_out_dir, io_error, tell_left, Error};
 use crate::scene::{self, SceneFile};
 use crate::sink;
 use crate::surface::MeshFormat;
@@ -110,12 +110,9 @@ pub fn surfaces(
     formats: Option<&[String]>,
     quiet: bool,
 ) -> Result<SurfacesSummary, Error> {
-    let dir = open_out(out, Default::default(), quiet)?;
-    let result = surfaces_in(&dir, formats, quiet);
-    let finished = dir.finish().map_err(Error);
-    let summary = result?;
-    finished?;
-    Ok(summary)
+    in_out_dir(out, Default::default(), quiet, |dir| {
+        surfaces_in(dir, formats, quiet)
+    })
 }
 
 /// [`surfaces`] in the opened folder `dir`.
@@ -287,12 +284,7 @@ fn surface_mesh(out: &Path, part: &str, n: u32) -> Result<crate::mesh::Mesh, Err
 /// `render/animation.gif` of them (and `animation.mp4` where ffmpeg is
 /// installed).
 pub fn render(out: &Path, o: &RenderOptions) -> Result<RenderSummary, Error> {
-    let dir = open_out(out, Default::default(), o.quiet)?;
-    let result = render_in(&dir, o);
-    let finished = dir.finish().map_err(Error);
-    let summary = result?;
-    finished?;
-    Ok(summary)
+    in_out_dir(out, Default::default(), o.quiet, |dir| render_in(dir, o))
 }
 
 /// [`render`] in the opened folder `out_dir`.

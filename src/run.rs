@@ -139,6 +139,22 @@ pub(crate) fn open_out(out: &Path, how: out_dir::Open, quiet: bool) -> Result<Ou
     Ok(dir)
 }
 
+/// Run `command` in the output folder `out` ([`open_out`]), and record
+/// what it wrote there however it ends ([`OutDir::finish`]).
+pub(crate) fn in_out_dir<T>(
+    out: &Path,
+    how: out_dir::Open,
+    quiet: bool,
+    command: impl FnOnce(&OutDir) -> Result<T, Error>,
+) -> Result<T, Error> {
+    let dir = open_out(out, how, quiet)?;
+    let result = command(&dir);
+    let finished = dir.finish().map_err(Error);
+    let value = result?;
+    finished?;
+    Ok(value)
+}
+
 /// Tell of the files of an earlier run left because they changed.
 pub(crate) fn tell_left(left: &[String], out: &Path, quiet: bool) {
     if !left.is_empty() && !quiet {
@@ -167,12 +183,9 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
         force: opts.force,
         inputs: scene::input_files(&resolved.file, &src),
     };
-    let dir = open_out(&out, how, opts.quiet)?;
-    let result = start_run(opts, &dir, src, resolved);
-    let finished = dir.finish().map_err(Error);
-    let summary = result?;
-    finished?;
-    Ok(summary)
+    in_out_dir(&out, how, opts.quiet, |dir| {
+        start_run(opts, dir, src, resolved)
+    })
 }
 
 /// [`run`] into the opened folder `dir`: the names of the first frames
@@ -273,12 +286,7 @@ fn resume(opts: &RunOptions, out: &Path) -> Result<RunSummary, Error> {
         force: opts.force,
         ..Default::default()
     };
-    let dir = open_out(out, how, opts.quiet)?;
-    let result = resume_in(opts, &dir);
-    let finished = dir.finish().map_err(Error);
-    let summary = result?;
-    finished?;
-    Ok(summary)
+    in_out_dir(out, how, opts.quiet, |dir| resume_in(opts, dir))
 }
 
 /// [`resume`] in the opened folder `dir`.

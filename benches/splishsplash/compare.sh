@@ -5,7 +5,7 @@
 # at the same tolerances (density 0.05%, divergence 0.1%, 2 to 100
 # iterations), XSPH 0.02 and no other viscosity in both.
 #
-#   benches/splishsplash/compare.sh                        # RUNS=5, 1 s
+#   benches/splishsplash/compare.sh                        # RUNS=5, 0.5 s
 #   RUNS=1 DURATION=0.2 THREADS=2 benches/splishsplash/compare.sh
 #
 # Runs, in RUNS alternating rounds (floe, SPlisHSPlasH with boundary
@@ -17,7 +17,12 @@
 #     `bench --scene --dt`, every step exactly that long): ms per step.
 # It fails unless both programs start from the same positions (1e-6 m),
 # and says where a program's fastest speed per 0.1 s is more than 10% off
-# floe's. Timings: floe's are `floe bench --scene`'s; SPlisHSPlasH's its
+# floe's (exit status 3, after the tables). The default 0.5 s is the
+# column's collapse and the run to the far wall; from about 0.6 s the
+# wave breaks there, and the fastest particle is one drop of its spray:
+# over 1 s SPlisHSPlasH's own fastest speed at 0.9 s spreads by 35% from
+# one run to the next (7.7 to 10.3 m/s with volume maps, 2 threads), so
+# a 10% check says nothing there. Timings: floe's are `floe bench --scene`'s; SPlisHSPlasH's its
 # own "SimStep" timer (the time steps only; see run_splishsplash.py).
 #
 # SPlisHSPlasH comes from PyPI (pySPlisHSPlasH 2.19.0, CPython 3.11,
@@ -29,7 +34,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 runs=${RUNS:-5}
 threads_list=${THREADS:-1 2}
-duration=${DURATION:-1}
+duration=${DURATION:-0.5}
 venv=${VENV:-$root/target/splishsplash-venv}
 
 # The wheel's own libGLdispatch clashes with the system's libGLX when both
@@ -147,7 +152,7 @@ for k in $(seq "$runs"); do
   done
 done | tee "$work/runs.jsonl"
 
-py - "$work/runs.jsonl" "$cpu" <<'PY'
+py - "$work/runs.jsonl" "$cpu" > "$work/report.txt" <<'PY'
 import json, statistics, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
 progs = ["floe", "splishsplash-particles", "splishsplash-volume_maps"]
@@ -179,10 +184,10 @@ for mode in ("cfl", "2ms", "3ms"):
         if r:
             print(f"  {mode:>3} {short[p]:<16}" + " ".join(f"{v:5.2f}" for _, v in r["max_speed"]))
 if off:
-    print("more than 10% off floe's fastest speed:")
+    print("CHECK FAILED: more than 10% off floe's fastest speed (the flows differ there; the timings below are still of the same start and steps):")
     print("\n".join(off))
 else:
-    print("every fastest speed per 0.1 s within 10% of floe's")
+    print("check: every fastest speed per 0.1 s within 10% of floe's")
 
 def table(title, modes, key, unit):
     print(f"\n{title} ({unit}; median [min–max] over rounds; ratio floe/SPlisHSPlasH per round, < 1: floe faster):")
@@ -220,3 +225,7 @@ for mode in ("cfl", "2ms", "3ms"):
                   f"pressure {med(r['pressure_iterations'] for r in sel):5.2f}  "
                   f"divergence {med(r['divergence_iterations'] for r in sel):5.2f}")
 PY
+cat "$work/report.txt"
+# The speed check's verdict is the exit status (3: a speed more than 10%
+# off), after every table is printed.
+if grep -q "^CHECK FAILED" "$work/report.txt"; then exit 3; fi

@@ -351,7 +351,7 @@ fn load(root: &Path) -> Result<Option<ManifestFile>, Error> {
     match fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
             format!(
-                "{} is damaged ({e}), so floe cannot tell its files from yours: choose another folder with --out (or remove it, and floe takes the folder for yours but for a run's outputs it can recognise)",
+                "{} is damaged ({e}), so floe cannot tell its files from yours: choose another folder with --out, or pass --force to write beside what is there (floe then takes over only the files it recognises as a run's, when the folder holds its scene.toml)",
                 path.display()
             )
         }),
