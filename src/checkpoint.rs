@@ -113,16 +113,7 @@ pub(crate) fn write(frame: u32, sim: &Simulation, ctx: &Context) -> Result<PathB
 /// floe's checkpoints in `out` (those its manifest lists; by name in a
 /// folder from before manifests), oldest first: (frame, path).
 pub fn list(out: &Path) -> Vec<(u32, PathBuf)> {
-    let names: Vec<String> = match io::out_dir::listed(out) {
-        Some(listed) => listed,
-        None => std::fs::read_dir(dir(out))
-            .into_iter()
-            .flatten()
-            .flatten()
-            .map(|e| format!("checkpoints/{}", e.file_name().to_string_lossy()))
-            .collect(),
-    };
-    let mut found: Vec<(u32, PathBuf)> = names
+    let mut found: Vec<(u32, PathBuf)> = io::out_dir::files_in(out, "checkpoints")
         .iter()
         .filter_map(|rel| {
             let frame = rel

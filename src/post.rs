@@ -35,15 +35,7 @@ pub(crate) fn run_scene(out: &Path) -> Result<SceneFile, Error> {
 /// in a folder from before manifests).
 pub(crate) fn frame_files(out: &Path) -> Result<Vec<(u32, PathBuf)>, Error> {
     let dir = out.join("frames");
-    let names: Vec<String> = match crate::io::out_dir::listed(out) {
-        Some(listed) => listed,
-        None => std::fs::read_dir(&dir)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .map(|e| format!("frames/{}", e.file_name().to_string_lossy()))
-            .collect(),
-    };
+    let names = io::out_dir::files_in(out, "frames");
     let listed = |ext: &str| -> Vec<(u32, PathBuf)> {
         let mut v: Vec<(u32, PathBuf)> = names
             .iter()
@@ -152,7 +144,8 @@ fn surfaces_in(
         let Some(points) = read_or_skip(path, &mut skipped, quiet) else {
             continue;
         };
-        let ms = sink::write_surfaces(&batch, *n, &points.x, &points.beta, radius, &settings)
+        let put: sink::Put = &|rel, f| batch.write(rel, f);
+        let ms = sink::write_surfaces(put, *n, &points.x, &points.beta, radius, &settings)
             .map_err(|(p, e)| io_error("the surface", &out.join(p), e))?;
         if !quiet {
             eprintln!(

@@ -3,7 +3,8 @@
 //! meshes, the stats line), each of which writes it its own way, and
 //! finishes them however the run ends. (Pictures are made afterwards from
 //! the frames, `post.rs`; the live viewer runs a loop of its own,
-//! `serve.rs`.)
+//! `serve/`.) Every file goes through the output folder
+//! ([`crate::io::out_dir`]), which lists it as floe's.
 
 use crate::io::{self, out_dir::OutDir, stats::FrameStats};
 use crate::scene::{Format, SceneFile};
@@ -211,8 +212,10 @@ impl Surface {
         let out = out.clone();
         let worker = std::thread::spawn(move || {
             for (index, x, beta) in inbox {
-                let made =
-                    pool.install(|| write_surfaces(&out, index, &x, &beta, radius, &settings));
+                let made = pool.install(|| {
+                    let put: Put = &|rel, f| out.write(rel, f);
+                    write_surfaces(put, index, &x, &beta, radius, &settings)
+                });
                 match made {
                     Ok(ms) => {
                         times
@@ -285,36 +288,14 @@ pub fn surface_file(part: &str, index: u32, format: MeshFormat) -> String {
     format!("surfaces/{part}_{index:05}.{}", format.extension())
 }
 
-/// Where files go: straight into the output folder (a run), or into a
-/// staging folder swapped in at the end (`floe surface`).
-pub trait Files {
-    /// Write the file `rel` (relative to the output folder).
-    fn put(
-        &self,
-        rel: &str,
-        f: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
-    ) -> Result<(), SinkError>;
-}
-
-impl Files for OutDir {
-    fn put(
-        &self,
-        rel: &str,
-        f: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
-    ) -> Result<(), SinkError> {
-        self.write(rel, f)
-    }
-}
-
-impl Files for io::out_dir::Batch {
-    fn put(
-        &self,
-        rel: &str,
-        f: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
-    ) -> Result<(), SinkError> {
-        self.write(rel, f)
-    }
-}
+/// How a file is written: `put(rel, write)` writes the file `rel`
+/// (relative to the output folder) with `write`, straight into the
+/// folder (a run: [`OutDir::write`]) or into a staging folder swapped in
+/// at the end (`floe surface`: `Batch::write`).
+pub type Put<'a> = &'a dyn Fn(
+    &str,
+    &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), SinkError>;
 
 /// The frame of a file name floe writes into `surfaces/`, or `None`.
 pub fn surface_frame(name: &str) -> Option<u32> {
@@ -332,7 +313,7 @@ pub fn surface_frame(name: &str) -> Option<u32> {
 /// frame (positions `x`, blend weights `beta`) in every format asked for;
 /// returns the wall time (ms), reconstruction and writing together.
 pub fn write_surfaces(
-    out: &dyn Files,
+    put: Put,
     index: u32,
     x: &[floe_core::Vec3],
     beta: &[f32],
@@ -347,7 +328,7 @@ pub fn write_surfaces(
             (PathBuf::from(rel), std::io::Error::other(e))
         })?;
         for &format in &settings.format {
-            out.put(&surface_file(part, index, format), &mut |w| match format {
+            put(&surface_file(part, index, format), &mut |w| match format {
                 MeshFormat::Obj => io::obj::write_mesh_to(w, &mesh),
                 MeshFormat::Ply => io::ply::write_mesh_to(w, &mesh),
                 MeshFormat::Vtu => io::vtu::write_mesh_to(w, &mesh),

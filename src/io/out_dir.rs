@@ -369,6 +369,25 @@ pub fn listed(root: &Path) -> Option<Vec<String>> {
     Some(m.files.into_keys().filter(there).collect())
 }
 
+/// The files of `folder` (a folder of `root`, no trailing `/`) that a
+/// reader takes as floe's: those the manifest lists, or every file there
+/// in a folder from before manifests; relative paths.
+pub fn files_in(root: &Path, folder: &str) -> Vec<String> {
+    let prefix = format!("{folder}/");
+    match listed(root) {
+        Some(listed) => listed
+            .into_iter()
+            .filter(|rel| rel.starts_with(&prefix))
+            .collect(),
+        None => fs::read_dir(root.join(folder))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| format!("{prefix}{}", e.file_name().to_string_lossy()))
+            .collect(),
+    }
+}
+
 impl OutDir {
     /// Open `root` for writing, by the rules of the module doc.
     pub fn open(root: &Path, how: Open) -> Result<OutDir, Error> {
@@ -487,15 +506,10 @@ impl OutDir {
         self.root.join(rel)
     }
 
-    /// The files taken over from a folder without a manifest (empty
-    /// otherwise), for the warning.
-    pub fn taken_over(&self) -> Vec<String> {
-        self.lock().taken_over.clone()
-    }
-
-    /// The warning to print after a take-over, if there was one.
+    /// The warning to print after a take-over of a folder without a
+    /// manifest, if there was one: the files taken over.
     pub fn take_over_warning(&self) -> Option<String> {
-        let taken = self.taken_over();
+        let taken = self.lock().taken_over.clone();
         if taken.is_empty() {
             return None;
         }

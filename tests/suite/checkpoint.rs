@@ -225,34 +225,13 @@ fn what_cannot_be_resumed_is_refused_and_nothing_is_lost() {
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_at_the_end_of_a_frame_with_a_checkpoint() {
-    use std::process::{Command, Stdio};
+    use std::process::Command;
     let dir = scratch_dir("checkpoint_ctrl_c");
     let scene = scene_in(&dir);
     let out = dir.join("out");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_floe"))
-        .arg(&scene)
-        .args(["--frames", "100000", "--out"])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait for a few frames.
-    let lines = || {
-        std::fs::read_to_string(out.join("stats.jsonl"))
-            .map(|s| s.lines().count())
-            .unwrap_or(0)
-    };
-    // Bounded waits: a run that dies early or ignores Ctrl-C fails the test
-    // instead of hanging it (the run was asked for 100,000 frames).
-    let start = std::time::Instant::now();
-    while lines() < 3 {
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the run ended before it was interrupted: {status}");
-        }
-        assert!(start.elapsed().as_secs() < 60, "no 3 frames within 60 s");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    // A few frames of 100,000 (bounded waits: a run that ignores Ctrl-C
+    // fails the test instead of hanging it).
+    let mut child = super::floe_running(&scene, &["--frames", "100000"], &out, 3);
     let pid = child.id().to_string();
     let sent = Command::new("sh")
         .args(["-c", &format!("kill -INT {pid}")])
@@ -274,7 +253,7 @@ fn ctrl_c_stops_at_the_end_of_a_frame_with_a_checkpoint() {
     let checkpoints = floe::checkpoint::list(&out);
     let &(frame, _) = checkpoints.last().expect("a checkpoint");
     assert_eq!(
-        lines() as u32,
+        super::stats_lines(&out) as u32,
         frame + 1,
         "stats up to the checkpoint's frame"
     );

@@ -53,6 +53,47 @@ pub fn scratch_dir(name: &str) -> std::path::PathBuf {
     dir
 }
 
+/// The lines of `out`'s stats.jsonl so far (a line per written frame).
+pub fn stats_lines(out: &std::path::Path) -> usize {
+    std::fs::read_to_string(out.join("stats.jsonl"))
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
+}
+
+/// Start `floe run` on `scene` with `args` and `--out out` (stdout
+/// dropped, stderr piped), and wait until it wrote `frames` frames. A
+/// bounded wait: a run that ends first, or takes over 60 s, fails the
+/// test instead of hanging it.
+pub fn floe_running(
+    scene: &std::path::Path,
+    args: &[&str],
+    out: &std::path::Path,
+    frames: usize,
+) -> std::process::Child {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_floe"))
+        .arg(scene)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while stats_lines(out) < frames {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended after {} frames: {status}", stats_lines(out));
+        }
+        assert!(
+            start.elapsed().as_secs() < 60,
+            "no {frames} frames within 60 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child
+}
+
 /// Largest distance (m) of a particle from the best rigid fit of the
 /// positions `x` to the reference positions `x0` (both by id order).
 pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {

@@ -331,31 +331,12 @@ fn a_folder_of_an_earlier_floe_is_taken_over_with_a_warning() {
 #[cfg(unix)]
 #[test]
 fn a_killed_run_leaves_only_files_floe_knows_are_its_own() {
-    use std::process::{Command, Stdio};
     let dir = scratch_dir("own_killed");
     let scene = scene_in(&dir);
     let out = dir.join("out");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_floe"))
-        .arg(&scene)
-        .args(["--frames", "100000", "--checkpoint-every", "2", "--out"])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let lines = || {
-        std::fs::read_to_string(out.join("stats.jsonl"))
-            .map(|s| s.lines().count())
-            .unwrap_or(0)
-    };
-    let start = std::time::Instant::now();
-    while lines() < 40 {
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the run ended before it was killed: {status}");
-        }
-        assert!(start.elapsed().as_secs() < 60, "no 40 frames within 60 s");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
+    let args = ["--frames", "100000", "--checkpoint-every", "2"];
+    let mut child = super::floe_running(&scene, &args, &out, 40);
+    let lines = || super::stats_lines(&out);
     child.kill().unwrap();
     child.wait().unwrap();
     let frames = lines() as u32 + 4;

@@ -10,7 +10,7 @@
 //! solid costs the size of the rows it touches, never a pass over all rows.
 
 /// Rows of `u32`, one per key `0..len()`.
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Rows {
     start: Vec<u32>,
     len: Vec<u32>,
@@ -18,17 +18,16 @@ pub struct Rows {
     data: Vec<u32>,
 }
 
-impl Rows {
-    /// Rows built from `(key, value)` pairs over `keys` keys, each row in
-    /// the pairs' order, packed without spare room.
-    pub fn from_pairs(keys: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+impl Clone for Rows {
+    fn clone(&self) -> Self {
         let mut r = Self::default();
-        r.refill(keys, pairs);
+        r.clone_from(self);
         r
     }
 
-    /// Make these rows equal to `o`, reusing this one's memory.
-    pub fn copy_from(&mut self, o: &Rows) {
+    /// Field by field, into the memory these rows have (the derived one
+    /// would allocate anew).
+    fn clone_from(&mut self, o: &Rows) {
         let Rows {
             start,
             len,
@@ -39,6 +38,16 @@ impl Rows {
         self.len.clone_from(len);
         self.cap.clone_from(cap);
         self.data.clone_from(data);
+    }
+}
+
+impl Rows {
+    /// Rows built from `(key, value)` pairs over `keys` keys, each row in
+    /// the pairs' order, packed without spare room.
+    pub fn from_pairs(keys: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+        let mut r = Self::default();
+        r.refill(keys, pairs);
+        r
     }
 
     /// The same, reusing this one's memory.

@@ -751,35 +751,54 @@ mod tests {
     /// A falling block of water beside a block of ice in warm air, on one
     /// worker thread (the allocation count is per thread).
     fn water_and_ice(coupling: crate::params::Coupling, rigid: bool) -> Simulation {
-        let r = 0.02;
-        let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
-        let water = Material::water().heat.state;
         let mut params = Params {
-            particle_radius: r,
             thermal_time_scale: 100.0,
             air_temperature: 25.0,
-            container_min: min,
-            container_max: max,
             coupling,
             ..Params::default()
         };
         params.materials[0].solid.rigid = rigid;
+        let water = Material::water().heat.state;
+        box_of(
+            params,
+            |lattice, particles, mass| {
+                lattice.box_points(Vec3::new(0.24, 0.1, 0.1), Vec3::new(0.4, 0.26, 0.26), |x| {
+                    particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, 20.0, Phase::Liquid)
+                });
+            },
+            -5.0,
+        )
+    }
+
+    /// A closed 0.4 m box of particles of radius 0.02 m (`params` with
+    /// those set): a 4³ block of ice at `ice` °C in its corner, joined by
+    /// lattice tets, then what `more` adds (on the same lattice, each
+    /// particle of mass `mass`).
+    fn box_of(
+        mut params: Params,
+        more: impl FnOnce(&Lattice, &mut Particles, f32),
+        ice: f64,
+    ) -> Simulation {
+        let r = 0.02;
+        let (min, max) = (Vec3::ZERO, Vec3::splat(0.4));
+        params.particle_radius = r;
+        params.container_min = min;
+        params.container_max = max;
+        let water = Material::water().heat.state;
         let lattice = Lattice::new(min, max, r);
         let mut particles = Particles::default();
         let mass = 1000.0 * (2.0 * r).powi(3);
         let mut keys = Vec::new();
-        lattice.box_points(Vec3::ZERO, Vec3::new(0.16, 0.16, 0.16), |x| {
+        lattice.box_points(Vec3::ZERO, Vec3::splat(0.16), |x| {
             keys.push(
                 ((x - Vec3::splat(r)) / (2.0 * r))
                     .round()
                     .as_i64vec3()
                     .to_array(),
             );
-            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, -5.0, Phase::Solid)
+            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, ice, Phase::Solid)
         });
-        lattice.box_points(Vec3::new(0.24, 0.1, 0.1), Vec3::new(0.4, 0.26, 0.26), |x| {
-            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, 20.0, Phase::Liquid)
-        });
+        more(&lattice, &mut particles, mass);
         let kernel = CubicSpline::new(params.support());
         let shape = ContainerShape {
             min,
@@ -814,82 +833,47 @@ mod tests {
     /// water particle nearest the ice about to freeze (in −40 °C air), a
     /// millijoule from it (any step, 5 ms or 0.5 ms, takes it across).
     fn about_to_change(about_to_melt: bool) -> (Simulation, usize) {
-        let r = 0.02;
-        let (min, max) = (Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4));
-        let water = Material::water().heat.state;
         let mut params = Params {
-            particle_radius: r,
             thermal_time_scale: 100.0,
             air_temperature: if about_to_melt { 80.0 } else { -40.0 },
-            container_min: min,
-            container_max: max,
             ..Params::default()
         };
         if let crate::params::PressureSolver::Dfsph(d) = &mut params.solver {
             d.min_iterations = 1;
             d.max_iterations = 1;
         }
-        let lattice = Lattice::new(min, max, r);
-        let mut particles = Particles::default();
-        let mass = 1000.0 * (2.0 * r).powi(3);
-        let mut keys = Vec::new();
-        lattice.box_points(Vec3::ZERO, Vec3::splat(0.16), |x| {
-            keys.push(
-                ((x - Vec3::splat(r)) / (2.0 * r))
-                    .round()
-                    .as_i64vec3()
-                    .to_array(),
-            );
-            particles.push(x, Vec3::ZERO, mass, 1000.0, 0, &water, -1.0, Phase::Solid)
-        });
-        let ice = particles.len();
-        lattice.box_points(
-            Vec3::new(0.16, 0.0, 0.0),
-            Vec3::new(0.32, 0.16, 0.16),
-            |x| {
+        let water = Material::water().heat.state;
+        let mut sim = box_of(
+            params,
+            |lattice, particles, mass| {
                 let v = Vec3::new(0.0, -2.0, 0.0);
-                particles.push(x, v, mass, 1000.0, 0, &water, 1.0, Phase::Liquid)
+                lattice.box_points(
+                    Vec3::new(0.16, 0.0, 0.0),
+                    Vec3::new(0.32, 0.16, 0.16),
+                    |x| particles.push(x, v, mass, 1000.0, 0, &water, 1.0, Phase::Liquid),
+                );
             },
+            -1.0,
         );
-        let corner = Vec3::new(0.16, 0.16, 0.16);
-        let nearest = |range: std::ops::Range<usize>| {
-            range
-                .min_by(|&a, &b| {
-                    let d = |i: usize| (particles.x[i] - corner).length_squared();
-                    d(a).total_cmp(&d(b))
-                })
-                .unwrap()
-        };
+        let p = &mut sim.particles;
+        let ice = p.phase.iter().take_while(|&&ph| ph == Phase::Solid).count();
+        let corner = Vec3::splat(0.16);
+        let d = |i: usize| (p.x[i] - corner).length_squared();
+        let nearest =
+            |range: std::ops::Range<usize>| range.min_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap();
         let i = if about_to_melt {
             nearest(0..ice)
         } else {
-            nearest(ice..particles.len())
+            nearest(ice..p.len())
         };
-        let millijoule = 1e-3 / mass as f64;
-        particles.enthalpy[i] = if about_to_melt {
+        let millijoule = 1e-3 / p.mass[i] as f64;
+        p.enthalpy[i] = if about_to_melt {
             water.band_end() - millijoule
         } else {
             water.band_start() + millijoule
         };
-        particles.temperature[i] = water.temperature(particles.enthalpy[i]);
-        particles.latent_fraction[i] = water.latent_fraction(particles.enthalpy[i]);
-        let kernel = CubicSpline::new(params.support());
-        let shape = ContainerShape {
-            min,
-            max,
-            closed_top: true,
-        };
-        let margin = Vec3::splat(2.0 * params.support());
-        let boundary = Boundary::sample(
-            &shape,
-            &[],
-            params.spacing(),
-            &kernel,
-            min - margin,
-            max + margin,
-        );
-        let mut sim = Simulation::new(params, particles, boundary, min - margin, max + margin);
-        sim.set_tets(crate::tetra::lattice_tetrahedra(&keys));
+        p.temperature[i] = water.temperature(p.enthalpy[i]);
+        p.latent_fraction[i] = water.latent_fraction(p.enthalpy[i]);
         (sim, i)
     }
 

@@ -1307,8 +1307,15 @@ impl Solid {
     /// allocates nothing. A step that may be taken again saves the solid
     /// this way before stage 4 changes it (`Simulation::step`).
     pub fn copy_from(&mut self, o: &Solid) {
-        // Every field named, so that a new one cannot be forgotten here.
-        let Solid {
+        // Every field named in the pattern, so that a new one cannot be
+        // forgotten here; each is copied into the memory it has.
+        macro_rules! copy {
+            ($($field:ident),*) => {
+                let Solid { $($field,)* grower: _, grown: _, scratch: _ } = o;
+                $(self.$field.clone_from($field);)*
+            };
+        }
+        copy!(
             tets,
             free_tets,
             live_tets,
@@ -1339,42 +1346,8 @@ impl Solid {
             frame_slot,
             frame_members,
             free_frames,
-            frame_rotation,
-            grower: _,
-            grown: _,
-            scratch: _,
-        } = o;
-        self.tets.clone_from(tets);
-        self.free_tets.clone_from(free_tets);
-        self.live_tets = *live_tets;
-        self.incidence.copy_from(incidence);
-        self.seed.clone_from(seed);
-        self.start.clone_from(start);
-        self.len.clone_from(len);
-        self.cap.clone_from(cap);
-        self.free_clusters.clone_from(free_clusters);
-        self.live_clusters = *live_clusters;
-        self.particle_cluster.clone_from(particle_cluster);
-        self.tet_cluster.clone_from(tet_cluster);
-        self.rotation.clone_from(rotation);
-        self.cluster_material.clone_from(cluster_material);
-        self.rest_moment_inv.clone_from(rest_moment_inv);
-        self.plastic.clone_from(plastic);
-        self.rest_centre.clone_from(rest_centre);
-        self.members.clone_from(members);
-        self.live_members = *live_members;
-        self.owners.copy_from(owners);
-        self.build_scanned.clone_from(build_scanned);
-        self.outward.clone_from(outward);
-        self.outward_cluster.clone_from(outward_cluster);
-        self.centre_sum.clone_from(centre_sum);
-        self.reference.clone_from(reference);
-        self.spacing = *spacing;
-        self.frame.clone_from(frame);
-        self.frame_slot.clone_from(frame_slot);
-        self.frame_members.clone_from(frame_members);
-        self.free_frames.clone_from(free_frames);
-        self.frame_rotation.clone_from(frame_rotation);
+            frame_rotation
+        );
     }
 
     /// True when no tet but `t` has the face `f`: the face is on the
