@@ -5,6 +5,7 @@ mod dam_break;
 mod determinism;
 mod docs;
 mod fuzz;
+mod golden;
 mod heat;
 mod hydrostatic;
 mod obstacles;
