@@ -16,7 +16,7 @@
 
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
-use crate::neighbors::{NeighborLists, Neighbours, SharedSlice};
+use crate::neighbors::{NeighborLists, Neighbours};
 use crate::params::Material;
 use crate::particles::Particles;
 use glam::Vec3;
@@ -103,8 +103,6 @@ pub fn compute(
     cache.boundary_weight.resize(n, 0.0);
     cache.neighbour_count.resize(n, 0);
     let near = EXPOSURE_RADIUS * kernel.support();
-    let fluid_rows = SharedSlice::new(&mut cache.fluid_grad);
-    let boundary_rows = SharedSlice::new(&mut cache.boundary_grad);
     let View {
         x,
         mass,
@@ -121,17 +119,20 @@ pub fn compute(
                 .zip(cache.boundary_weight.par_iter_mut()),
         )
         .zip(cache.neighbour_count.par_iter_mut())
+        .zip(
+            fluid
+                .par_rows_mut(&mut cache.fluid_grad)
+                .zip(near_boundary.par_rows_mut(&mut cache.boundary_grad)),
+        )
         .enumerate()
         .with_min_len(128)
-        .for_each(|(i, (((rho, ratio), (bgrad_sum, bweight)), count))| {
+        .for_each(|(i, ((((rho, ratio), (bgrad_sum, bweight)), count), (grads, bgrads)))| {
             let mut close = 0;
             let xi = x[i];
             let rho0 = materials[material[i] as usize].fluid.density;
             let inv_rho0 = 1.0 / rho0;
             let mut sum = mass[i] * kernel.w_zero();
             if gradients {
-                // SAFETY: the rows of a neighbour list are disjoint ranges.
-                let grads = unsafe { fluid_rows.slice_mut(fluid.range(i)) };
                 for (g, &j) in grads.iter_mut().zip(fluid.of(i)) {
                     let d = xi - x[j as usize];
                     let len = d.length();
@@ -147,11 +148,8 @@ pub fn compute(
                     close += (len < near) as u32;
                 }
             }
-            let r = near_boundary.range(i);
-            // SAFETY: as above.
-            let grads = unsafe { boundary_rows.slice_mut(r.clone()) };
             let (mut wsum, mut gsum) = (0.0, Vec3::ZERO);
-            for (g, &b) in grads.iter_mut().zip(near_boundary.of(i)) {
+            for (g, &b) in bgrads.iter_mut().zip(near_boundary.of(i)) {
                 let b = b as usize;
                 close += ((xi - boundary.x[b]).length() < near) as u32;
                 let d = xi - boundary.pressure_x[b];

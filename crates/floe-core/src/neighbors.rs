@@ -157,8 +157,11 @@ impl Grid {
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
     /// Where each row starts in the pairs (`offsets[i]..offsets[i + 1]`):
-    /// the index of per-pair arrays such as the gradient cache.
-    pub offsets: Vec<u32>,
+    /// the index of per-pair arrays such as the gradient cache. Private:
+    /// [`NeighborLists::of`] reads the chunks unchecked, trusting that only
+    /// [`NeighborLists::build`] wrote these (non-decreasing, each chunk's
+    /// rows within its buffer).
+    offsets: Vec<u32>,
     /// The rows themselves, one buffer per chunk of [`BUILD_CHUNK`] query
     /// points (reused across builds): chunk `c` holds the pairs from
     /// `offsets[c · BUILD_CHUNK]` on. Kept where the search wrote them
@@ -210,55 +213,165 @@ impl NeighborLists {
         self.chunks.resize_with(n.div_ceil(BUILD_CHUNK), Vec::new);
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
-        let counts = SharedSlice::new(&mut self.offsets);
-        self.chunks.par_iter_mut().enumerate().for_each(|(c, buf)| {
-            buf.clear();
-            let first = c * BUILD_CHUNK;
-            let last = (first + BUILD_CHUNK).min(n);
-            for (i, &p) in query.iter().enumerate().take(last).skip(first) {
-                let start = buf.len();
-                let skip = if same_set { i as u32 } else { u32::MAX };
-                grid.push_within(p, h2, skip, buf);
-                // SAFETY: each query point writes only its own count.
-                unsafe { counts.write(i + 1, (buf.len() - start) as u32) };
-            }
-        });
+        self.offsets[1..]
+            .par_chunks_mut(BUILD_CHUNK)
+            .zip(self.chunks.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (counts, buf))| {
+                buf.clear();
+                let first = c * BUILD_CHUNK;
+                for (k, count) in counts.iter_mut().enumerate() {
+                    let i = first + k;
+                    let start = buf.len();
+                    let skip = if same_set { i as u32 } else { u32::MAX };
+                    grid.push_within(query[i], h2, skip, buf);
+                    *count = (buf.len() - start) as u32;
+                }
+            });
         for i in 1..=n {
             self.offsets[i] += self.offsets[i - 1];
         }
     }
-}
 
-/// A slice that several threads write at disjoint indices or ranges.
-pub(crate) struct SharedSlice<T> {
-    ptr: *mut T,
-    len: usize,
-}
-
-unsafe impl<T: Send> Send for SharedSlice<T> {}
-unsafe impl<T: Send> Sync for SharedSlice<T> {}
-
-impl<T> SharedSlice<T> {
-    pub(crate) fn new(data: &mut [T]) -> Self {
-        Self {
-            ptr: data.as_mut_ptr(),
-            len: data.len(),
+    /// A per-pair array (`data.len() == self.pairs()`) cut into the rows of
+    /// the query points, as a parallel iterator of `&mut` rows in query
+    /// order: for a pass that writes each point's pairs. An empty `data`
+    /// gives every point an empty row (a pass that keeps no per-pair data).
+    pub fn par_rows_mut<'a, T: Send>(&'a self, data: &'a mut [T]) -> RowsMut<'a, T> {
+        let queries = self.offsets.len().saturating_sub(1);
+        if data.is_empty() {
+            return RowsMut {
+                offsets: &[],
+                empty: queries,
+                data,
+            };
+        }
+        assert_eq!(data.len(), self.pairs(), "one value per pair");
+        RowsMut {
+            offsets: &self.offsets,
+            empty: 0,
+            data,
         }
     }
+}
 
-    /// # Safety
-    /// No two threads may write the same index, and nobody reads meanwhile.
-    pub(crate) unsafe fn write(&self, k: usize, value: T) {
-        assert!(k < self.len);
-        unsafe { self.ptr.add(k).write(value) };
+/// The rows of a per-pair array ([`NeighborLists::par_rows_mut`]). Safe
+/// code throughout: a split at a query point splits the array at that
+/// point's offset, so the two halves cannot overlap.
+pub struct RowsMut<'a, T> {
+    /// `offsets[k]..offsets[k + 1]` (less `offsets[0]`) is row `k` of `data`.
+    offsets: &'a [u32],
+    /// Rows when `data` is empty and `offsets` unused: all of them empty.
+    empty: usize,
+    data: &'a mut [T],
+}
+
+impl<'a, T: Send> RowsMut<'a, T> {
+    fn rows(&self) -> usize {
+        self.offsets.len().saturating_sub(1).max(self.empty)
+    }
+}
+
+/// [`RowsMut`] taken in sequence, within one thread's share.
+pub struct RowIter<'a, T>(RowsMut<'a, T>);
+
+impl<'a, T: Send> Iterator for RowIter<'a, T> {
+    type Item = &'a mut [T];
+
+    fn next(&mut self) -> Option<&'a mut [T]> {
+        let s = &mut self.0;
+        if s.empty > 0 {
+            s.empty -= 1;
+            return Some(&mut []);
+        }
+        let [start, end, ..] = *s.offsets else {
+            return None;
+        };
+        let (row, rest) = std::mem::take(&mut s.data).split_at_mut((end - start) as usize);
+        s.data = rest;
+        s.offsets = &s.offsets[1..];
+        Some(row)
     }
 
-    /// # Safety
-    /// Ranges handed out at the same time must not overlap.
-    #[allow(clippy::mut_from_ref)]
-    pub(crate) unsafe fn slice_mut(&self, r: std::ops::Range<usize>) -> &mut [T] {
-        assert!(r.start <= r.end && r.end <= self.len);
-        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start) }
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.0.rows(), Some(self.0.rows()))
+    }
+}
+
+impl<'a, T: Send> ExactSizeIterator for RowIter<'a, T> {}
+
+impl<'a, T: Send> DoubleEndedIterator for RowIter<'a, T> {
+    fn next_back(&mut self) -> Option<&'a mut [T]> {
+        let s = &mut self.0;
+        if s.empty > 0 {
+            s.empty -= 1;
+            return Some(&mut []);
+        }
+        let n = s.offsets.len();
+        if n < 2 {
+            return None;
+        }
+        let len = (s.offsets[n - 1] - s.offsets[n - 2]) as usize;
+        let data = std::mem::take(&mut s.data);
+        let (rest, row) = data.split_at_mut(data.len() - len);
+        s.data = rest;
+        s.offsets = &s.offsets[..n - 1];
+        Some(row)
+    }
+}
+
+impl<'a, T: Send> rayon::iter::plumbing::Producer for RowsMut<'a, T> {
+    type Item = &'a mut [T];
+    type IntoIter = RowIter<'a, T>;
+
+    fn into_iter(self) -> RowIter<'a, T> {
+        RowIter(self)
+    }
+
+    fn split_at(self, k: usize) -> (Self, Self) {
+        if self.offsets.is_empty() {
+            let left = RowsMut { offsets: &[], empty: k, data: &mut [] };
+            let right = RowsMut { offsets: &[], empty: self.empty - k, data: self.data };
+            return (left, right);
+        }
+        let cut = (self.offsets[k] - self.offsets[0]) as usize;
+        let (a, b) = self.data.split_at_mut(cut);
+        (
+            RowsMut { offsets: &self.offsets[..=k], empty: 0, data: a },
+            RowsMut { offsets: &self.offsets[k..], empty: 0, data: b },
+        )
+    }
+}
+
+impl<'a, T: Send> ParallelIterator for RowsMut<'a, T> {
+    type Item = &'a mut [T];
+
+    fn drive_unindexed<C>(self, consumer: C) -> C::Result
+    where
+        C: rayon::iter::plumbing::UnindexedConsumer<Self::Item>,
+    {
+        rayon::iter::plumbing::bridge(self, consumer)
+    }
+
+    fn opt_len(&self) -> Option<usize> {
+        Some(self.rows())
+    }
+}
+
+impl<'a, T: Send> IndexedParallelIterator for RowsMut<'a, T> {
+    fn len(&self) -> usize {
+        self.rows()
+    }
+
+    fn drive<C: rayon::iter::plumbing::Consumer<Self::Item>>(self, consumer: C) -> C::Result {
+        rayon::iter::plumbing::bridge(self, consumer)
+    }
+
+    fn with_producer<CB: rayon::iter::plumbing::ProducerCallback<Self::Item>>(
+        self,
+        callback: CB,
+    ) -> CB::Output {
+        callback.callback(self)
     }
 }
 
@@ -328,7 +441,15 @@ mod tests {
         // Rows live in the chunks' buffers; the per-pair ranges must match.
         let total: usize = expected.iter().map(Vec::len).sum();
         assert_eq!(lists.pairs(), total);
+        // A per-pair array cut into rows: row i is the pairs `range(i)`.
+        let mut owner = vec![u32::MAX; lists.pairs()];
+        lists
+            .par_rows_mut(&mut owner)
+            .enumerate()
+            .with_max_len(7)
+            .for_each(|(i, row)| row.fill(i as u32));
         for (i, e) in expected.iter().enumerate() {
+            assert!(owner[lists.range(i)].iter().all(|&o| o == i as u32));
             assert_eq!(lists.range(i).len(), lists.of(i).len(), "query {i}");
             let mut got = lists.of(i).to_vec();
             got.sort();
