@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Regenerates the README's gallery (docs/gallery/*.png): runs each shipped
-# scene of the paper's experiments, the wax and the bar cut by heat with
-# their surfaces, and renders three of its frames at 320 × 240.
+# Regenerates the gallery (docs/gallery/*.png, shown in docs/gallery.md and
+# the README): runs each shipped scene of the paper's experiments, the wax
+# and the bar cut by heat with their surfaces, and renders three of its
+# frames at 320 × 240.
 # About 5 minutes on 2 cores. Usage: docs/gallery.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -14,7 +14,7 @@
 //! temperature, WCSPH's speed of sound). [`build`]
 //! hands the setup to the core, which samples the blocks and builds the
 //! [`floe_core::Simulation`]. The reference of every key, with units, is in
-//! README.md ("Scene files").
+//! docs/scenes.md ("Scene files").
 
 use crate::mesh::{self, Mesh};
 use floe_core::clusters::ClusterLimits;
@@ -662,9 +662,9 @@ pub fn parse(text: &str, file: &str) -> Result<SceneFile, SceneError> {
         };
         let message = e.message().trim().to_string();
         let hint = if message.contains("unknown field") {
-            " (fix the key's spelling; README.md, \"Scene files\", lists every key)"
+            " (fix the key's spelling; docs/scenes.md lists every key)"
         } else if message.contains("missing field") {
-            " (add the key; README.md, \"Scene files\", lists every key)"
+            " (add the key; docs/scenes.md lists every key)"
         } else {
             ""
         };

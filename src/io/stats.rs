@@ -1,8 +1,8 @@
-//! `stats.jsonl`: one JSON object per written frame (DESIGN.md §5).
+//! `stats.jsonl`: one JSON object per written frame (docs/design.md §5).
 
 use serde::Serialize;
 
-/// One line of `stats.jsonl`. Field meanings and units: README.md, "Outputs".
+/// One line of `stats.jsonl`. Field meanings and units: docs/outputs.md, "`stats.jsonl`".
 #[derive(Clone, Debug, Serialize)]
 pub struct FrameStats {
     pub frame: u32,

@@ -85,6 +85,10 @@ fn every_shipped_scene_writes_its_recorded_frames() {
         .filter(|(a, b)| a != b)
         .map(|(a, _)| a.split_once("  ").map_or(a, |(_, f)| f))
         .collect();
-    assert_eq!(before.lines().count(), now.lines().count(), "frames written");
+    assert_eq!(
+        before.lines().count(),
+        now.lines().count(),
+        "frames written"
+    );
     assert!(differ.is_empty(), "frames that changed: {differ:#?}");
 }

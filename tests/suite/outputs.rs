@@ -1,4 +1,4 @@
-//! `floe run` writes the output folder of DESIGN.md §5, and every file can be
+//! `floe run` writes the output folder of docs/design.md §5, and every file can be
 //! read back: frames, series, stats, the resolved scene.
 
 use super::scratch_dir;

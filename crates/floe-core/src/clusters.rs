@@ -1,5 +1,5 @@
 //! Shape-matching clusters grown through neighbouring tetrahedra (paper
-//! §2.2; DESIGN.md §1.2), built by [`crate::solid`].
+//! §2.2; docs/design.md §1.2), built by [`crate::solid`].
 //!
 //! The cluster of particle `i` starts with the particles of the tets that
 //! contain `i`; layer `k` adds the particles of every tet that shares a

@@ -1,4 +1,4 @@
-//! Stage 7 of the step (DESIGN.md §2), second half, and after every
+//! Stage 7 of the step (docs/design.md §2), second half, and after every
 //! shape-matching sub-step of stage 6: contacts of the solid.
 //!
 //! Shape matching alone does not see the ground: without this stage ice

@@ -1,4 +1,4 @@
-//! Stage 2 of the step (DESIGN.md §2): SPH density, with boundary contributions.
+//! Stage 2 of the step (docs/design.md §2): SPH density, with boundary contributions.
 //!
 //! `ρ_i = Σ_j m_j W_ij + ρ₀ Σ_b V_b W_ib` over liquid neighbours `j` (the
 //! particle itself included) and boundary particles `b` with their volume
@@ -126,42 +126,44 @@ pub fn compute(
         )
         .enumerate()
         .with_min_len(128)
-        .for_each(|(i, ((((rho, ratio), (bgrad_sum, bweight)), count), (grads, bgrads)))| {
-            let mut close = 0;
-            let xi = x[i];
-            let rho0 = materials[material[i] as usize].fluid.density;
-            let inv_rho0 = 1.0 / rho0;
-            let mut sum = mass[i] * kernel.w_zero();
-            if gradients {
-                for (g, &j) in grads.iter_mut().zip(fluid.of(i)) {
-                    let d = xi - x[j as usize];
+        .for_each(
+            |(i, ((((rho, ratio), (bgrad_sum, bweight)), count), (grads, bgrads)))| {
+                let mut close = 0;
+                let xi = x[i];
+                let rho0 = materials[material[i] as usize].fluid.density;
+                let inv_rho0 = 1.0 / rho0;
+                let mut sum = mass[i] * kernel.w_zero();
+                if gradients {
+                    for (g, &j) in grads.iter_mut().zip(fluid.of(i)) {
+                        let d = xi - x[j as usize];
+                        let len = d.length();
+                        let m = mass[j as usize];
+                        sum += m * kernel.w(len);
+                        close += (len < near) as u32;
+                        *g = kernel.grad(d, len) * (m * inv_rho0);
+                    }
+                } else {
+                    for &j in fluid.of(i) {
+                        let len = (xi - x[j as usize]).length();
+                        sum += mass[j as usize] * kernel.w(len);
+                        close += (len < near) as u32;
+                    }
+                }
+                let (mut wsum, mut gsum) = (0.0, Vec3::ZERO);
+                for (g, &b) in bgrads.iter_mut().zip(near_boundary.of(i)) {
+                    let b = b as usize;
+                    close += ((xi - boundary.x[b]).length() < near) as u32;
+                    let d = xi - boundary.pressure_x[b];
                     let len = d.length();
-                    let m = mass[j as usize];
-                    sum += m * kernel.w(len);
-                    close += (len < near) as u32;
-                    *g = kernel.grad(d, len) * (m * inv_rho0);
+                    *g = kernel.grad(d, len);
+                    wsum += boundary.volume[b] * kernel.w(len);
+                    gsum += *g * boundary.volume[b];
                 }
-            } else {
-                for &j in fluid.of(i) {
-                    let len = (xi - x[j as usize]).length();
-                    sum += mass[j as usize] * kernel.w(len);
-                    close += (len < near) as u32;
-                }
-            }
-            let (mut wsum, mut gsum) = (0.0, Vec3::ZERO);
-            for (g, &b) in bgrads.iter_mut().zip(near_boundary.of(i)) {
-                let b = b as usize;
-                close += ((xi - boundary.x[b]).length() < near) as u32;
-                let d = xi - boundary.pressure_x[b];
-                let len = d.length();
-                *g = kernel.grad(d, len);
-                wsum += boundary.volume[b] * kernel.w(len);
-                gsum += *g * boundary.volume[b];
-            }
-            *count = close;
-            *bgrad_sum = gsum;
-            *bweight = wsum;
-            *rho = sum + rho0 * wsum;
-            *ratio = *rho * inv_rho0;
-        });
+                *count = close;
+                *bgrad_sum = gsum;
+                *bweight = wsum;
+                *rho = sum + rho0 * wsum;
+                *ratio = *rho * inv_rho0;
+            },
+        );
 }

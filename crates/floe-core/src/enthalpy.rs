@@ -1,5 +1,5 @@
 //! The thermal state of a particle: specific enthalpy with the latent-heat
-//! hysteresis of the paper (§2.5; DESIGN.md §1.5). Pure functions; the heat
+//! hysteresis of the paper (§2.5; docs/design.md §1.5). Pure functions; the heat
 //! stage (next) moves enthalpy, this module says what it means.
 //!
 //! A particle's state is its specific enthalpy `h` (J/kg, f64), measured from

@@ -1,4 +1,4 @@
-//! Stage 3 of the step (DESIGN.md §2): heat conduction between particles,
+//! Stage 3 of the step (docs/design.md §2): heat conduction between particles,
 //! the paper's eq. (1) (§2.4), and the phase changes it causes (§2.5).
 //!
 //! Eq. (1), `dT_i/dt = c_d Σ_j m_j (T_j − T_i)/ρ_j ∇²W(r_ij)`, with the

@@ -1,4 +1,4 @@
-//! Stage 7 of the step (DESIGN.md §2), first half: the final motion and the
+//! Stage 7 of the step (docs/design.md §2), first half: the final motion and the
 //! container guard. The solid's contacts follow in [`crate::contact`].
 //!
 //! Liquid particles move by `x += Δt v_SPH` (symplectic Euler: the

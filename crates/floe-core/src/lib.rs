@@ -6,7 +6,7 @@
 //! [`Setup::build`] samples the blocks and makes the [`Simulation`].
 //! [`Simulation::advance`] runs a frame in sub-steps; one step is
 //! [`step::step`], which calls one stage per module in the order of the
-//! project's DESIGN.md §2:
+//! project's docs/design.md §2:
 //!
 //! 1. [`neighbors`] — uniform grid, CSR neighbour lists, Morton reordering
 //! 2. [`density`] — SPH density with Akinci boundary particles ([`boundary`])

@@ -1,4 +1,4 @@
-//! Stage 1 of the step (DESIGN.md §2): neighbour search on a uniform grid.
+//! Stage 1 of the step (docs/design.md §2): neighbour search on a uniform grid.
 //!
 //! The grid's cell is the kernel's support radius `h`, so every neighbour of a
 //! particle lies in the 27 cells around its own. The grid is dense over the
@@ -330,15 +330,31 @@ impl<'a, T: Send> rayon::iter::plumbing::Producer for RowsMut<'a, T> {
 
     fn split_at(self, k: usize) -> (Self, Self) {
         if self.offsets.is_empty() {
-            let left = RowsMut { offsets: &[], empty: k, data: &mut [] };
-            let right = RowsMut { offsets: &[], empty: self.empty - k, data: self.data };
+            let left = RowsMut {
+                offsets: &[],
+                empty: k,
+                data: &mut [],
+            };
+            let right = RowsMut {
+                offsets: &[],
+                empty: self.empty - k,
+                data: self.data,
+            };
             return (left, right);
         }
         let cut = (self.offsets[k] - self.offsets[0]) as usize;
         let (a, b) = self.data.split_at_mut(cut);
         (
-            RowsMut { offsets: &self.offsets[..=k], empty: 0, data: a },
-            RowsMut { offsets: &self.offsets[k..], empty: 0, data: b },
+            RowsMut {
+                offsets: &self.offsets[..=k],
+                empty: 0,
+                data: a,
+            },
+            RowsMut {
+                offsets: &self.offsets[k..],
+                empty: 0,
+                data: b,
+            },
         )
     }
 }

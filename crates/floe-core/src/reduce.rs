@@ -3,7 +3,7 @@
 //! Floating-point addition is not associative, and rayon's reduction tree
 //! depends on how work was split, hence on the thread count. These helpers sum
 //! fixed-size chunks in parallel and the chunk sums in order, so the result is
-//! bit-identical for any number of threads (DESIGN.md §3).
+//! bit-identical for any number of threads (docs/design.md §3).
 
 use rayon::prelude::*;
 

@@ -1,4 +1,4 @@
-//! Stage 6 of the step (DESIGN.md §2): shape matching (Müller et al. 2005
+//! Stage 6 of the step (docs/design.md §2): shape matching (Müller et al. 2005
 //! [MHTG05]; paper §2.3) gives every solid particle `v_SM` and `x_SM`.
 //!
 //! Per cluster (in parallel): the weighted centre `c`, the moment matrix
@@ -21,7 +21,7 @@
 //!
 //! `v ← v + α_s (g − x)/δ + δ a + k_d (u − v)`,  `x ← x + δ v`,
 //!
-//! the paper's update (DESIGN.md §1.3) with a damping term. With member
+//! the paper's update (docs/design.md §1.3) with a damping term. With member
 //! weights `w = m/n` ([`crate::solid`]) both averaged corrections change
 //! neither linear nor angular momentum (a test), and since `x` moves by the
 //! new velocity, `Σ m x × v` is kept exactly by the step.

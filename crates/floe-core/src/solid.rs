@@ -1,4 +1,4 @@
-//! The solid's structure (paper §2.2, §2.3; DESIGN.md §1.2): tetrahedra over
+//! The solid's structure (paper §2.2, §2.3; docs/design.md §1.2): tetrahedra over
 //! the solid particles, the particle → tet incidence, and the shape-matching
 //! clusters grown through them, with each cluster's rest shape.
 //!
@@ -6,7 +6,7 @@
 //! when the particles are reordered ([`Solid::remap`]). Rest shapes come from
 //! the particles' reference positions ([`Solid::reference`], the solid's
 //! own), never from their current positions, so rebuilding clusters never
-//! bakes a deformation in (DESIGN.md §1.3).
+//! bakes a deformation in (docs/design.md §1.3).
 //!
 //! Each member `j` of a cluster carries the weight `w_j = m_j / n_j`, `n_j`
 //! the number of clusters it belongs to; the rest centre `c⁰ = Σ w x⁰ / Σ w`
@@ -14,7 +14,7 @@
 //! its clusters changes neither linear nor angular momentum
 //! ([`crate::shape_matching`]).
 //!
-//! The structure changes locally (DESIGN.md §1.5): [`Solid::remove`] takes
+//! The structure changes locally (docs/design.md §1.5): [`Solid::remove`] takes
 //! melted particles out (their tets dissolve, the clusters that used them
 //! are grown again, a piece cut off gets a rest frame of its own), and
 //! [`Solid::attach`] joins loose solid particles by new tets (their
@@ -159,7 +159,7 @@ pub struct Solid {
     /// Per particle: its reference position (m), where it sits in the rest
     /// shape of its solid, taken when it joined the solid (meaningless for
     /// a particle outside the solid). Every cluster's rest shape is built
-    /// from these, never from current positions (DESIGN.md §1.3).
+    /// from these, never from current positions (docs/design.md §1.3).
     reference: Vec<Vec3>,
     /// The lattice spacing (or a cloud's): the shortest edge of the first tet.
     spacing: f32,
@@ -924,7 +924,7 @@ impl Solid {
     }
 
     /// The solid particles in `melted` leave it: every tet that contains one
-    /// dissolves, and only the clusters that change are rebuilt (DESIGN.md
+    /// dissolves, and only the clusters that change are rebuilt (docs/design.md
     /// §1.5): those seeded at a dissolved tet or at a particle left with no
     /// tet are removed; those holding a corner of a dissolved tet are grown
     /// again from their seed (every tet a cluster's growth visits has a
@@ -1363,7 +1363,7 @@ impl Solid {
 
     /// Join the solid particles in `joining` (in no tet; frozen this step,
     /// or left without tets) to the solid, one after the other in the
-    /// given order (DESIGN.md §1.5). A particle near solid particles of any
+    /// given order (docs/design.md §1.5). A particle near solid particles of any
     /// material (in tets, at most [`CONNECTION`] spacings away, among its
     /// `neighbours`) gets a tet on each surface face of theirs that it sees
     /// from outside, best quality first, each above [`QUALITY`] and not

@@ -1,4 +1,4 @@
-//! One time step, every stage a call, in the order of DESIGN.md §2.
+//! One time step, every stage a call, in the order of docs/design.md §2.
 
 use crate::boundary::Boundary;
 use crate::density::PairCache;
@@ -70,7 +70,7 @@ impl Workspace {
     }
 }
 
-/// The stages of a step (DESIGN.md §2), to say which one went wrong.
+/// The stages of a step (docs/design.md §2), to say which one went wrong.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
     /// 1–2: neighbours and densities.

@@ -1,5 +1,5 @@
 //! Tetrahedra over the solid's particles (the solid's structure, paper
-//! §2.2; DESIGN.md §1.2), built by `Setup::sample` (handed to
+//! §2.2; docs/design.md §1.2), built by `Setup::sample` (handed to
 //! [`crate::Simulation::set_tets`]) and, for freezing, by `Solid::attach`: [`lattice_tetrahedra`] for particles on
 //! the lattice, [`delaunay_tetrahedra`] for any other point set.
 //!

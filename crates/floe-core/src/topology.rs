@@ -1,4 +1,4 @@
-//! Stage 4 of the step (DESIGN.md §2): the solid's topology follows the
+//! Stage 4 of the step (docs/design.md §2): the solid's topology follows the
 //! heat stage's phase changes, and each particle gets its blend weight β
 //! (paper §2.5, §2.6).
 //!

@@ -1,4 +1,4 @@
-//! Stage 5 of the step (DESIGN.md §2): the liquid's SPH velocity update.
+//! Stage 5 of the step (docs/design.md §2): the liquid's SPH velocity update.
 //!
 //! [`advance`] runs the chosen pressure solver and the non-pressure forces
 //! ([`forces`]) in the order that solver needs, and leaves `v_SPH` in the
@@ -81,7 +81,7 @@ pub struct Pairs<'a> {
     /// sample (a β = 0 solid particle, in either mode, or a pinned one): it
     /// counts in its neighbours' density and pushes them with their own
     /// pressure mirrored, as a boundary particle does, but its velocity is
-    /// left as it is (DESIGN.md §1.6; DECISIONS.md, "Solid and liquid").
+    /// left as it is (docs/design.md §1.6; DECISIONS.md, "Solid and liquid").
     pub rigid: &'a [bool],
     /// Coupled mode: the solid's free pieces, which answer the DFSPH
     /// solves' pressure as rigid bodies ([`pieces`]); `None` otherwise.
