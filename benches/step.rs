@@ -11,9 +11,9 @@ fn main() {
 fn dfsph_step_10k(bencher: divan::Bencher) {
     let mut sim = floe::bench::dam_break(10_000, "dfsph").expect("benchmark scene");
     for _ in 0..20 {
-        sim.step(0.003);
+        floe_core::bench::step(&mut sim, 0.003);
     }
-    bencher.bench_local(|| sim.step(0.003));
+    bencher.bench_local(|| floe_core::bench::step(&mut sim, 0.003));
 }
 
 #[divan::bench(sample_count = 20)]
@@ -25,7 +25,7 @@ fn ice_cube_step_10k(bencher: divan::Bencher) {
     let scene = src.resolve(16 << 30).expect("benchmark scene");
     let mut sim = floe::scene::build(&scene, &src).expect("benchmark scene");
     for _ in 0..20 {
-        sim.step(0.005);
+        floe_core::bench::step(&mut sim, 0.005);
     }
-    bencher.bench_local(|| sim.step(0.005));
+    bencher.bench_local(|| floe_core::bench::step(&mut sim, 0.005));
 }

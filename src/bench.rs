@@ -152,7 +152,7 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
         for run in 0..opts.runs.max(1) {
             let (s, wall, pi, di, sph) = pool.install(|| -> Result<_, Error> {
                 let mut sim = dam_break(size, &opts.solver)?;
-                particles = sim.particles.len();
+                particles = sim.particles().len();
                 let start = Instant::now();
                 let r = sim.advance(opts.duration)?;
                 Ok((
@@ -240,7 +240,7 @@ pub fn scene_runs(
                 let mut sim = scene::build(&resolved, &src)?;
                 let mut run = SceneRun {
                     program: "floe",
-                    particles: sim.particles.len(),
+                    particles: sim.particles().len(),
                     threads,
                     steps: 0,
                     simulated_s: duration,
@@ -270,7 +270,7 @@ pub fn scene_runs(
                         let mut next = 1;
                         for k in 1..=steps {
                             let start = Instant::now();
-                            let r = sim.step(dt as f32);
+                            let r = floe_core::bench::step(&mut sim, dt as f32);
                             run.wall_s += start.elapsed().as_secs_f64();
                             if r.rejected || r.non_finite {
                                 return Err(Error(format!(
@@ -352,7 +352,7 @@ pub fn fine_resolution(
             let mut sim = scene::build(&resolved, &src)?;
             let mut row = FineRow {
                 radius: r,
-                particles: sim.particles.len(),
+                particles: sim.particles().len(),
                 steps: 0,
                 retried: 0,
                 min_dt: f32::INFINITY,
@@ -486,12 +486,16 @@ pub fn heat_cost(
     for _ in 0..runs.max(1) {
         let ns = pool.install(|| -> Result<f64, Error> {
             let mut sim = scene::build(&resolved, &src)?;
-            n = sim.particles.len();
-            let dt = 0.9 * floe_core::heat::stable_dt(sim.params(), sim.heat_kernel()) as f32;
-            sim.step(dt); // builds the neighbour lists once
+            n = sim.particles().len();
+            let dt = 0.9
+                * floe_core::bench::heat_stable_dt(
+                    sim.params(),
+                    floe_core::bench::heat_kernel(&sim),
+                ) as f32;
+            floe_core::bench::step(&mut sim, dt); // builds the neighbour lists once
             let start = Instant::now();
             for _ in 0..steps {
-                sim.step(dt);
+                floe_core::bench::step(&mut sim, dt);
             }
             Ok(start.elapsed().as_secs_f64() * 1e9 / (steps * n) as f64)
         })?;
@@ -602,18 +606,18 @@ pub fn solid_cost(
         for _ in 0..runs.max(1) {
             let mut total = 0.0;
             for _ in 0..steps {
-                total += sim.step(dt).times.shape_matching;
+                total += floe_core::bench::step(&mut sim, dt).times.shape_matching;
             }
             samples.push(total * 1e3 / steps as f64);
         }
         let ms_per_step = median(samples);
-        let peak = peak_memory().map(|b| b as f64 / sim.particles.len().max(1) as f64);
+        let peak = peak_memory().map(|b| b as f64 / sim.particles().len().max(1) as f64);
         eprintln!(
             "  ice cube, {} particles, n = {depth}, {kind} clusters: built in {build_ms:.0} ms, shape matching {ms_per_step:.1} ms/step",
-            sim.particles.len()
+            sim.particles().len()
         );
         Ok(SolidRow {
-            particles: sim.particles.len(),
+            particles: sim.particles().len(),
             depth,
             kind,
             clusters: stats.clusters,
@@ -659,14 +663,14 @@ pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.05, 0.5, 0.2] }}
 pub fn cantilever_sag(depth: u32, kind: &str, dt_max: f64) -> Result<f64, Error> {
     let (src, scene) = resolved("<cantilever>", cantilever_scene(depth, kind, dt_max))?;
     let mut sim = scene::build(&scene, &src)?;
-    let p = &sim.particles;
+    let p = sim.particles();
     let x_tip = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
     let tip: Vec<u32> = (0..p.len())
         .filter(|&i| p.x[i].x > x_tip - 1e-4)
         .map(|i| p.id[i])
         .collect();
     let height = |sim: &Simulation| {
-        let p = &sim.particles;
+        let p = sim.particles();
         let ys: Vec<f32> = (0..p.len())
             .filter(|&i| tip.contains(&p.id[i]))
             .map(|i| p.x[i].y)
@@ -758,7 +762,7 @@ pub struct Table1Row {
     pub ms_per_frame: f64,
     pub paper_ms_per_step: f64,
     /// Wall time of each stage (s), summed over the run's steps.
-    pub stages: floe_core::step::StageTimes,
+    pub stages: floe_core::StageTimes,
     /// Pressure and divergence iterations per step.
     pub iterations: (f64, f64),
 }
@@ -775,7 +779,7 @@ pub fn table1(duration: f64, threads: usize) -> Result<Vec<Table1Row>, Error> {
             let frames = (duration * 30.0).ceil().max(1.0) as usize;
             let start = Instant::now();
             let (mut steps, mut pressure, mut divergence) = (0u64, 0u64, 0u64);
-            let mut stages = floe_core::step::StageTimes::default();
+            let mut stages = floe_core::StageTimes::default();
             for _ in 0..frames {
                 let r = sim.advance(1.0 / 30.0)?;
                 steps += r.steps as u64;
@@ -788,7 +792,7 @@ pub fn table1(duration: f64, threads: usize) -> Result<Vec<Table1Row>, Error> {
             eprintln!("  {name}: {steps} steps in {:.1} s", ms / 1e3);
             Ok(Table1Row {
                 name,
-                particles: sim.particles.len(),
+                particles: sim.particles().len(),
                 steps,
                 ms_per_step: ms / steps.max(1) as f64,
                 ms_per_frame: ms / frames as f64,
@@ -873,7 +877,7 @@ pub fn surface_cost(duration: f64, runs: usize, threads: usize) -> Result<Vec<Su
             for _ in 0..frames {
                 sim.advance(1.0 / 30.0)?;
             }
-            let p = &sim.particles;
+            let p = sim.particles();
             let (liquid, solid) = crate::surface::split(&p.x, &p.beta);
             for cube_size in SURFACE_CUBES {
                 let s = crate::surface::SurfaceSettings {
@@ -964,10 +968,10 @@ pub fn melt_cost(
     );
     let (src, resolved) = resolved("<bench melt>", text)?;
     let sim = scene::build_with(&resolved, &src, None)?;
-    let p = &sim.particles;
+    let p = sim.particles();
     let top = p.x.iter().map(|x| x.y).fold(f32::MIN, f32::max);
     // The particle of the top face nearest `target` still in the solid.
-    let pick = |solid: &floe_core::solid::Solid, target: glam::Vec3| {
+    let pick = |solid: &floe_core::bench::Solid, target: glam::Vec3| {
         (0..p.len())
             .filter(|&i| (p.x[i].y - top).abs() < 1e-6 && !solid.tets_of(i).is_empty())
             .min_by(|&i, &j| {
@@ -983,7 +987,7 @@ pub fn melt_cost(
     let a = a as f32;
     let corners = [(0.0, 0.0), (a, 0.0), (0.0, a), (a, a)];
     let inner = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)];
-    let mut solid = sim.solid.clone();
+    let mut solid = floe_core::bench::solid(&sim).clone();
     solid.remove(p.into(), &sim.params().materials, &[0]);
     let mut time = |points: &[(f32, f32)], scale: f32| -> (f64, u64) {
         let mut samples = Vec::new();
@@ -1006,7 +1010,7 @@ pub fn melt_cost(
         particles: p.len(),
         depth,
         cluster_max,
-        mean_cluster: sim.solid.mean_cluster_size(),
+        mean_cluster: floe_core::bench::solid(&sim).mean_cluster_size(),
         corner_us,
         face_us,
         corner_work,
@@ -1020,7 +1024,7 @@ fn global_relabel_us(sim: &Simulation, runs: usize) -> f64 {
     let mut samples = Vec::new();
     for _ in 0..runs.max(1) {
         let start = Instant::now();
-        std::hint::black_box(sim.solid.pieces(sim.particles.len()));
+        std::hint::black_box(floe_core::bench::solid(sim).pieces(sim.particles().len()));
         samples.push(start.elapsed().as_secs_f64() * 1e6);
     }
     median(samples)
@@ -1086,7 +1090,7 @@ pub fn frame_events(duration: f64, threads: usize) -> Result<FrameEventsRow, Err
         }
         let max_us = times.iter().copied().fold(0.0, f64::max);
         Ok(FrameEventsRow {
-            particles: sim.particles.len(),
+            particles: sim.particles().len(),
             frames,
             frames_with_events: times.len(),
             most_events: most,

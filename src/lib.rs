@@ -20,7 +20,7 @@
 //! let resolved = src.resolve(8 << 30).unwrap();
 //! let mut sim = floe::scene::build(&resolved, &src).unwrap();
 //! sim.advance(1.0 / 30.0).unwrap();
-//! println!("{} particles at t = {} s", sim.particles.len(), sim.time());
+//! println!("{} particles at t = {} s", sim.particles().len(), sim.time());
 //! ```
 
 pub mod bench;
@@ -37,3 +37,8 @@ pub mod sink;
 pub mod surface;
 
 pub use floe_core;
+
+/// The README's library example, compiled and run as a doctest.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

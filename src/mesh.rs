@@ -1,6 +1,6 @@
 //! Reading triangle meshes and point clouds (OBJ, PLY) for `[[solid]]`
 //! blocks into the core's [`TriMesh`](floe_core::TriMesh) (which fills a closed mesh with
-//! lattice particles, `floe_core::sampling`).
+//! lattice particles, `floe_core::bench`).
 //!
 //! Readers: OBJ (`v` and `f` lines; `f a/b/c …` index forms; negative
 //! indices; polygons fanned into triangles) and PLY (ASCII and binary,
@@ -8,7 +8,7 @@
 //! with a `vertex_indices` or `vertex_index` list). Counts a file claims
 //! are checked against its size before anything is allocated for them.
 
-pub use floe_core::sampling::TriMesh as Mesh;
+pub use floe_core::TriMesh as Mesh;
 use floe_core::Vec3;
 use std::path::Path;
 
@@ -247,7 +247,7 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use floe_core::sampling::Lattice;
+    use floe_core::bench::Lattice;
 
     /// Hostile files are refused, never allocated for or looped over on
     /// their word: a binary PLY face claiming four billion vertices, and a

@@ -597,7 +597,7 @@ fn frames_into(
                 report.clamped
             ));
         }
-        sim.solid.piece_labels(sim.particles.len(), &mut piece);
+        sim.piece_labels(&mut piece);
         reserve_ahead(dir, &mut ahead, frame, &scene.file, ctx.checkpoint_every).map_err(|e| {
             Error(format!(
                 "{e}; frames up to {} are in {}",
@@ -608,7 +608,7 @@ fn frames_into(
         let f = sink::Frame {
             index: frame,
             time,
-            particles: &sim.particles,
+            particles: sim.particles(),
             piece: &piece,
             stats: &stats,
         };
@@ -640,7 +640,7 @@ fn frames_into(
     Ok(RunSummary {
         out: out.to_path_buf(),
         frames_written: frames + 1 - first,
-        particles: sim.particles.len(),
+        particles: sim.particles().len(),
         steps: sim.steps(),
         wall_s: start.elapsed().as_secs_f64(),
     })
@@ -715,7 +715,7 @@ pub fn check(path: &Path) -> Result<String, Error> {
     let sim = scene::build_with(&resolved, &src, None)?;
     let s = &resolved.file.simulation;
     let solid = sim
-        .particles
+        .particles()
         .phase
         .iter()
         .filter(|&&p| p == floe_core::Phase::Solid)
@@ -730,12 +730,12 @@ pub fn check(path: &Path) -> Result<String, Error> {
     Ok(format!(
         "{}: ok — {} liquid and {} solid particles ({} tets, {} clusters of {:.1} on average), {} boundary particles, solver {}, {} frames at {} fps ({:.2} s simulated{settle})",
         src.file,
-        sim.particles.len() - solid,
+        sim.particles().len() - solid,
         solid,
         stats.tets,
         stats.clusters,
         stats.mean_cluster_size,
-        sim.boundary.len(),
+        sim.boundary_particles(),
         sim.params().solver.name(),
         s.frames,
         s.frame_rate,

@@ -17,7 +17,7 @@
 //! docs/scenes.md ("Scene files").
 
 use crate::mesh::{self, Mesh};
-use floe_core::clusters::ClusterLimits;
+use floe_core::ClusterLimits;
 use floe_core::{
     ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, LiquidBlock as LiquidSpec,
     Material, Params, Part, PhaseBlend, PressureSolver, Setup, Shape, Simulation,
@@ -196,7 +196,7 @@ pub struct ContainerSection {
 
 impl ContainerSection {
     /// The temperature each container face is held at, in the order of
-    /// `floe_core::boundary::CONTAINER_BODIES`.
+    /// `floe_core::CONTAINER_BODIES`.
     pub fn face_temperatures(&self) -> [Option<f64>; 6] {
         let w = self.walls_temperature;
         [
@@ -1599,6 +1599,7 @@ pub fn build_with(
             Part::Liquid(k) => vec![Key::Element("liquid", *k)],
             Part::Control(key) => control_key(&scene.file, key),
             Part::Settle => vec![Key::Table("liquid")],
+            _ => Vec::new(),
         };
         src.error(&at, e.reason)
     })

@@ -81,7 +81,7 @@ pub struct StageMs {
 
 impl StageMs {
     /// The stages' times of `t` (s), in ms.
-    pub fn of(t: &floe_core::step::StageTimes) -> Self {
+    pub fn of(t: &floe_core::StageTimes) -> Self {
         Self {
             neighbours: t.neighbours * 1e3,
             density: t.density * 1e3,

@@ -310,7 +310,7 @@ impl Run {
     fn publish(&mut self, published: &RwLock<Published>, ms_per_step: f64, ratio: f64) {
         let (bytes, stats) = match &mut self.kind {
             Kind::Live { sim, .. } => {
-                let p = &sim.particles;
+                let p = sim.particles();
                 let phase: Vec<u8> = p.phase.iter().map(|&ph| ph as u8).collect();
                 let frame = (sim.time() * self.rate).round() as u32;
                 let bytes = encode_frame(
@@ -409,7 +409,7 @@ impl Run {
         };
         let frame = (sim.time() * self.rate).round() as u32;
         let mut piece = Vec::new();
-        sim.solid.piece_labels(sim.particles.len(), &mut piece);
+        sim.piece_labels(&mut piece);
         let written = dir
             .reserve_frames(ahead, frame, None, live_frame_file)
             .map_err(|e| {
@@ -420,7 +420,7 @@ impl Run {
             })
             .and_then(|()| {
                 dir.write(&crate::sink::frame_file(frame, "vtu"), |w| {
-                    crate::io::vtu::write_frame_to(w, &sim.particles, &piece)
+                    crate::io::vtu::write_frame_to(w, sim.particles(), &piece)
                 })
             });
         if let Err((path, e)) = written {

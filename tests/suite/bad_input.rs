@@ -262,7 +262,7 @@ fn overlapping_solids_are_refused_and_liquid_fills_around_them() {
         text,
     };
     let sim = floe::scene::build(&src.resolve(16 << 30).unwrap(), &src).unwrap();
-    let m = sim.particles.len();
+    let m = sim.particles().len();
     assert_eq!(m, 15 * 7 * 10, "one particle per lattice point");
 }
 
@@ -489,14 +489,14 @@ box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }
     // Speed that comes later (here a particle flung at 10⁶ m/s) stops the
     // frame loop at a consistent state, naming the bound.
     let mut sim = super::simulation(&base.replace("GRAVITY", "").replace("VISCOSITY", ""));
-    sim.particles.v[0] = floe_core::Vec3::new(1.0e6, 0.0, 0.0);
+    floe_core::bench::particles_mut(&mut sim).v[0] = floe_core::Vec3::new(1.0e6, 0.0, 0.0);
     let msg = sim
         .advance(1.0 / 30.0)
         .expect_err("must refuse to run on")
         .to_string();
     assert!(msg.contains("dt_min"), "{msg}");
     assert!(
-        sim.particles.x.iter().all(|x| x.is_finite()),
+        sim.particles().x.iter().all(|x| x.is_finite()),
         "the state must stay finite"
     );
 }
@@ -506,7 +506,7 @@ fn non_finite_values_stop_the_run_instead_of_being_written() {
     // A particle whose position becomes NaN (as an explosion would leave
     // it): the frame loop must say so, not hand the frame on.
     let mut sim = super::simulation(GOOD);
-    sim.particles.v[0] = floe_core::Vec3::splat(f32::NAN);
+    floe_core::bench::particles_mut(&mut sim).v[0] = floe_core::Vec3::splat(f32::NAN);
     let err = sim.advance(1.0 / 30.0).expect_err("must not go on");
     assert_eq!(
         err.reason,
@@ -520,7 +520,7 @@ fn non_finite_values_stop_the_run_instead_of_being_written() {
 fn the_stage_that_first_makes_values_non_finite_is_named_with_what_to_try() {
     // An ice block beside water; a parameter poisoned behind the controls'
     // back (they refuse NaN) makes one stage produce NaN.
-    use floe_core::step::Stage;
+    use floe_core::Stage;
     let scene = r#"
 [simulation]
 particle_radius = 0.01
@@ -548,7 +548,7 @@ box = { min = [0.1, 0.0, 0.0], max = [0.2, 0.06, 0.1] }
     for (poison, stage, advice) in cases {
         let mut sim = super::simulation(scene);
         sim.advance(1.0 / 30.0).unwrap();
-        poison(sim.params_unchecked());
+        poison(floe_core::bench::params_unchecked(&mut sim));
         let err = sim.advance(1.0 / 30.0).expect_err("must not go on");
         assert_eq!(
             err.reason,
@@ -561,7 +561,7 @@ box = { min = [0.1, 0.0, 0.0], max = [0.2, 0.06, 0.1] }
             "{msg}"
         );
         assert!(
-            floe_core::step::all_finite(&sim.particles),
+            floe_core::bench::all_finite(sim.particles()),
             "the state is back at the step's start"
         );
     }
@@ -585,7 +585,7 @@ box = { min = [0.0, 0.0, 0.0], max = [0.4, 0.2, 0.4] }
 "#;
     for (speed, escapes) in [(5.0, false), (20.0, true)] {
         let mut sim = super::simulation(scene);
-        for v in &mut sim.particles.v {
+        for v in &mut floe_core::bench::particles_mut(&mut sim).v {
             *v = floe_core::Vec3::new(0.3 * speed, -speed, 0.0);
         }
         match sim.advance(1.0 / 30.0) {
@@ -630,13 +630,13 @@ velocity = [0.0, -2.0, 0.0]
     let mut sim = super::simulation(text);
     // By stable id: the step may reorder the particles first.
     let state = |sim: &floe_core::Simulation| {
-        let p = &sim.particles;
+        let p = &sim.particles();
         let mut s: Vec<_> = (0..p.len()).map(|i| (p.id[i], p.x[i], p.v[i])).collect();
         s.sort_by_key(|e| e.0);
         s
     };
     let (before, t0) = (state(&sim), sim.time());
-    let r = sim.step(0.005);
+    let r = floe_core::bench::step(&mut sim, 0.005);
     assert!(r.rejected, "{:?}", r.solver);
     assert!(state(&sim) == before, "a rejected step changed the state");
     assert_eq!((sim.time(), sim.steps()), (t0, 0));

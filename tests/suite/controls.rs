@@ -26,7 +26,7 @@ temperature = 20.0
 "#;
 
 fn mean_temperature(sim: &Simulation) -> f64 {
-    let t = &sim.particles.temperature;
+    let t = &sim.particles().temperature;
     t.iter().sum::<f64>() / t.len() as f64
 }
 
@@ -43,8 +43,7 @@ fn controls_change_a_running_simulation_and_the_ledger_follows() {
     c.air_temperature = 60.0;
     c.air_heat_transfer = 25.0;
     let floor = sim
-        .boundary
-        .bodies
+        .bodies()
         .iter()
         .position(|b| *b == BodyKind::Floor)
         .unwrap();
@@ -72,8 +71,7 @@ fn a_control_that_breaks_the_rules_is_refused_and_changes_nothing() {
     let mut sim = simulation(POOL);
     let before = sim.controls();
     let obstacle = sim
-        .boundary
-        .bodies
+        .bodies()
         .iter()
         .position(|b| matches!(b, BodyKind::Obstacle(_)))
         .unwrap();
@@ -180,15 +178,15 @@ fn a_restored_state_keeps_the_controls_in_effect() {
     assert_eq!(b.controls(), c);
     a.advance(0.1).unwrap();
     b.advance(0.1).unwrap();
-    assert_eq!(a.particles.x, b.particles.x);
-    assert_eq!(a.particles.enthalpy, b.particles.enthalpy);
+    assert_eq!(a.particles().x, b.particles().x);
+    assert_eq!(a.particles().enthalpy, b.particles().enthalpy);
     assert_eq!(a.air_energy_j(), b.air_energy_j());
     // A state that does not fit is refused and leaves the simulation as it was.
     let mut small = simulation(&POOL.replace("max = [0.1, 0.06, 0.12]", "max = [0.1, 0.04, 0.12]"));
-    let n = small.particles.len();
+    let n = small.particles().len();
     let e = small
         .restore(postcard::from_bytes::<State>(&bytes).unwrap())
         .unwrap_err();
-    assert!(e.contains("particles"), "{e}");
-    assert_eq!(small.particles.len(), n);
+    assert!(e.to_string().contains("particles"), "{e}");
+    assert_eq!(small.particles().len(), n);
 }

@@ -53,14 +53,14 @@ fn surge_front(a: f64, r: f64) -> Vec<(f64, f64)> {
     let t_scale = (2.0 * g / a).sqrt(); // T = t √(2g/a)
     with_threads(2, || {
         let mut sim = simulation(&scene(a, r));
-        let n0 = sim.particles.len();
+        let n0 = sim.particles().len();
         let mut front = Vec::new();
         let dt_sample = 0.05 / t_scale;
         let (xmax, ymax, zmax) = (6.0 * a as f32, 2.5 * a as f32, 8.0 * r as f32);
         let r32 = r as f32;
         while sim.time() * t_scale < 3.35 {
             let report = sim.advance(dt_sample).unwrap();
-            let p = &sim.particles;
+            let p = &sim.particles();
             assert_eq!(p.len(), n0, "the particle count changed");
             assert_eq!(
                 report.clamped, 0,

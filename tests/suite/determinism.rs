@@ -73,9 +73,9 @@ fn run(scene: &str, threads: usize) -> (Vec<u8>, Vec<u8>) {
         }
         let (mut vtu, mut ply) = (Vec::new(), Vec::new());
         let mut piece = Vec::new();
-        sim.solid.piece_labels(sim.particles.len(), &mut piece);
-        floe::io::vtu::write_frame_to(&mut vtu, &sim.particles, &piece).unwrap();
-        floe::io::ply::write_frame_to(&mut ply, &sim.particles, &piece).unwrap();
+        sim.piece_labels(&mut piece);
+        floe::io::vtu::write_frame_to(&mut vtu, sim.particles(), &piece).unwrap();
+        floe::io::ply::write_frame_to(&mut ply, sim.particles(), &piece).unwrap();
         (vtu, ply)
     })
 }

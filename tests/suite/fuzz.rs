@@ -147,9 +147,13 @@ fn resolve_and_step(src: &Source) -> Result<bool, String> {
         return Ok(false);
     };
     for _ in 0..2 {
-        let (dt, _) =
-            floe_core::timestep::stable_dt(&sim.particles, sim.params(), sim.heat_kernel());
-        let r = sim.step(dt.clamp(sim.params().dt_min, sim.params().dt_max));
+        let (dt, _) = floe_core::bench::stable_dt(
+            sim.particles(),
+            sim.params(),
+            floe_core::bench::heat_kernel(&sim),
+        );
+        let dt = dt.clamp(sim.params().dt_min, sim.params().dt_max);
+        let r = floe_core::bench::step(&mut sim, dt);
         if r.clamped > 0 {
             return Err(format!(
                 "{} particles caught by the container guard",
@@ -157,7 +161,7 @@ fn resolve_and_step(src: &Source) -> Result<bool, String> {
             ));
         }
     }
-    if !floe_core::step::all_finite(&sim.particles) {
+    if !floe_core::bench::all_finite(sim.particles()) {
         return Err("non-finite values after two steps".into());
     }
     Ok(true)

@@ -43,7 +43,7 @@ fn a_gaussian_spreads_as_the_heat_equation_says() {
         let mut sim = simulation(SCENE);
         let m = sim.params().materials[0].heat.state.clone();
         let c = floe_core::Vec3::splat(0.12);
-        let p = &mut sim.particles;
+        let p = floe_core::bench::particles_mut(&mut sim);
         for i in 0..p.len() {
             let r2 = (p.x[i] - c).length_squared() as f64;
             let t = 20.0 + amp * (-r2 / (2.0 * sigma0 * sigma0)).exp();
@@ -53,7 +53,7 @@ fn a_gaussian_spreads_as_the_heat_equation_says() {
         sim.advance(t_end).unwrap();
         let s2 = sigma0 * sigma0 + 2.0 * diffusivity() * t_end;
         let a = amp * (sigma0 * sigma0 / s2).powf(1.5);
-        let p = &sim.particles;
+        let p = &sim.particles();
         let mut worst: f64 = 0.0;
         for i in 0..p.len() {
             let r2 = (p.x[i] - c).length_squared() as f64;
@@ -93,10 +93,10 @@ fn conduction_conserves_energy_in_a_closed_box() {
         ));
         let before = sim.measure();
         for _ in 0..2000 {
-            sim.step(0.05);
+            floe_core::bench::step(&mut sim, 0.05);
         }
         let after = sim.measure();
-        let t = &sim.particles.temperature;
+        let t = &sim.particles().temperature;
         let spread =
             t.iter().cloned().fold(f64::MIN, f64::max) - t.iter().cloned().fold(f64::MAX, f64::min);
         (
@@ -156,11 +156,13 @@ temperature = {temperature}
 fn ledger(text: &str, steps: usize) -> (f64, f64, f64, u64) {
     with_threads(2, || {
         let mut sim = simulation(text);
-        let dt = 0.9 * floe_core::heat::stable_dt(sim.params(), sim.heat_kernel()) as f32;
+        let dt = 0.9
+            * floe_core::bench::heat_stable_dt(sim.params(), floe_core::bench::heat_kernel(&sim))
+                as f32;
         let e0 = sim.measure().total_energy_j;
         let mut changes = 0;
         for _ in 0..steps {
-            let r = sim.step(dt);
+            let r = floe_core::bench::step(&mut sim, dt);
             changes += (r.heat.melted + r.heat.frozen) as u64;
         }
         (
@@ -207,7 +209,7 @@ fn a_hot_plate_heats_the_water_on_it() {
     let (bottom, top, wall) = with_threads(2, || {
         let mut sim = simulation(&text);
         sim.advance(2.0).unwrap();
-        let p = &sim.particles;
+        let p = &sim.particles();
         let layer = |y: f32| {
             let t: Vec<f64> = (0..p.len())
                 .filter(|&i| (p.x[i].y - y).abs() < 0.001)
@@ -311,7 +313,7 @@ const ICE_AS_WATER: &str = "specific_heat_solid = 4186.0\nconductivity_solid = 0
 /// Mean of `value` over each layer of a slab along x (layer k centred at
 /// x = (k + ½) d).
 fn layer_means(sim: &floe_core::Simulation, value: impl Fn(usize) -> f64) -> Vec<f64> {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let n = (0..p.len())
         .map(|i| (p.x[i].x as f64 / D).floor() as usize + 1)
         .max()
@@ -384,12 +386,12 @@ fn conduction_from_a_held_wall_follows_the_erf_solution() {
                 let exact = |x: f64, xw: f64, a: f64| {
                     tw + (t0 - tw) * erf((x - xw) / (2.0 * (a * t).sqrt()))
                 };
-                let p = &sim.particles;
+                let p = &sim.particles();
                 let linf = (0..p.len())
                     .map(|i| (p.temperature[i] - exact(p.x[i].x as f64, -0.5 * D, alpha)).abs())
                     .fold(0.0, f64::max)
                     / (tw - t0);
-                let layers = layer_means(&sim, |i| sim.particles.temperature[i]);
+                let layers = layer_means(&sim, |i| sim.particles().temperature[i]);
                 let misfit = |xw: f64, a: f64| {
                     layers
                         .iter()
@@ -647,8 +649,8 @@ fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
             let z = (x - wall) / (2.0 * (alpha_s * t).sqrt());
             case.ice_at + (m.solidus - case.ice_at) * erfc(z) / erfc(nu * lambda)
         };
-        let far: Vec<usize> = (0..sim.particles.len())
-            .filter(|&i| sim.particles.x[i].x as f64 > (length as f64 - 1.0) * D)
+        let far: Vec<usize> = (0..sim.particles().len())
+            .filter(|&i| sim.particles().x[i].x as f64 > (length as f64 - 1.0) * D)
             .collect();
         let set = |p: &mut floe_core::Particles, i: usize, t: f64| {
             p.phase[i] = Phase::Solid;
@@ -656,10 +658,11 @@ fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
             p.temperature[i] = m.temperature(p.enthalpy[i]);
             p.latent_fraction[i] = m.latent_fraction(p.enthalpy[i]);
         };
-        for i in 0..sim.particles.len() {
-            set(&mut sim.particles, i, case.ice_at);
+        for i in 0..sim.particles().len() {
+            set(floe_core::bench::particles_mut(&mut sim), i, case.ice_at);
         }
-        let stable = floe_core::heat::stable_dt(sim.params(), sim.heat_kernel());
+        let stable =
+            floe_core::bench::heat_stable_dt(sim.params(), floe_core::bench::heat_kernel(&sim));
         let mut out = Vec::new();
         for &spacings in case.fronts {
             let exact = spacings * D;
@@ -667,14 +670,14 @@ fn melt(case: Melt) -> (Vec<(f64, f64, f64)>, u64) {
             let n = ((t_end - sim.time()) / stable).ceil().max(1.0) as usize;
             let dt = ((t_end - sim.time()) / n as f64) as f32;
             for _ in 0..n {
-                sim.step(dt);
+                floe_core::bench::step(&mut sim, dt);
                 let t = sim.time();
                 for &i in &far {
-                    let x = sim.particles.x[i].x as f64;
-                    set(&mut sim.particles, i, ice(x, t));
+                    let x = sim.particles().x[i].x as f64;
+                    set(floe_core::bench::particles_mut(&mut sim), i, ice(x, t));
                 }
             }
-            let f = layer_means(&sim, |i| sim.particles.latent_fraction[i]);
+            let f = layer_means(&sim, |i| sim.particles().latent_fraction[i]);
             let k = f
                 .iter()
                 .position(|&v| v < 0.5)
@@ -802,13 +805,15 @@ fn the_stefan_front_holds_over_the_whole_range() {
 
 #[test]
 fn freezing_emits_one_event_per_particle_that_turned_solid() {
-    use floe_core::enthalpy::PhaseChange;
+    use floe_core::PhaseChange;
     with_threads(2, || {
         let mut sim = simulation(&cube_in_air(0.1, -30.0, ""));
-        let dt = 0.9 * floe_core::heat::stable_dt(sim.params(), sim.heat_kernel()) as f32;
+        let dt = 0.9
+            * floe_core::bench::heat_stable_dt(sim.params(), floe_core::bench::heat_kernel(&sim))
+                as f32;
         let mut seen = 0;
         for _ in 0..3000 {
-            let r = sim.step(dt);
+            let r = floe_core::bench::step(&mut sim, dt);
             let events = sim.last_phase_changes();
             assert_eq!(events.len() as u32, r.heat.frozen + r.heat.melted);
             assert!(
@@ -817,13 +822,13 @@ fn freezing_emits_one_event_per_particle_that_turned_solid() {
             );
             for &(i, change) in events {
                 assert_eq!(change, PhaseChange::Freeze);
-                assert_eq!(sim.particles.phase[i as usize], Phase::Solid);
-                assert_eq!(sim.particles.latent_fraction[i as usize], 0.0);
+                assert_eq!(sim.particles().phase[i as usize], Phase::Solid);
+                assert_eq!(sim.particles().latent_fraction[i as usize], 0.0);
             }
             seen += events.len();
         }
         let solid = sim
-            .particles
+            .particles()
             .phase
             .iter()
             .filter(|p| **p == Phase::Solid)

@@ -69,11 +69,10 @@ struct Rest {
 fn settle(solver: &str, layers: usize, first: f64, settle: f64, window: f64) -> Rest {
     with_threads(2, || {
         let mut sim = simulation(&column(solver, layers, first));
-        let mass: f64 = sim.particles.mass.iter().map(|&m| m as f64).sum();
+        let mass: f64 = sim.particles().mass.iter().map(|&m| m as f64).sum();
         let weight = mass * 9.81;
         let floor = sim
-            .boundary
-            .bodies
+            .bodies()
             .iter()
             .position(|b| *b == BodyKind::Floor)
             .unwrap();
@@ -84,7 +83,7 @@ fn settle(solver: &str, layers: usize, first: f64, settle: f64, window: f64) -> 
         };
         // The top layer: the 100 highest particles (10 × 10 per layer).
         let top_layer = |sim: &floe_core::Simulation| {
-            -lowest(sim.particles.x.iter().map(|x| -x.y).collect(), 100)
+            -lowest(sim.particles().x.iter().map(|x| -x.y).collect(), 100)
         };
         let top0 = (layers as f32 * 2.0 * R - R) as f64;
         sim.advance(settle).unwrap();
@@ -109,10 +108,10 @@ fn settle(solver: &str, layers: usize, first: f64, settle: f64, window: f64) -> 
             height += top - top0;
             // The first layer above the floor (100 particles) and the
             // first beside the x = 0 wall (10 per layer).
-            floor_gap += lowest(sim.particles.x.iter().map(|x| x.y).collect(), 100);
-            wall_gap += lowest(sim.particles.x.iter().map(|x| x.x).collect(), 10 * layers);
+            floor_gap += lowest(sim.particles().x.iter().map(|x| x.y).collect(), 100);
+            wall_gap += lowest(sim.particles().x.iter().map(|x| x.x).collect(), 10 * layers);
             let surface = top + R as f64;
-            let p = &sim.particles;
+            let p = &sim.particles();
             // ρ g d with the depth d counted as the liquid above: its
             // weight per area (each particle a slab one spacing thick,
             // centred on it) over ρ g. On the lattice that is the depth
@@ -212,7 +211,7 @@ fn dfsph_columns_are_incompressible_carry_their_weight_and_have_hydrostatic_pres
 /// 5 s a 20-layer column still moved at up to 1.9 mm/s, after 8 s at
 /// 0.1–0.2; a 40-layer one settled for 8 s rearranged further once
 /// released (3.8 mm/s within 1 s), after 15 s it stayed at 0.0–0.1
-/// (`floe_core::simulation::SETTLE_DAMPING`).
+/// (`floe_core::bench::SETTLE_DAMPING`).
 const SETTLE: [(usize, f64); 2] = [(20, 8.0), (40, 15.0)];
 
 #[test]
@@ -339,7 +338,7 @@ temperature = 80.0
     });
     assert_eq!(sim.time(), 0.0);
     assert_eq!(sim.steps(), 0);
-    let (p, q) = (&sim.particles, &lattice.particles);
+    let (p, q) = (&sim.particles(), &lattice.particles());
     assert_eq!(p.len(), q.len());
     let (mut pool_moved, mut block_moved) = (0.0f32, 0.0f32);
     for i in 0..p.len() {
@@ -370,7 +369,7 @@ fn a_sliver_of_a_frame_is_not_a_step() {
         sim.advance(0.2).unwrap();
         sim.advance(1.0e-7).unwrap();
         sim.advance(0.02).unwrap();
-        sim.particles
+        sim.particles()
             .v
             .iter()
             .map(|v| v.length())

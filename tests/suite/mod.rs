@@ -108,7 +108,7 @@ pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {
         a += glam::Mat3::from_cols(d * d0.x, d * d0.y, d * d0.z);
     }
     let mut q = glam::DQuat::IDENTITY;
-    floe_core::shape_matching::extract_rotation(&a, &mut q, 200);
+    floe_core::bench::extract_rotation(&a, &mut q, 200);
     let r = glam::DMat3::from_quat(q).as_mat3();
     x.iter()
         .zip(x0)
@@ -118,7 +118,7 @@ pub fn rigid_fit_error(x0: &[floe_core::Vec3], x: &[floe_core::Vec3]) -> f32 {
 
 /// The speed of the fastest particle (m/s).
 pub fn max_speed(sim: &Simulation) -> f32 {
-    sim.particles
+    sim.particles()
         .v
         .iter()
         .map(|v| v.length())
@@ -127,7 +127,7 @@ pub fn max_speed(sim: &Simulation) -> f32 {
 
 /// Each particle's position, indexed by its id.
 pub fn by_id(sim: &Simulation) -> Vec<floe_core::Vec3> {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let mut x = vec![floe_core::Vec3::ZERO; p.len()];
     for i in 0..p.len() {
         x[p.id[i] as usize] = p.x[i];
@@ -137,7 +137,7 @@ pub fn by_id(sim: &Simulation) -> Vec<floe_core::Vec3> {
 
 /// The positions of the particles with ids `ids` (sorted), in that order.
 pub fn positions(sim: &Simulation, ids: &[u32]) -> Vec<floe_core::Vec3> {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let mut x = vec![floe_core::Vec3::ZERO; ids.len()];
     for i in 0..p.len() {
         if let Ok(k) = ids.binary_search(&p.id[i]) {
@@ -149,7 +149,7 @@ pub fn positions(sim: &Simulation, ids: &[u32]) -> Vec<floe_core::Vec3> {
 
 /// Linear and angular momentum (about the centre of mass) and mass.
 pub fn momenta(sim: &Simulation) -> (glam::DVec3, glam::DVec3, f64) {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let m: f64 = p.mass.iter().map(|&m| m as f64).sum();
     let at = |i: usize| (p.x[i].as_dvec3(), p.v[i].as_dvec3(), p.mass[i] as f64);
     let c = (0..p.len()).map(|i| at(i).0 * at(i).2).sum::<glam::DVec3>() / m;

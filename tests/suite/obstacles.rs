@@ -30,8 +30,7 @@ fn liquid_flows_around_an_obstacle_and_pushes_it() {
             Vec3::new(0.56 - r, 0.1 - r, 0.2),
         );
         let obstacle = sim
-            .boundary
-            .bodies
+            .bodies()
             .iter()
             .position(|b| *b == BodyKind::Obstacle(0))
             .unwrap();
@@ -40,7 +39,7 @@ fn liquid_flows_around_an_obstacle_and_pushes_it() {
         for _ in 0..18 {
             let report = sim.advance(1.0 / 30.0).unwrap();
             assert_eq!(report.clamped, 0);
-            for x in &sim.particles.x {
+            for x in &sim.particles().x {
                 assert!(
                     !(x.cmpgt(lo).all() && x.cmplt(hi).all()),
                     "a particle is inside the obstacle at {x}"
@@ -65,15 +64,15 @@ fn thermal_only_mode_keeps_particles_in_place() {
         "particle_radius = 0.01\nmotion = false",
     );
     let mut sim = simulation(&text);
-    let start = sim.particles.x.clone();
+    let start = sim.particles().x.clone();
     sim.advance(0.2).unwrap();
-    assert_eq!(sim.particles.len(), start.len());
+    assert_eq!(sim.particles().len(), start.len());
     let mut moved: Vec<(u32, Vec3)> = sim
-        .particles
+        .particles()
         .id
         .iter()
         .copied()
-        .zip(sim.particles.x.iter().copied())
+        .zip(sim.particles().x.iter().copied())
         .collect();
     moved.sort_by_key(|(id, _)| *id);
     for ((_, x), x0) in moved.iter().zip(&start) {

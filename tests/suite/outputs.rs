@@ -291,7 +291,7 @@ fn every_shipped_scene_builds_and_says_what_to_look_for() {
             let sim =
                 floe::scene::build_with(&resolved, &src, None).unwrap_or_else(|e| panic!("{e}"));
             assert!(
-                !sim.particles.is_empty(),
+                !sim.particles().is_empty(),
                 "{}: no particles",
                 path.display()
             );

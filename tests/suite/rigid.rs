@@ -33,7 +33,7 @@ pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.08, 0.5, 0.2] }}
     let run = |material: &str| {
         with_threads(2, || {
             let mut sim = simulation(&beam(material));
-            let p = &sim.particles;
+            let p = &sim.particles();
             assert_eq!(p.len(), 40 * 4 * 4);
             assert_eq!(p.pinned.iter().filter(|&&b| b).count(), 4 * 16);
             let tip_x = p.x.iter().map(|x| x.x).fold(0.0, f32::max);
@@ -61,7 +61,7 @@ pinned_region = {{ min = [0.0, 0.3, 0.0], max = [0.08, 0.5, 0.2] }}
                 sim.advance(1.0 / 30.0).unwrap();
                 sag = sag.max(start - height(&sim));
                 if frame >= 15 {
-                    let p = &sim.particles;
+                    let p = &sim.particles();
                     for i in 0..p.len() {
                         if tip.binary_search(&p.id[i]).is_ok() {
                             tip_speed = tip_speed.max(p.v[i].length());
@@ -146,7 +146,7 @@ box = {{ min = [0.12, 0.32, 0.12], max = [0.28, 0.48, 0.28] }}
     );
     with_threads(2, || {
         let mut sim = simulation(&text);
-        assert_eq!(sim.particles.len(), 3 * 512);
+        assert_eq!(sim.particles().len(), 3 * 512);
         assert_eq!(sim.solid_stats().pieces, 3);
         // Ids are by block: 0..512, 512..1024, 1024..1536.
         let blocks: Vec<Vec<u32>> = (0..3).map(|b| (b * 512..(b + 1) * 512).collect()).collect();
@@ -231,9 +231,11 @@ temperature = -1.0
         for _ in 0..30 {
             melted += sim.advance(1.0 / 30.0).unwrap().melted;
         }
-        let p = &sim.particles;
+        let p = &sim.particles();
         let mut solid: Vec<u32> = (0..p.len())
-            .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+            .filter(|&i| {
+                p.phase[i] == Phase::Solid && !floe_core::bench::solid(&sim).tets_of(i).is_empty()
+            })
             .map(|i| p.id[i])
             .collect();
         solid.sort_unstable();
@@ -241,7 +243,7 @@ temperature = -1.0
             let mut r = vec![Vec3::ZERO; solid.len()];
             for i in 0..p.len() {
                 if let Ok(k) = solid.binary_search(&p.id[i]) {
-                    r[k] = sim.solid.reference()[i];
+                    r[k] = floe_core::bench::solid(&sim).reference()[i];
                 }
             }
             r
@@ -303,7 +305,7 @@ temperature = -100.0
         );
         with_threads(2, || {
             let mut sim = simulation(&text);
-            let p = &sim.particles;
+            let p = &sim.particles();
             let cube: Vec<u32> = (0..p.len())
                 .filter(|&i| p.phase[i] == Phase::Solid)
                 .map(|i| p.id[i])
@@ -314,11 +316,13 @@ temperature = -100.0
                 sim.advance(1.0 / 30.0).unwrap();
                 fastest = fastest.max(max_speed(&sim));
             }
-            let p = &sim.particles;
+            let p = &sim.particles();
             let joined = (0..p.len())
-                .filter(|&i| !cube.contains(&p.id[i]) && !sim.solid.tets_of(i).is_empty())
+                .filter(|&i| {
+                    !cube.contains(&p.id[i]) && !floe_core::bench::solid(&sim).tets_of(i).is_empty()
+                })
                 .count();
-            let pieces = sim.solid.pieces(p.len());
+            let pieces = floe_core::bench::solid(&sim).pieces(p.len());
             println!(
                 "water of material {water}: {joined} frozen particles in tets, {pieces} pieces, fastest {fastest:.2} m/s"
             );

@@ -105,8 +105,8 @@ angular_velocity = [2.0, 3.0, 1.0]
             100.0 * (l1 - l0).length() / l0.length()
         );
         // Σ m |v| as the scale of the linear momentum.
-        let speed: f64 = (0..sim.particles.len())
-            .map(|i| (sim.particles.mass[i] * sim.particles.v[i].length()) as f64)
+        let speed: f64 = (0..sim.particles().len())
+            .map(|i| (sim.particles().mass[i] * sim.particles().v[i].length()) as f64)
             .sum();
         assert!((p1 - p0).length() < 1e-3 * speed, "P {p0} → {p1}");
         assert!(rigid_fit_error(&x0, &by_id(&sim)) < 0.01 * 0.2);
@@ -134,20 +134,20 @@ box = { min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }
             seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5
         };
-        for i in 0..sim.particles.len() {
-            let x = sim.particles.x[i] - Vec3::splat(0.3);
-            sim.particles.x[i] = Vec3::splat(0.3)
+        for i in 0..sim.particles().len() {
+            let x = sim.particles().x[i] - Vec3::splat(0.3);
+            floe_core::bench::particles_mut(&mut sim).x[i] = Vec3::splat(0.3)
                 + x
                 + Vec3::new(0.3 * x.y * x.y, 0.2 * x.x * x.z, -0.25 * x.x * x.y) * 3.0;
-            sim.particles.v[i] = Vec3::new(rand(), rand(), rand());
+            floe_core::bench::particles_mut(&mut sim).v[i] = Vec3::new(rand(), rand(), rand());
         }
         let (p0, l0, _) = momenta(&sim);
-        let v0 = sim.particles.v.clone();
-        sim.step(0.002);
+        let v0 = sim.particles().v.clone();
+        floe_core::bench::step(&mut sim, 0.002);
         let (p1, l1, _) = momenta(&sim);
         // The momentum the step moved between particles sets the scale of
         // f32 round-off: Σ m |Δv| and Σ m |x × Δv|.
-        let p = &sim.particles;
+        let p = &sim.particles();
         let (mut moved, mut turned) = (0.0f64, 0.0f64);
         for (i, before) in v0.iter().enumerate() {
             let dv = p.v[i] - *before;
@@ -187,13 +187,13 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
     with_threads(2, || {
         let mut sim = simulation(text);
         // The slab's particles come first (ids below this): 9 × 5 × 9.
-        let split = sim.particles.x.iter().filter(|x| x.y < 0.1).count() as u32;
+        let split = sim.particles().x.iter().filter(|x| x.y < 0.1).count() as u32;
         assert_eq!(split, 405);
         let stats = sim.solid_stats();
         assert_eq!(stats.pieces, 2);
         assert!(stats.mean_cluster_size > 8.0);
         {
-            let (s, p) = (&sim.solid, &sim.particles);
+            let (s, p) = (floe_core::bench::solid(&sim), &sim.particles());
             for (k, (_, m)) in s.clusters().enumerate() {
                 let side = p.id[m[0] as usize] < split;
                 assert!(
@@ -209,7 +209,7 @@ box = { min = [0.1, 0.1, 0.1], max = [0.2, 0.2, 0.2] }
         // hollows of the lower block's top layer (it did after 1.5 s before
         // contacts took the surfaces' normals).
         sim.advance(3.0).unwrap();
-        let p = &sim.particles;
+        let p = &sim.particles();
         let d = 0.02f32;
         // The cube rests on the slab: no particle of one within 0.9 d of
         // the other, the cube's bottom one spacing above the slab's top.
@@ -258,11 +258,11 @@ temperature = 0.0
 "#;
     with_threads(2, || {
         let mut sim = simulation(text);
-        let is_ice = |sim: &Simulation, i: usize| sim.particles.id[i] < 10 * 5 * 10;
-        assert!((0..500).all(|i| sim.particles.phase[i] == floe_core::Phase::Solid));
+        let is_ice = |sim: &Simulation, i: usize| sim.particles().id[i] < 10 * 5 * 10;
+        assert!((0..500).all(|i| sim.particles().phase[i] == floe_core::Phase::Solid));
         let slab_top = 0.09;
         sim.advance(1.0).unwrap();
-        let p = &sim.particles;
+        let p = &sim.particles();
         let lowest_water = (0..p.len())
             .filter(|&i| !is_ice(&sim, i))
             .map(|i| p.x[i].y)
@@ -317,7 +317,7 @@ temperature = 5.0
             let mut sim = simulation(&scene(coupling));
             let p0 = momenta(&sim).0.x as f32;
             sim.advance(0.2).unwrap();
-            let p = &sim.particles;
+            let p = &sim.particles();
             let ice: f32 = (0..p.len())
                 .filter(|&i| p.phase[i] == floe_core::Phase::Solid)
                 .map(|i| p.mass[i] * p.v[i].x)
@@ -339,7 +339,7 @@ temperature = 5.0
 
 /// Median over lattice columns of the highest liquid particle (m).
 fn water_level(sim: &Simulation) -> f32 {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let mut top = std::collections::HashMap::new();
     for i in 0..p.len() {
         if p.phase[i] == floe_core::Phase::Liquid {
@@ -425,14 +425,14 @@ fn dropped_into_water(scene: &str, control: f32, shape_tolerance: f32) {
     with_threads(2, || {
         let mut sim = simulation(scene);
         let solid: Vec<bool> = sim
-            .particles
+            .particles()
             .phase
             .iter()
             .map(|&p| p == floe_core::Phase::Solid)
             .collect();
         let ice0: Vec<Vec3> = (0..solid.len())
             .filter(|&i| solid[i])
-            .map(|i| sim.particles.x[i])
+            .map(|i| sim.particles().x[i])
             .collect();
         let mut clamped = 0;
         for _ in 0..20 {
@@ -440,7 +440,7 @@ fn dropped_into_water(scene: &str, control: f32, shape_tolerance: f32) {
             assert!(sim.measure().max_speed.is_finite());
         }
         assert_eq!(clamped, 0, "particles pushed against the container guard");
-        let p = &sim.particles;
+        let p = &sim.particles();
         let mut ice: Vec<(u32, Vec3)> = (0..p.len())
             .filter(|&i| solid[p.id[i] as usize])
             .map(|i| (p.id[i], p.x[i]))
@@ -487,11 +487,11 @@ box = {{ min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }}
             let mut sim = simulation(&scene(linear));
             // Stretch by 20% along x, squeeze along y: det = 1.
             let c = Vec3::splat(0.3);
-            for x in &mut sim.particles.x {
+            for x in &mut floe_core::bench::particles_mut(&mut sim).x {
                 let d = *x - c;
                 *x = c + Vec3::new(1.2 * d.x, d.y / 1.2, d.z);
             }
-            sim.step(0.002);
+            floe_core::bench::step(&mut sim, 0.002);
             sim.measure().max_speed
         })
     };
@@ -531,7 +531,7 @@ box = {{ min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }}
         let x0 = by_id(&sim);
         let c = Vec3::splat(0.3);
         let held: Vec<Vec3> = sim
-            .particles
+            .particles()
             .x
             .iter()
             .map(|x| {
@@ -539,10 +539,10 @@ box = {{ min = [0.22, 0.22, 0.22], max = [0.38, 0.38, 0.38] }}
                 c + Vec3::new(d.x + 0.3 * d.y, d.y, d.z)
             })
             .collect();
-        let ids = sim.particles.id.clone();
+        let ids = sim.particles().id.clone();
         for _ in 0..50 {
             // Hold: every particle back to its sheared place, at rest.
-            let p = &mut sim.particles;
+            let p = floe_core::bench::particles_mut(&mut sim);
             for i in 0..p.len() {
                 let k = ids.iter().position(|&id| id == p.id[i]).unwrap();
                 p.x[i] = held[k];
@@ -607,7 +607,7 @@ points = { file = "cloud.ply", offset = [0.1, 0.06, 0.1] }
     let scene = src.resolve(16 << 30).unwrap();
     with_threads(2, || {
         let mut sim = floe::scene::build(&scene, &src).unwrap();
-        assert_eq!(sim.particles.len(), 216);
+        assert_eq!(sim.particles().len(), 216);
         let stats = sim.solid_stats();
         assert_eq!(stats.pieces, 1, "the cloud is one connected solid");
         // 5³ cells of about 5–6 tets each.
@@ -621,7 +621,7 @@ points = { file = "cloud.ply", offset = [0.1, 0.06, 0.1] }
         let err = rigid_fit_error(&x0, &by_id(&sim));
         assert!(err < 0.05 * 0.1, "shape error {err} m");
         let low = sim
-            .particles
+            .particles()
             .x
             .iter()
             .map(|x| x.y)
@@ -667,15 +667,13 @@ box = { min = [0.2, 0.0, 0.0], max = [0.3, 0.1, 0.1] }
 box = { min = [0.0, 0.2, 0.0], max = [0.1, 0.26, 0.1] }
 "#;
     let mut sim = simulation(text);
-    let wax = (0..sim.particles.len())
-        .find(|&i| sim.particles.x[i].x > 0.2 && sim.particles.x[i].y > 0.04)
+    let wax = (0..sim.particles().len())
+        .find(|&i| sim.particles().x[i].x > 0.2 && sim.particles().x[i].y > 0.04)
         .unwrap();
-    sim.particles.latent_fraction[wax] = 0.4;
-    let ratio = vec![1.0; sim.particles.len()];
-    let params = sim.params().clone();
-    let mut view = floe_core::topology::View::of(&mut sim.particles);
-    floe_core::topology::update_blend(&mut view, &params, &sim.solid, &ratio);
-    let p = &sim.particles;
+    floe_core::bench::particles_mut(&mut sim).latent_fraction[wax] = 0.4;
+    let ratio = vec![1.0; sim.particles().len()];
+    floe_core::bench::update_blend(&mut sim, &ratio);
+    let p = sim.particles();
     for i in 0..p.len() {
         let expected = if p.pinned[i] {
             0.0
@@ -715,16 +713,16 @@ velocity = [1.0, 0.0, 0.0]
     let mean_x = |of: &[Vec3]| of.iter().map(|v| v.x).sum::<f32>() / of.len() as f32;
     with_threads(2, || {
         let mut sim = simulation(&scene(0.5));
-        let x0 = mean_x(&sim.particles.x);
+        let x0 = mean_x(&sim.particles().x);
         sim.advance(0.1).unwrap();
-        let v = mean_x(&sim.particles.v);
+        let v = mean_x(&sim.particles().v);
         let decel = (1.0 - v) / 0.1;
         assert!(
             (decel / 4.905 - 1.0).abs() < 0.03,
             "deceleration {decel} m/s²"
         );
         sim.advance(0.4).unwrap();
-        let travel = mean_x(&sim.particles.x) - x0;
+        let travel = mean_x(&sim.particles().x) - x0;
         assert!(
             (travel / 0.1019 - 1.0).abs() < 0.05,
             "stopped after {travel} m"
@@ -733,7 +731,7 @@ velocity = [1.0, 0.0, 0.0]
 
         let mut slick = simulation(&scene(0.0));
         slick.advance(0.1).unwrap();
-        let v = mean_x(&slick.particles.v);
+        let v = mean_x(&slick.particles().v);
         assert!(
             (v - 1.0).abs() < 0.01,
             "frictionless block slowed to {v} m/s"
@@ -757,7 +755,7 @@ box = { min = [0.1, 0.2, 0.1], max = [0.2, 0.3, 0.2] }
     with_threads(2, || {
         let mut sim = simulation(text);
         sim.advance(1.5).unwrap();
-        let p = &sim.particles;
+        let p = &sim.particles();
         let low = p.x.iter().map(|x| x.y).fold(f32::INFINITY, f32::min);
         // One radius above the obstacle's top face (0.1 m).
         assert!((low - 0.11).abs() < 0.002, "lowest particle at {low} m");
@@ -782,7 +780,7 @@ sphere = { center = [0.15, 0.15, 0.15], radius = 0.1 }
 cylinder = { center = [0.46, 0.15, 0.15], radius = 0.08, height = 0.2, axis = [1.0, 0.0, 0.0] }
 "#;
     let sim = simulation(text);
-    let p = &sim.particles;
+    let p = &sim.particles();
     let sphere = p.x.iter().filter(|x| x.x < 0.3).count() as f64;
     let cylinder = p.x.iter().filter(|x| x.x > 0.3).count() as f64;
     assert!((sphere / 523.6 - 1.0).abs() < 0.05, "sphere: {sphere}");
@@ -801,7 +799,7 @@ cylinder = { center = [0.46, 0.15, 0.15], radius = 0.08, height = 0.2, axis = [1
 
 /// Root-mean-square speed (m/s) of the solid particles.
 fn solid_rms_speed(sim: &Simulation) -> f64 {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let (mut e, mut m) = (0.0f64, 0.0f64);
     for i in (0..p.len()).filter(|&i| p.phase[i] == floe_core::Phase::Solid) {
         e += p.mass[i] as f64 * p.v[i].length_squared() as f64;

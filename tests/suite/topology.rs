@@ -4,8 +4,8 @@
 
 use super::{max_speed, momenta, simulation, with_threads};
 use floe::scene::{self, Source};
-use floe_core::particles::Phase;
-use floe_core::shape_matching::extract_rotation;
+use floe_core::bench::extract_rotation;
+use floe_core::Phase;
 use floe_core::{Simulation, Vec3};
 use glam::{DQuat, Mat3};
 
@@ -23,8 +23,8 @@ fn shipped(name: &str) -> Simulation {
 /// The best rigid fit of the reference positions of particles `set` to
 /// their current ones: current centre, rest centre, rotation.
 fn fit(sim: &Simulation, set: &[usize]) -> (Vec3, Vec3, DQuat) {
-    let p = &sim.particles;
-    let reference = sim.solid.reference();
+    let p = &sim.particles();
+    let reference = floe_core::bench::solid(sim).reference();
     let n = set.len() as f32;
     let c = set.iter().map(|&i| p.x[i]).sum::<Vec3>() / n;
     let c0 = set.iter().map(|&i| reference[i]).sum::<Vec3>() / n;
@@ -41,15 +41,20 @@ fn fit(sim: &Simulation, set: &[usize]) -> (Vec3, Vec3, DQuat) {
 /// The rms distance (m) of the solid particles that are still in a tet
 /// from the best rigid fit of their reference positions.
 fn rigid_fit(sim: &Simulation) -> f64 {
-    let p = &sim.particles;
+    let p = &sim.particles();
     let solid: Vec<usize> = (0..p.len())
-        .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .filter(|&i| {
+            p.phase[i] == Phase::Solid && !floe_core::bench::solid(sim).tets_of(i).is_empty()
+        })
         .collect();
     let (c, c0, q) = fit(sim, &solid);
     let r = glam::DMat3::from_quat(q).as_mat3();
     let sum: f64 = solid
         .iter()
-        .map(|&i| (c + r * (sim.solid.reference()[i] - c0) - p.x[i]).length_squared() as f64)
+        .map(|&i| {
+            (c + r * (floe_core::bench::solid(sim).reference()[i] - c0) - p.x[i]).length_squared()
+                as f64
+        })
         .sum();
     (sum / solid.len() as f64).sqrt()
 }
@@ -75,14 +80,14 @@ box = { min = [0.13, 0.13, 0.13], max = [0.37, 0.17, 0.17] }
 temperature = -5.0
 "#,
     );
-    let n = sim.particles.len();
+    let n = sim.particles().len();
     let melted = sim.params().materials[0].heat.state.band_end() + 1000.0;
     let mut x0 = vec![0.0f32; n];
     for i in 0..n {
-        let x = sim.particles.x[i].x;
-        x0[sim.particles.id[i] as usize] = x;
+        let x = sim.particles().x[i].x;
+        x0[sim.particles().id[i] as usize] = x;
         if (x - 0.25).abs() < half_width {
-            sim.particles.enthalpy[i] = melted;
+            floe_core::bench::particles_mut(&mut sim).enthalpy[i] = melted;
         }
     }
     sim.advance(0.05).unwrap();
@@ -94,11 +99,11 @@ temperature = -5.0
 fn the_melting_cube_melts_from_its_top_edges_and_keeps_its_shape() {
     with_threads(2, || {
         let mut sim = shipped("melting_cube.toml");
-        let n = sim.particles.len();
+        let n = sim.particles().len();
         assert_eq!(n, 13 * 13 * 13);
         let d = 2.0 * sim.params().particle_radius;
         // Lattice coordinates 0..=12 of every particle, by id.
-        let p = &sim.particles;
+        let p = &sim.particles();
         let lo = p.x.iter().fold(Vec3::splat(f32::MAX), |a, &x| a.min(x));
         let mut cell = vec![[0i32; 3]; n];
         for i in 0..n {
@@ -113,14 +118,14 @@ fn the_melting_cube_melts_from_its_top_edges_and_keeps_its_shape() {
         while t < 10.0 {
             sim.advance(frame).unwrap();
             t += frame;
-            let p = &sim.particles;
+            let p = &sim.particles();
             for i in 0..n {
                 let id = p.id[i] as usize;
                 if p.phase[i] == Phase::Liquid && melted_at[id].is_infinite() {
                     melted_at[id] = t;
                 }
             }
-            for (seed, members) in sim.solid.clusters() {
+            for (seed, members) in floe_core::bench::solid(&sim).clusters() {
                 assert!(
                     members.iter().all(|&j| p.phase[j as usize] == Phase::Solid),
                     "t = {t:.2} s: the cluster of {seed:?} holds a liquid particle"
@@ -202,27 +207,29 @@ temperature = 0.1
 "#;
     with_threads(2, || {
         let mut sim = simulation(text);
-        let n = sim.particles.len();
+        let n = sim.particles().len();
         let cube = (0..n)
-            .filter(|&i| sim.particles.phase[i] == Phase::Solid)
+            .filter(|&i| sim.particles().phase[i] == Phase::Solid)
             .count();
         assert_eq!((n, cube), (640, 512));
         let w = Vec3::new(0.0, 2.0, 0.0);
         let centre = Vec3::splat(0.2);
         for i in 0..n {
-            let x = sim.particles.x[i];
-            sim.particles.v[i] = w.cross(x - centre);
+            let x = sim.particles().x[i];
+            floe_core::bench::particles_mut(&mut sim).v[i] = w.cross(x - centre);
         }
         let frame = 1.0 / 30.0;
         let mut t = 0.0;
-        while sim.particles.phase.contains(&Phase::Liquid) && t < 3.0 {
+        while sim.particles().phase.contains(&Phase::Liquid) && t < 3.0 {
             sim.advance(frame).unwrap();
             t += frame;
         }
-        let p = &sim.particles;
+        let p = &sim.particles();
         let frozen = (0..n).filter(|&i| p.phase[i] == Phase::Solid).count() - cube;
         let in_tets = (0..n)
-            .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+            .filter(|&i| {
+                p.phase[i] == Phase::Solid && !floe_core::bench::solid(&sim).tets_of(i).is_empty()
+            })
             .count();
         let stats = sim.solid_stats();
         let turned = 2.0 * t;
@@ -234,13 +241,16 @@ temperature = 0.1
         let after = rigid_fit(&sim);
         // Frozen particles that are not in a tet flew off before they froze:
         // none is within the connection length of the solid.
-        let p = &sim.particles;
-        let reach = floe_core::tetra::CONNECTION * 0.01;
+        let p = &sim.particles();
+        let reach = floe_core::bench::CONNECTION * 0.01;
         let loose_near = (0..n)
-            .filter(|&i| p.phase[i] == Phase::Solid && sim.solid.tets_of(i).is_empty())
+            .filter(|&i| {
+                p.phase[i] == Phase::Solid && floe_core::bench::solid(&sim).tets_of(i).is_empty()
+            })
             .filter(|&i| {
                 (0..n).any(|j| {
-                    !sim.solid.tets_of(j).is_empty() && (p.x[j] - p.x[i]).length() <= reach
+                    !floe_core::bench::solid(&sim).tets_of(j).is_empty()
+                        && (p.x[j] - p.x[i]).length() <= reach
                 })
             })
             .count();
@@ -281,7 +291,7 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
     // blade held at 90 °C.
     with_threads(2, || {
         let mut sim = shipped("bar_cut_by_heat.toml");
-        let n = sim.particles.len();
+        let n = sim.particles().len();
         assert_eq!(n, 384);
         let frame = 1.0 / 30.0;
         let mut t = 0.0;
@@ -300,7 +310,7 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
         }
         let cut_at = cut_at.expect("the bar was not cut in 4 s");
         let mut piece = Vec::new();
-        sim.solid.piece_labels(n, &mut piece);
+        floe_core::bench::solid(&sim).piece_labels(n, &mut piece);
         let mut sizes = std::collections::BTreeMap::new();
         for &l in piece.iter().filter(|&&l| l >= 0) {
             *sizes.entry(l).or_insert(0usize) += 1;
@@ -308,7 +318,7 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
         let mut big: Vec<usize> = sizes.values().copied().filter(|&s| s >= n / 10).collect();
         big.sort();
         let melted = sim
-            .particles
+            .particles()
             .phase
             .iter()
             .filter(|&&ph| ph == Phase::Liquid)
@@ -321,7 +331,7 @@ fn the_bar_cut_by_heat_falls_apart_in_two_pieces_that_share_no_cluster() {
         // the bar's height: 1.7 m/s).
         assert!(fastest < 6.0, "a particle reached {fastest:.2} m/s");
         assert_eq!(big.len(), 2, "pieces of at least 10% of the bar: {sizes:?}");
-        for (seed, members) in sim.solid.clusters() {
+        for (seed, members) in floe_core::bench::solid(&sim).clusters() {
             let first = piece[members[0] as usize];
             assert!(
                 members.iter().all(|&j| piece[j as usize] == first),
@@ -347,18 +357,18 @@ fn pieces_a_melt_cut_apart_move_independently() {
     let run = |kick: bool| {
         with_threads(2, || {
             let (mut sim, x0) = bar_cut_in_two(0.025);
-            let n = sim.particles.len();
+            let n = sim.particles().len();
             if kick {
                 for i in 0..n {
-                    let id = sim.particles.id[i] as usize;
-                    if x0[id] < 0.2 && sim.particles.phase[i] == Phase::Solid {
-                        sim.particles.v[i].x -= 0.1;
+                    let id = sim.particles().id[i] as usize;
+                    if x0[id] < 0.2 && sim.particles().phase[i] == Phase::Solid {
+                        floe_core::bench::particles_mut(&mut sim).v[i].x -= 0.1;
                     }
                 }
             }
             sim.advance(0.5).unwrap();
             // Centre of mass of the right half (by where it was sampled).
-            let p = &sim.particles;
+            let p = &sim.particles();
             let right: Vec<usize> = (0..n)
                 .filter(|&i| x0[p.id[i] as usize] > 0.3 && p.phase[i] == Phase::Solid)
                 .collect();
@@ -400,23 +410,24 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
         with_threads(2, || {
             // The middle three layers melt.
             let (mut sim, x0) = bar_cut_in_two(0.015);
-            let n = sim.particles.len();
+            let n = sim.particles().len();
             let frozen = sim.params().materials[0].heat.state.band_start() - 1000.0;
             // Turn the right half by 20° about the bar's axis (x), at rest.
             let turn = glam::Quat::from_rotation_x(20f32.to_radians());
             let axis = Vec3::new(0.0, 0.15, 0.15);
             for i in 0..n {
-                sim.particles.v[i] = Vec3::ZERO;
-                if x0[sim.particles.id[i] as usize] > 0.26 && sim.particles.phase[i] == Phase::Solid
+                floe_core::bench::particles_mut(&mut sim).v[i] = Vec3::ZERO;
+                if x0[sim.particles().id[i] as usize] > 0.26
+                    && sim.particles().phase[i] == Phase::Solid
                 {
-                    let x = sim.particles.x[i];
-                    sim.particles.x[i] = axis + turn * (x - axis);
+                    let x = sim.particles().x[i];
+                    floe_core::bench::particles_mut(&mut sim).x[i] = axis + turn * (x - axis);
                 }
             }
             if freeze {
                 for i in 0..n {
-                    if sim.particles.phase[i] == Phase::Liquid {
-                        sim.particles.enthalpy[i] = frozen;
+                    if sim.particles().phase[i] == Phase::Liquid {
+                        floe_core::bench::particles_mut(&mut sim).enthalpy[i] = frozen;
                     }
                 }
             }
@@ -425,16 +436,16 @@ fn halves_turned_apart_and_frozen_together_keep_their_poses() {
             let half = |right: bool| -> Vec<u32> {
                 (0..n)
                     .filter(|&i| {
-                        let x = x0[sim.particles.id[i] as usize];
+                        let x = x0[sim.particles().id[i] as usize];
                         (if right { x > 0.29 } else { x < 0.21 })
-                            && !sim.solid.tets_of(i).is_empty()
+                            && !floe_core::bench::solid(&sim).tets_of(i).is_empty()
                     })
-                    .map(|i| sim.particles.id[i])
+                    .map(|i| sim.particles().id[i])
                     .collect()
             };
             let slots = |sim: &Simulation, ids: &[u32]| -> Vec<usize> {
-                (0..sim.particles.len())
-                    .filter(|&i| ids.contains(&sim.particles.id[i]))
+                (0..sim.particles().len())
+                    .filter(|&i| ids.contains(&sim.particles().id[i]))
                     .collect()
             };
             let (l, r) = (half(false), half(true));
@@ -510,7 +521,7 @@ temperature = 40.0
             .unwrap_or_else(|e| panic!("frame {frame}: {e}"));
         fastest = fastest.max(max_speed(&sim));
     }
-    let p = &sim.particles;
+    let p = &sim.particles();
     let softening: Vec<usize> = (0..p.len())
         .filter(|&i| p.beta[i] > 0.0 && p.beta[i] < 1.0)
         .collect();
@@ -524,7 +535,9 @@ temperature = 40.0
     assert!(softening.len() >= 100, "the bottom layer softens");
     assert!(mean_height < 0.03, "it softens from the plate up");
     assert!(
-        softening.iter().all(|&i| !sim.solid.tets_of(i).is_empty()),
+        softening
+            .iter()
+            .all(|&i| !floe_core::bench::solid(&sim).tets_of(i).is_empty()),
         "wax in its range keeps its tets"
     );
     assert!(
@@ -568,7 +581,7 @@ angular_velocity = [0.0, 2.0, 0.0]
 "#
         ));
         let (p0, l0, m0) = momenta(&sim);
-        let (n0, e0) = (sim.particles.len(), sim.measure().total_energy_j);
+        let (n0, e0) = (sim.particles().len(), sim.measure().total_energy_j);
         let (mut melted, mut frozen) = (0, 0);
         for frame in 0..45 {
             if frame == 20 {
@@ -590,12 +603,12 @@ angular_velocity = [0.0, 2.0, 0.0]
         println!(
             "{}: {melted} melted, {frozen} frozen, {} pieces; momentum off by {:.4}% (linear), {:.4}% (angular); ledger {ledger:.1e}",
             if xsph.is_empty() { "defaults" } else { "XSPH off" },
-            sim.solid.pieces(sim.particles.len()),
+            floe_core::bench::solid(&sim).pieces(sim.particles().len()),
             dp * 100.0,
             dl * 100.0
         );
         assert!(melted >= 50 && frozen >= 50, "melt and freeze events");
-        assert_eq!(sim.particles.len(), n0);
+        assert_eq!(sim.particles().len(), n0);
         assert!((m1 - m0).abs() <= 1e-12 * m0);
         assert!(ledger < 1e-9, "energy ledger off by {ledger:e}");
         assert!(dp < 0.01 && dl < 0.01, "momentum off: {dp:e}, {dl:e}");
@@ -634,7 +647,7 @@ velocity = [0.5, 0.0, 0.0]
     );
     let (p0, _, _) = momenta(&sim);
     let water = |sim: &Simulation| {
-        let p = &sim.particles;
+        let p = &sim.particles();
         (0..p.len())
             .filter(|&i| p.phase[i] == Phase::Liquid)
             .map(|i| p.v[i].x as f64 * p.mass[i] as f64)
@@ -682,14 +695,16 @@ temperature = 0.5
 "#,
     );
     sim.advance(2.0).unwrap();
-    let p = &sim.particles;
+    let p = &sim.particles();
     // By id: the steps reorder the particles' slots.
     let ice: std::collections::HashSet<u32> = (0..p.len())
-        .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .filter(|&i| {
+            p.phase[i] == Phase::Solid && !floe_core::bench::solid(&sim).tets_of(i).is_empty()
+        })
         .map(|i| p.id[i])
         .collect();
     let height = |sim: &Simulation| {
-        let p = &sim.particles;
+        let p = &sim.particles();
         (0..p.len())
             .filter(|&i| ice.contains(&p.id[i]))
             .map(|i| p.x[i].y as f64)
@@ -715,9 +730,9 @@ temperature = 0.5
     println!(
         "{} of {} particles froze against the obstacle; they fell {fell:.4} m in {t} s (free fall {free:.4} m)",
         ice.len(),
-        sim.particles.len()
+        sim.particles().len()
     );
-    assert!(ice.len() * 2 >= sim.particles.len(), "the water froze");
+    assert!(ice.len() * 2 >= sim.particles().len(), "the water froze");
     assert!(fell > 0.9 * free, "the ice stuck to the obstacle");
 }
 
@@ -749,16 +764,16 @@ box = { min = [0.0, 0.0, 0.0], max = [0.1, 0.03, 0.1] }
 temperature = 64.0
 "#,
     );
-    let n = sim.particles.len();
+    let n = sim.particles().len();
     let mut in_range_seen = 0;
     let mut fastest = 0.0f32;
     for frame in 0..90 {
         sim.advance(1.0 / 30.0)
             .unwrap_or_else(|e| panic!("frame {frame}: {e}"));
         fastest = fastest.max(max_speed(&sim));
-        let p = &sim.particles;
+        let p = &sim.particles();
         for i in 0..n {
-            if p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty() {
+            if p.phase[i] == Phase::Solid && !floe_core::bench::solid(&sim).tets_of(i).is_empty() {
                 let f = p.latent_fraction[i].clamp(0.0, 1.0) as f32;
                 assert_eq!(
                     p.beta[i], f,
@@ -770,9 +785,11 @@ temperature = 64.0
             }
         }
     }
-    let p = &sim.particles;
+    let p = &sim.particles();
     let solid = (0..n)
-        .filter(|&i| p.phase[i] == Phase::Solid && !sim.solid.tets_of(i).is_empty())
+        .filter(|&i| {
+            p.phase[i] == Phase::Solid && !floe_core::bench::solid(&sim).tets_of(i).is_empty()
+        })
         .count();
     // The layer on the plate has given up all its latent heat.
     let bottom: Vec<usize> = (0..n).filter(|&i| p.x[i].y < 0.01).collect();
@@ -780,8 +797,8 @@ temperature = 64.0
     println!(
         "{solid} of {n} solid in tets after 3 s, {stiff} of the {} on the plate stiff ({in_range_seen} particle-frames in the range), fastest {fastest:.3} m/s, {} tets, {} pieces",
         bottom.len(),
-        sim.solid.tet_count(),
-        sim.solid.pieces(n)
+        floe_core::bench::solid(&sim).tet_count(),
+        floe_core::bench::solid(&sim).pieces(n)
     );
     assert!(
         in_range_seen > n,

@@ -47,11 +47,15 @@ pub enum BodyKind {
 /// A face of the container other than the floor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
+    /// The face at `min.x`.
     XMin,
+    /// The face at `max.x`.
     XMax,
     /// The face at `max.y` (sampled only for a closed container).
     Lid,
+    /// The face at `min.z`.
     ZMin,
+    /// The face at `max.z`.
     ZMax,
 }
 
@@ -84,6 +88,8 @@ pub struct Boundary {
     pub thermal_volume: Vec<f32>,
     /// Index into `bodies`.
     pub body: Vec<u16>,
+    /// The bodies: the six container faces ([`CONTAINER_BODIES`]), then
+    /// the obstacles.
     pub bodies: Vec<BodyKind>,
     /// The obstacle boxes `[min, max]` (m), for the solid's contact stage.
     pub obstacles: Vec<(Vec3, Vec3)>,
@@ -117,7 +123,9 @@ pub const WALL_OFFSET: f32 = 1.33;
 /// A closed or open-top container box: liquid stays inside `[min, max]`.
 #[derive(Clone, Copy, Debug)]
 pub struct ContainerShape {
+    /// The lower corner (m).
     pub min: Vec3,
+    /// The upper corner (m).
     pub max: Vec3,
     /// True when the lid (face at `max.y`) is sampled too.
     pub closed_top: bool,
@@ -217,13 +225,8 @@ impl Boundary {
     }
 
     /// Number of boundary particles.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.x.len()
-    }
-
-    /// True when there are none.
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
     }
 }
 

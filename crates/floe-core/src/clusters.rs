@@ -23,19 +23,23 @@ use glam::Vec3;
 pub struct ClusterLimits {
     /// Layers of neighbour tets, ≥ 1.
     pub depth: u32,
-    /// Particles per cluster.
+    /// Fewest particles per cluster: a cluster grows more layers until
+    /// it has them (or its piece has no more).
     pub min: u32,
+    /// Most particles per cluster: the last layer is cut, nearest first.
     pub max: u32,
 }
 
 /// Clusters in compressed rows: the members of cluster `c` are
 /// `members[offsets[c]..offsets[c + 1]]`, its centre particle first.
+#[cfg(test)]
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Clusters {
     pub offsets: Vec<u32>,
     pub members: Vec<u32>,
 }
 
+#[cfg(test)]
 impl Clusters {
     /// The members of cluster `c`.
     pub fn of(&self, c: usize) -> &[u32] {
@@ -45,11 +49,6 @@ impl Clusters {
     /// Number of clusters.
     pub fn len(&self) -> usize {
         self.offsets.len().saturating_sub(1)
-    }
-
-    /// True when there are none.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 }
 
@@ -62,6 +61,7 @@ pub enum Seed {
     Tet(u32),
 }
 
+#[cfg(test)]
 /// One cluster per particle that belongs to a tet, grown over `tets`;
 /// `rest` are rest positions and `id` stable ids (for ties).
 pub fn per_particle(
@@ -79,6 +79,7 @@ pub fn per_particle(
 }
 
 /// One cluster per seed, in the seeds' order, each grown with its limits.
+#[cfg(test)]
 pub fn grow(
     tets: &[Tet],
     incidence: &Rows,

@@ -54,7 +54,9 @@ pub struct MaterialControls {
 /// `materials[1].stiffness`, `obstacle[2].temperature`) and why.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControlError {
+    /// The control, named as in a scene file.
     pub key: String,
+    /// Why it was refused.
     pub reason: String,
 }
 

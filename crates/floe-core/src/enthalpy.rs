@@ -39,7 +39,9 @@ pub const ABSOLUTE_ZERO: f64 = -273.15;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[repr(u8)]
 pub enum Phase {
+    /// Moved by SPH (its share `β` of the blend aside).
     Liquid = 0,
+    /// Part of the solid, moved by shape matching.
     Solid = 1,
 }
 
@@ -61,7 +63,9 @@ pub struct ThermalMaterial {
 /// A change of phase at the end of the latent band.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PhaseChange {
+    /// Solid to liquid: the enthalpy rose past the top of the band.
     Melt,
+    /// Liquid to solid: the enthalpy fell below the bottom of the band.
     Freeze,
 }
 

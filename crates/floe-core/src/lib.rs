@@ -1,26 +1,49 @@
 //! floe-core: the simulation engine of floe. It does no I/O.
 //!
-//! Entry point: a [`Setup`] (parameters with their defaults in
-//! [`Params::default`], the material presets [`Material::water`] and
-//! [`Material::wax`], blocks of particles, obstacles), whose
-//! [`Setup::build`] samples the blocks and makes the [`Simulation`].
-//! [`Simulation::advance`] runs a frame in sub-steps; one step is
-//! [`step::step`], which calls one stage per module in the order of the
-//! project's docs/design.md §2:
+//! Units are SI: m, s, kg, Pa, and °C for temperatures.
 //!
-//! 1. [`neighbors`] — uniform grid, CSR neighbour lists, Morton reordering
-//! 2. [`density`] — SPH density with Akinci boundary particles ([`boundary`])
-//! 3. [`heat`] — conduction, air, held-temperature walls; the thermal state ([`enthalpy`])
-//! 4. [`topology`] — the solid's structure ([`solid`]: [`tetra`], [`clusters`]) and β
-//! 5. [`sph`] — non-pressure forces and the pressure solve ([`sph::dfsph`] or [`sph::wcsph`])
-//! 6. [`shape_matching`] — the solid's motion, `x_SM`, `v_SM`
-//! 7. [`integrate`] — the blend of both motions and the container guard;
-//!    [`contact`] — the solid against floor, walls, obstacles and other pieces
+//! # The API
+//! - **Build.** A [`Setup`]: [`Params`] (every default in
+//!   `Params::default`, the material presets [`Material::water`] and
+//!   [`Material::wax`]), [`LiquidBlock`]s and [`SolidBlock`]s of a
+//!   [`Shape`], obstacle boxes. [`Setup::estimate`] says how big it
+//!   would be, [`Setup::build`] samples it and makes the [`Simulation`];
+//!   a setup it refuses gets a [`SetupError`] naming the [`Part`].
+//! - **Step.** [`Simulation::advance`] runs a frame (s) in sub-steps and
+//!   returns a [`FrameReport`], or [`Unstable`] saying what to change;
+//!   [`Simulation::settle`] lets liquid come to rest before the first.
+//! - **Read.** [`Simulation::particles`]: the [`Particles`]' arrays
+//!   (position, velocity, temperature, [`Phase`], β, …) by index, with a
+//!   stable `id` and [`Simulation::index_of`]; [`Simulation::measure`]
+//!   ([`Measures`]), [`Simulation::solid_stats`] ([`SolidStats`]),
+//!   [`Simulation::piece_labels`], [`Simulation::body_forces`] per
+//!   [`Simulation::bodies`], the energy ledgers,
+//!   [`Simulation::last_phase_changes`].
+//! - **Control.** [`Controls`], what may change while it runs:
+//!   [`Simulation::controls`], [`Simulation::set_controls`]
+//!   ([`ControlError`]).
+//! - **Save and restore.** [`Simulation::state`] lends a [`State`] that
+//!   serde saves in any format; [`Simulation::restore`] takes one back
+//!   ([`RestoreError`]) and the run goes on bit for bit.
+//! - **Stage times.** [`FrameReport::times`]: [`StageTimes`], one per
+//!   [`Stage`].
+//!
+//! # One step
+//! One step calls one stage per module, in the order of
+//! `docs/design.md` §2 of the repository (the modules are private; the
+//! repository's ARCHITECTURE.md maps them):
+//!
+//! 1. `neighbors` — uniform grid, CSR neighbour lists, Morton reordering
+//! 2. `density` — SPH density with Akinci boundary particles (`boundary`)
+//! 3. `heat` — conduction, air, held-temperature walls; the thermal state (`enthalpy`)
+//! 4. `topology` — the solid's structure (`solid`: `tetra`, `clusters`) and β
+//! 5. `sph` — non-pressure forces and the pressure solve (DFSPH or WCSPH)
+//! 6. `shape_matching` — the solid's motion, `x_SM`, `v_SM`
+//! 7. `integrate` — the blend of both motions and the container guard;
+//!    `contact` — the solid against floor, walls, obstacles and other pieces
 //!
 //! References are cited by key ([BK17], [AIAT12], …); the full list is in
 //! `docs/papers.md` of the repository.
-//!
-//! Units are SI: m, s, kg, Pa, and °C for temperatures.
 //!
 //! A cube of water falling beside a cube of ice, built without any scene file:
 //! ```
@@ -52,54 +75,144 @@
 //!     obstacles: vec![],
 //! };
 //! let mut sim = setup.build(None).unwrap();
-//! assert_eq!(sim.particles.len(), 2 * 4 * 4 * 4);
+//! assert_eq!(sim.particles().len(), 2 * 4 * 4 * 4);
 //! assert!(sim.solid_stats().tets > 0);
 //! sim.advance(0.1).unwrap();
-//! let falling = (0..sim.particles.len()).filter(|&i| sim.particles.phase[i] == Phase::Liquid);
-//! assert!(falling.clone().all(|i| sim.particles.v[i].y < 0.0));
+//! let p = sim.particles();
+//! let falling = (0..p.len()).filter(|&i| p.phase[i] == Phase::Liquid);
+//! assert!(falling.clone().all(|i| p.v[i].y < 0.0));
 //! ```
 
-pub mod boundary;
-pub mod clusters;
-pub mod contact;
-pub mod controls;
-pub mod density;
-pub mod enthalpy;
-pub mod heat;
-pub mod integrate;
-pub mod kernel;
-pub mod neighbors;
-pub mod params;
-pub mod particles;
-pub mod reduce;
-pub mod rows;
-pub mod sampling;
-pub mod setup;
-pub mod shape_matching;
-mod simulation;
-pub mod solid;
-pub mod sph;
-pub mod step;
-pub mod tetra;
-pub mod timestep;
-pub mod topology;
+#![warn(missing_docs)]
 
-pub use boundary::{BodyKind, Boundary, ContainerShape, Side};
+mod boundary;
+mod clusters;
+mod contact;
+mod controls;
+mod density;
+mod enthalpy;
+mod heat;
+mod integrate;
+mod kernel;
+mod neighbors;
+mod params;
+mod particles;
+mod reduce;
+mod rows;
+mod sampling;
+mod setup;
+mod shape_matching;
+mod simulation;
+mod solid;
+mod sph;
+mod step;
+mod tetra;
+mod timestep;
+mod topology;
+
+pub use boundary::{BodyKind, ContainerShape, Side, CONTAINER_BODIES};
+pub use clusters::ClusterLimits;
 pub use controls::{ControlError, Controls, MaterialControls};
-pub use enthalpy::ThermalMaterial;
+pub use enthalpy::{PhaseChange, ThermalMaterial};
 pub use glam::Vec3;
-pub use kernel::CubicSpline;
 pub use params::{
     ClusterKind, Coupling, DfsphParams, FluidMaterial, HeatMaterial, Material, Params, PhaseBlend,
     PressureSolver, SolidMaterial, WcsphParams, PRESETS,
 };
 pub use particles::{Particles, Phase};
 pub use sampling::{Shape, TriMesh};
-pub use setup::{LiquidBlock, Part, Setup, SetupError, SolidBlock};
+pub use setup::{Estimate, LiquidBlock, Part, Setup, SetupError, SolidBlock};
 pub use simulation::{
-    FrameReport, Measures, Simulation, SolidStats, State, Unstable, UnstableReason, ESCAPING,
-    ESCAPING_MIN,
+    FrameReport, Measures, RestoreError, Simulation, SolidStats, State, Unstable, UnstableReason,
+    ESCAPING, ESCAPING_MIN,
 };
+pub use step::{Stage, StageTimes};
+pub use timestep::Limit;
+
+/// The engine's internals, for `floe bench` and the tests of the `floe`
+/// crate: not API, no stability promised, off by default (the `bench`
+/// feature). The one back door.
+#[cfg(feature = "bench")]
+#[doc(hidden)]
+pub mod bench {
+    pub use crate::boundary::{Boundary, CONTAINER_BODIES};
+    pub use crate::heat::{stable_dt as heat_stable_dt, HeatKernel};
+    pub use crate::kernel::CubicSpline;
+    pub use crate::sampling::Lattice;
+    pub use crate::shape_matching::extract_rotation;
+    pub use crate::simulation::SETTLE_DAMPING;
+    pub use crate::solid::Solid;
+    pub use crate::step::{all_finite, StepReport};
+    pub use crate::tetra::{Tet, CONNECTION};
+    pub use crate::timestep::stable_dt;
+
+    use crate::{Params, Particles, Simulation, Vec3};
+
+    /// A simulation of particles and boundary made by hand (no `Setup`).
+    pub fn simulation(
+        params: Params,
+        particles: Particles,
+        boundary: Boundary,
+        grid_min: Vec3,
+        grid_max: Vec3,
+    ) -> Simulation {
+        Simulation::new(params, particles, boundary, grid_min, grid_max)
+    }
+
+    /// The particles, writable (positions, velocities, enthalpies set by a
+    /// test). The arrays' lengths must not change.
+    pub fn particles_mut(sim: &mut Simulation) -> &mut Particles {
+        &mut sim.particles
+    }
+
+    /// The solid's structure.
+    pub fn solid(sim: &Simulation) -> &Solid {
+        &sim.solid
+    }
+
+    /// The boundary particles and bodies.
+    pub fn boundary(sim: &Simulation) -> &Boundary {
+        &sim.boundary
+    }
+
+    /// The parameters, writable without the controls' checks (a NaN
+    /// behind their back). Changing a fixed one (the radius, the solver)
+    /// leaves the kernels, grid and solid built for the old one.
+    pub fn params_unchecked(sim: &mut Simulation) -> &mut Params {
+        sim.params_unchecked()
+    }
+
+    /// The SPH kernel.
+    pub fn kernel(sim: &Simulation) -> &CubicSpline {
+        sim.kernel()
+    }
+
+    /// The heat stage's kernel.
+    pub fn heat_kernel(sim: &Simulation) -> &HeatKernel {
+        sim.heat_kernel()
+    }
+
+    /// One step of `dt` (s), as `Simulation::advance` takes it.
+    pub fn step(sim: &mut Simulation, dt: f32) -> StepReport {
+        sim.step(dt)
+    }
+
+    /// The solid of `tets` over the particles, clusters grown.
+    pub fn set_tets(sim: &mut Simulation, tets: Vec<Tet>) {
+        sim.set_tets(tets)
+    }
+
+    /// Stage 4's β of every particle, for the density ratios `ratio`.
+    pub fn update_blend(sim: &mut Simulation, ratio: &[f32]) {
+        let mut view = crate::topology::View::of(&mut sim.particles);
+        crate::topology::update_blend(&mut view, &sim.params, &sim.solid, ratio);
+    }
+
+    /// Neighbours and densities again for the current positions.
+    pub fn refresh_density(sim: &mut Simulation) {
+        sim.refresh_density()
+    }
+}
 
 /// Test builds count the bytes each thread allocates, for the tests that
 /// a warm step or a solid's local change allocates nothing.

@@ -61,7 +61,9 @@ pub struct SolidMaterial {
     pub stiffness: f32,
     /// Cluster growth: layers of neighbour tets, min and max particles.
     pub clusters: crate::clusters::ClusterLimits,
+    /// Where clusters are seeded: one per particle or one per tet.
     pub cluster_kind: ClusterKind,
+    /// How a solid particle's β (its share of SPH motion) is set.
     pub blend: PhaseBlend,
     /// Rate (1/s) at which velocities relax towards each cluster's rigid
     /// motion: damps vibration, conserves linear and angular momentum.
@@ -78,7 +80,9 @@ pub struct SolidMaterial {
     /// the deformed one at `plastic_creep` (1/s), up to `plastic_max`
     /// strain. `plastic_creep = 0`: elastic.
     pub plastic_yield: f32,
+    /// Creep rate (1/s) of the rest shape past `plastic_yield`.
     pub plastic_creep: f32,
+    /// Largest plastic strain a rest shape takes on.
     pub plastic_max: f32,
     /// Rigid: each piece of the solid moves as one rigid body (the best
     /// rigid fit of the whole piece, [`crate::shape_matching`]) instead of
@@ -98,8 +102,11 @@ impl SolidMaterial {
 /// A material: what the liquid solver, the heat stage and the solid use of it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
+    /// What the liquid solver uses: rest density, viscosity.
     pub fluid: FluidMaterial,
+    /// What the heat stage uses: conductivities, heat capacities, latent heat.
     pub heat: HeatMaterial,
+    /// What the solid uses: stiffness, clusters, friction, plasticity.
     pub solid: SolidMaterial,
 }
 
@@ -238,7 +245,10 @@ pub struct DfsphParams {
     /// Mean divergence error (density change per step, fraction) the
     /// divergence solve stops at.
     pub divergence_tolerance: f32,
+    /// Fewest iterations of each solve.
     pub min_iterations: u32,
+    /// Most iterations of each solve; a density solve that stops here
+    /// above twice its tolerance is taken again with a shorter step.
     pub max_iterations: u32,
 }
 
@@ -269,9 +279,11 @@ pub struct Params {
     pub particle_radius: f32,
     /// Gravity (m/s²).
     pub gravity: Vec3,
+    /// The pressure solver of the liquid, with its settings.
     pub solver: PressureSolver,
     /// Materials, indexed by `Particles::material`.
     pub materials: Vec<Material>,
+    /// How the solid and the liquid move together (the paper's two modes).
     pub coupling: Coupling,
     /// Shape-matching reference sub-step (s): the stiffness α is the gap
     /// closed per sub-step of this length whatever the time step, and steps
@@ -288,13 +300,16 @@ pub struct Params {
     pub body_temperature: Vec<Option<f64>>,
     /// CFL number: `Δt ≤ cfl · spacing / max speed`.
     pub cfl: f32,
-    /// Bounds of the time step (s).
+    /// Shortest time step (s): a run that needs a shorter one stops.
     pub dt_min: f32,
+    /// Longest time step (s).
     pub dt_max: f32,
     /// Reorder particles along the Morton curve every this many steps.
     pub reorder_interval: u32,
-    /// Liquid is kept inside `[container_min, container_max]` (m).
+    /// Liquid is kept inside `[container_min, container_max]` (m): the
+    /// lower corner.
     pub container_min: Vec3,
+    /// The container's upper corner (m).
     pub container_max: Vec3,
     /// True when the container has a lid (face at `max.y`).
     pub container_lid: bool,

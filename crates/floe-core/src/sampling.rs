@@ -21,7 +21,9 @@ use std::collections::HashMap;
 /// A triangle mesh (read from OBJ or PLY by the `floe` crate).
 #[derive(Clone, Debug, Default)]
 pub struct TriMesh {
+    /// Vertex positions (m).
     pub vertices: Vec<Vec3>,
+    /// Vertex indices, three per triangle.
     pub triangles: Vec<[u32; 3]>,
 }
 
@@ -29,14 +31,28 @@ pub struct TriMesh {
 #[derive(Clone, Debug)]
 pub enum Shape {
     /// The lattice points whose cube of side `d` lies inside the box.
-    Box { min: Vec3, max: Vec3 },
+    Box {
+        /// The lower corner.
+        min: Vec3,
+        /// The upper corner.
+        max: Vec3,
+    },
     /// The lattice points inside the sphere.
-    Sphere { center: Vec3, radius: f32 },
+    Sphere {
+        /// The centre.
+        center: Vec3,
+        /// The radius.
+        radius: f32,
+    },
     /// Along the (unit) axis like a box, across it like a sphere.
     Cylinder {
+        /// The centre of its axis.
         center: Vec3,
+        /// The radius.
         radius: f32,
+        /// The length along the axis.
         height: f32,
+        /// The axis direction (unit).
         axis: Vec3,
     },
     /// The lattice points inside a closed mesh.
@@ -238,7 +254,9 @@ fn ray_x(a: Vec3, b: Vec3, c: Vec3, y: f32, z: f32) -> Option<f32> {
 /// The global particle lattice.
 #[derive(Clone, Copy, Debug)]
 pub struct Lattice {
+    /// The lattice point of index (0, 0, 0) (m).
     pub origin: Vec3,
+    /// The distance between neighbouring points, `2 r` (m).
     pub spacing: f32,
     /// Points stay inside `[origin, max]`.
     pub max: Vec3,

@@ -26,6 +26,7 @@ use std::collections::HashMap;
 pub struct SolidBlock {
     /// Index into `Params::materials`.
     pub material: u16,
+    /// Where its particles are (on the global lattice).
     pub shape: Shape,
     /// °C.
     pub temperature: f64,
@@ -44,6 +45,7 @@ pub struct SolidBlock {
 pub struct LiquidBlock {
     /// Index into `Params::materials`.
     pub material: u16,
+    /// Where its particles are (on the global lattice, around the solids).
     pub shape: Shape,
     /// °C.
     pub temperature: f64,
@@ -57,16 +59,20 @@ pub struct LiquidBlock {
 /// Everything a simulation is built from.
 #[derive(Clone, Debug, Default)]
 pub struct Setup {
+    /// Every parameter, materials included.
     pub params: Params,
     /// Static boxes `(min, max)` the liquid flows around, in the order of
     /// `Params::body_temperature`'s entries after the six container faces.
     pub obstacles: Vec<(Vec3, Vec3)>,
+    /// The solid blocks, sampled first.
     pub solids: Vec<SolidBlock>,
+    /// The liquid blocks, filling the lattice around the solids.
     pub liquids: Vec<LiquidBlock>,
 }
 
 /// What a [`SetupError`] is about.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum Part {
     /// `Setup::solids[k]`.
     Solid(usize),
@@ -80,12 +86,35 @@ pub enum Part {
     Settle,
 }
 
-/// Why a setup cannot be built.
+/// Why a setup cannot be built: the part it is about and what is wrong.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct SetupError {
+    /// The part of the setup it is about.
     pub part: Part,
+    /// What is wrong with it.
     pub reason: String,
 }
+
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Part::Solid(k) => write!(f, "solid block {}", k + 1),
+            Part::Liquid(k) => write!(f, "liquid block {}", k + 1),
+            Part::PinnedRegion(k) => write!(f, "the pinned region of solid block {}", k + 1),
+            Part::Control(key) => write!(f, "{key}"),
+            Part::Settle => f.write_str("the settling liquid"),
+        }
+    }
+}
+
+impl std::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.part, self.reason)
+    }
+}
+
+impl std::error::Error for SetupError {}
 
 /// Estimated size of a setup before anything is allocated.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -935,6 +935,7 @@ fn newton_turn(r: DMat3, a: DMat3, torque: DVec3, trace: f64) -> Option<DVec3> {
 
 /// `Σ m (x − c)(x⁰ − c⁰)ᵀ` for positions `x` around `c` and rest positions
 /// `x0` around `c0`, with weights `m`.
+#[cfg(test)]
 pub fn moment_matrix(x: &[Vec3], x0: &[Vec3], m: &[f32], c: Vec3, c0: Vec3) -> Mat3 {
     let mut a = Mat3::ZERO;
     for ((p, p0), &w) in x.iter().zip(x0).zip(m) {

@@ -16,14 +16,20 @@ use glam::Vec3;
 use std::borrow::Cow;
 
 /// A running simulation: particles, static boundaries, parameters, scratch.
+/// Made by [`crate::Setup::build`]; its state is read through its methods
+/// ([`Simulation::particles`] and the rest) and changed only by stepping,
+/// [`Simulation::set_controls`] and [`Simulation::restore`], so that the
+/// particles, the solid and the solver's scratch always agree.
 pub struct Simulation {
-    pub particles: Particles,
+    pub(crate) particles: Particles,
     /// Tets and clusters of the solid particles (empty without a solid).
-    pub solid: Solid,
-    pub boundary: Boundary,
+    pub(crate) solid: Solid,
+    pub(crate) boundary: Boundary,
+    /// `index_by_id[id]` is the index of the particle with that id.
+    index_by_id: Vec<u32>,
     /// Fixed at construction but for the controls ([`Simulation::params`],
     /// [`Simulation::set_controls`]).
-    params: Params,
+    pub(crate) params: Params,
     kernel: CubicSpline,
     /// The conduction kernel.
     heat_kernel: HeatKernel,
@@ -74,6 +80,7 @@ pub struct Unstable {
     /// them, whose start the state is back at (DFSPH; WCSPH keeps no copy of
     /// the step's start, so its state is the non-finite one).
     pub time: f64,
+    /// What went wrong.
     pub reason: UnstableReason,
 }
 
@@ -82,25 +89,39 @@ pub struct Unstable {
 pub enum UnstableReason {
     /// The time-step bound fell below `dt_min`.
     TimeStep {
+        /// The bound (s).
         needed: f32,
+        /// `Params::dt_min` (s).
         dt_min: f32,
+        /// What set the bound.
         limit: Limit,
     },
     /// The density solve did not reach its tolerance even with steps
     /// shortened to `dt_min`.
     DensitySolve {
+        /// Iterations of the last attempt.
         iterations: u32,
+        /// Its mean density error at the end (fraction).
         error: f32,
+        /// The tolerance it was to reach (fraction).
         tolerance: f32,
     },
     /// Positions, velocities or enthalpies stopped being finite numbers;
     /// `stage` is the stage of the step that first made one, when it could
     /// be found (DFSPH keeps the step's start to take it again).
-    NonFinite { stage: Option<step::Stage> },
+    NonFinite {
+        /// The stage, when it could be found.
+        stage: Option<step::Stage>,
+    },
     /// The container guard stopped more than [`ESCAPING`] of the particles
     /// in one step: the flow outruns its time step, and would leave the
     /// container but for the guard.
-    Escaping { clamped: u32, particles: usize },
+    Escaping {
+        /// Particles stopped in that step.
+        clamped: u32,
+        /// Particles of the simulation.
+        particles: usize,
+    },
 }
 
 /// The share of the particles the container guard may stop in one step
@@ -153,20 +174,27 @@ impl std::error::Error for Unstable {}
 /// What one call of [`Simulation::advance`] did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameReport {
+    /// Steps taken (those taken again shorter counted once).
     pub steps: u32,
     /// Summed over the steps; divide by `steps` for means.
     pub pressure_iterations: u64,
+    /// Iterations of the divergence solve, summed over the steps.
     pub divergence_iterations: u64,
+    /// Particles the container guard stopped, summed over the steps (0
+    /// in a healthy run).
     pub clamped: u64,
     /// Solid particle contacts resolved, summed over the steps.
     pub contacts: u64,
     /// Wall time of each stage (s), summed over every step taken, those
     /// taken again shorter included.
     pub times: step::StageTimes,
-    /// Phase changes (particles that melted / froze).
+    /// Particles that melted.
     pub melted: u64,
+    /// Particles that froze.
     pub frozen: u64,
+    /// Shortest step taken (s; 0 when none was).
     pub min_dt: f32,
+    /// Longest step taken (s).
     pub max_dt: f32,
     /// Steps rejected because their density solve did not converge, and
     /// taken again shorter.
@@ -177,17 +205,24 @@ pub struct FrameReport {
 /// `solid_pieces` (connected components) of the stats.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SolidStats {
+    /// Tetrahedra.
     pub tets: usize,
+    /// Shape-matching clusters.
     pub clusters: usize,
+    /// Mean particles per cluster.
     pub mean_cluster_size: f64,
+    /// Connected pieces of the solid.
     pub pieces: usize,
 }
 
 /// Measurements of the current state, for stats and tests.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Measures {
+    /// Particles in all.
     pub particles: usize,
+    /// Liquid particles.
     pub liquid: usize,
+    /// Solid particles.
     pub solid: usize,
     /// m/s.
     pub max_speed: f32,
@@ -209,17 +244,70 @@ pub struct Measures {
 /// parameters, boundary, kernel) is not in it: a resumed run builds those
 /// from its scene again. [`Simulation::state`] lends the big parts for
 /// writing; what a checkpoint reads back owns them.
+/// Opaque: saved with serde (any format) and handed back to
+/// [`Simulation::restore`].
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct State<'a> {
-    pub particles: Cow<'a, Particles>,
-    pub solid: Cow<'a, Solid>,
-    pub controls: Controls,
-    pub time: f64,
-    pub steps: u64,
-    pub air_energy_j: f64,
-    pub wall_energy_j: f64,
-    pub last_step: Option<(f32, f32)>,
+    particles: Cow<'a, Particles>,
+    solid: Cow<'a, Solid>,
+    controls: Controls,
+    time: f64,
+    steps: u64,
+    air_energy_j: f64,
+    wall_energy_j: f64,
+    last_step: Option<(f32, f32)>,
 }
+
+/// Why [`Simulation::restore`] refused a state: it was saved from another
+/// scene (or a changed one).
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum RestoreError {
+    /// It holds `saved` particles where this simulation has `expected`.
+    Particles {
+        /// Particles in the state.
+        saved: usize,
+        /// Particles of this simulation.
+        expected: usize,
+    },
+    /// A particle of material `material` where this simulation has
+    /// `materials`.
+    Material {
+        /// The material index found.
+        material: u16,
+        /// Materials of this simulation.
+        materials: usize,
+    },
+    /// Its particles' ids are not `0..n`, each once.
+    Ids,
+    /// Its solid refers to particles it does not have.
+    Solid,
+    /// Its controls do not fit this simulation.
+    Controls(ControlError),
+}
+
+impl std::fmt::Display for RestoreError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Particles { saved, expected } => write!(
+                f,
+                "it holds {saved} particles where the scene makes {expected}"
+            ),
+            Self::Material {
+                material,
+                materials,
+            } => write!(
+                f,
+                "a particle of material {material} where the scene has {materials}"
+            ),
+            Self::Ids => f.write_str("its particle ids are not 0..n, each once"),
+            Self::Solid => f.write_str("its solid does not fit its particles"),
+            Self::Controls(e) => write!(f, "its controls do not fit the scene: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for RestoreError {}
 
 impl Simulation {
     /// The parameters: fixed at construction, but for what the controls
@@ -232,8 +320,8 @@ impl Simulation {
     /// that need a parameter the checks refuse (a NaN behind their back).
     /// Changing a fixed one (the radius, the solver) leaves the kernels,
     /// grid and solid built for the old one.
-    #[doc(hidden)]
-    pub fn params_unchecked(&mut self) -> &mut Params {
+    #[cfg_attr(not(feature = "bench"), allow(dead_code))]
+    pub(crate) fn params_unchecked(&mut self) -> &mut Params {
         &mut self.params
     }
 
@@ -269,31 +357,37 @@ impl Simulation {
     /// steps' neighbours and densities are found again from the positions,
     /// which gives the same values). Refused, unchanged, when the state
     /// does not fit this simulation's particles and materials.
-    pub fn restore(&mut self, state: State) -> Result<(), String> {
+    pub fn restore(&mut self, state: State) -> Result<(), RestoreError> {
         let (n, expected) = (state.particles.len(), self.particles.len());
         if n != expected {
-            return Err(format!(
-                "it holds {n} particles where the scene makes {expected}"
-            ));
+            return Err(RestoreError::Particles { saved: n, expected });
         }
         let materials = self.params.materials.len();
-        if let Some(&m) = state
+        if let Some(&material) = state
             .particles
             .material
             .iter()
             .find(|&&m| m as usize >= materials)
         {
-            return Err(format!(
-                "a particle of material {m} where the scene has {materials}"
-            ));
+            return Err(RestoreError::Material {
+                material,
+                materials,
+            });
+        }
+        let mut ids: Vec<bool> = vec![false; n];
+        for &id in &state.particles.id {
+            match ids.get_mut(id as usize) {
+                Some(seen) if !*seen => *seen = true,
+                _ => return Err(RestoreError::Ids),
+            }
         }
         if !state.solid.fits(n) {
-            return Err("its solid does not fit its particles".into());
+            return Err(RestoreError::Solid);
         }
         state
             .controls
             .check(&self.params, &self.boundary.bodies, &self.heat_kernel)
-            .map_err(|e| format!("its controls do not fit the scene: {e}"))?;
+            .map_err(RestoreError::Controls)?;
         state.controls.apply_to(&mut self.params);
         self.particles = state.particles.into_owned();
         self.solid = state.solid.into_owned();
@@ -304,11 +398,53 @@ impl Simulation {
         self.last_step = state.last_step;
         self.lists_current = false;
         self.impulse.fill(Vec3::ZERO);
+        self.reindex();
         Ok(())
     }
 
+    /// The particles: positions, velocities, temperatures, phases and the
+    /// rest, one array each, by index. Indices change when the particles
+    /// are reordered (every `Params::reorder_interval` steps); `id` does
+    /// not ([`Simulation::index_of`]).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// The index of the particle with stable id `id` (ids run from 0 to
+    /// the number of particles).
+    pub fn index_of(&self, id: u32) -> Option<usize> {
+        self.index_by_id.get(id as usize).map(|&i| i as usize)
+    }
+
+    /// `index_by_id` again from the particles' ids.
+    fn reindex(&mut self) {
+        self.index_by_id.clear();
+        self.index_by_id.resize(self.particles.len(), 0);
+        for (i, &id) in self.particles.id.iter().enumerate() {
+            self.index_by_id[id as usize] = i as u32;
+        }
+    }
+
+    /// Boundary particles of the container and obstacles.
+    pub fn boundary_particles(&self) -> usize {
+        self.boundary.len()
+    }
+
+    /// The boundary bodies (container faces, obstacles), in the order of
+    /// [`Simulation::body_forces`] and `Params::body_temperature`.
+    pub fn bodies(&self) -> &[crate::BodyKind] {
+        &self.boundary.bodies
+    }
+
+    /// For each particle (by index), the solid piece it belongs to (a
+    /// label shared by the particles of one piece), or −1 for a particle
+    /// in no tet. Written into `out`.
+    pub fn piece_labels(&self, out: &mut Vec<i32>) {
+        self.solid.piece_labels(self.particles.len(), out);
+    }
+
     /// Set up a simulation; computes the initial densities.
-    pub fn new(
+    pub(crate) fn new(
         params: Params,
         particles: Particles,
         boundary: Boundary,
@@ -321,6 +457,7 @@ impl Simulation {
         let bodies = boundary.bodies.len();
         let mut sim = Self {
             particles,
+            index_by_id: Vec::new(),
             solid: Solid::default(),
             boundary,
             params,
@@ -339,6 +476,7 @@ impl Simulation {
             solid_snapshot: Solid::default(),
             last_step: None,
         };
+        sim.reindex();
         sim.refresh_density();
         sim
     }
@@ -346,7 +484,7 @@ impl Simulation {
     /// Make the solid of `tets` (four particle indices each, positively
     /// oriented) and grow its clusters by each material's rules. Solid
     /// particles in no tet move on their own.
-    pub fn set_tets(&mut self, tets: Vec<Tet>) {
+    pub(crate) fn set_tets(&mut self, tets: Vec<Tet>) {
         self.solid = Solid::new((&self.particles).into(), tets, &self.params.materials);
     }
 
@@ -371,7 +509,8 @@ impl Simulation {
     }
 
     /// The kernel in use.
-    pub fn kernel(&self) -> &CubicSpline {
+    #[cfg_attr(not(feature = "bench"), allow(dead_code))]
+    pub(crate) fn kernel(&self) -> &CubicSpline {
         &self.kernel
     }
 
@@ -381,12 +520,13 @@ impl Simulation {
     /// started with) is undone: the state (particles and solid, bit for
     /// bit) is as before and the report says `rejected` (the frame loop,
     /// [`Simulation::advance`], then takes it shorter).
-    pub fn step(&mut self, dt: f32) -> StepReport {
-        let params = &self.params;
-        let interval = params.reorder_interval as u64;
-        if params.motion && interval > 0 && self.steps.is_multiple_of(interval) {
+    pub(crate) fn step(&mut self, dt: f32) -> StepReport {
+        let interval = self.params.reorder_interval as u64;
+        if self.params.motion && interval > 0 && self.steps.is_multiple_of(interval) {
             step::reorder(&mut self.particles, &mut self.solid, &mut self.ws);
+            self.reindex();
         }
+        let params = &self.params;
         // Only a density solve can reject a step; snapshot for it (the
         // solid when stage 4 changes it).
         let can_reject = params.motion && params.solver.density_tolerance().is_some();
@@ -657,7 +797,7 @@ impl Simulation {
 
     /// Recompute neighbours and densities for the current positions (no
     /// reordering), so `particles.density` matches `particles.x`.
-    pub fn refresh_density(&mut self) {
+    pub(crate) fn refresh_density(&mut self) {
         step::find_neighbors(&self.particles, &self.boundary, &self.kernel, &mut self.ws);
         step::compute_density(
             &mut self.particles,
@@ -687,18 +827,19 @@ impl Simulation {
     }
 
     /// The kernel of the heat stage (exposed-area calibration included).
-    pub fn heat_kernel(&self) -> &crate::heat::HeatKernel {
+    #[cfg_attr(not(feature = "bench"), allow(dead_code))]
+    pub(crate) fn heat_kernel(&self) -> &crate::heat::HeatKernel {
         &self.heat_kernel
     }
 
     /// Force (N) the liquid exerted on each boundary body in the last step,
-    /// indexed like `boundary.bodies`.
+    /// indexed like [`Simulation::bodies`].
     pub fn body_forces(&self) -> &[Vec3] {
         &self.body_force
     }
 
     /// Mean force (N) of the liquid on each body over the last
-    /// [`Simulation::advance`], indexed like `boundary.bodies`.
+    /// [`Simulation::advance`], indexed like [`Simulation::bodies`].
     pub fn mean_body_forces(&self) -> Vec<Vec3> {
         let t = self.advanced.max(1e-30) as f32;
         self.impulse.iter().map(|i| *i / t).collect()
@@ -745,8 +886,55 @@ impl Simulation {
 
 #[cfg(test)]
 mod tests {
+    use crate::boundary::Boundary;
+    use crate::kernel::CubicSpline;
     use crate::sampling::Lattice;
     use crate::*;
+
+    /// `index_of` inverts `id` after the reorders of a run (a reorder
+    /// every 16 steps) and after a restore.
+    #[test]
+    fn index_of_follows_the_particles_through_reorders_and_restores() {
+        let mut sim = water_and_ice(Params::default().coupling, false);
+        let state = owned_state(&sim);
+        sim.advance(0.1).unwrap();
+        assert!(
+            sim.steps() > 16,
+            "{} steps: no reorder after the first",
+            sim.steps()
+        );
+        let check = |sim: &Simulation| {
+            let p = sim.particles();
+            for i in 0..p.len() {
+                assert_eq!(sim.index_of(p.id[i]), Some(i));
+            }
+            assert_eq!(sim.index_of(p.len() as u32), None);
+        };
+        check(&sim);
+        let p = sim.particles();
+        assert!(
+            (0..p.len()).any(|i| p.id[i] as usize != i),
+            "never reordered"
+        );
+        sim.restore(state).unwrap();
+        check(&sim);
+        assert_eq!(sim.time(), 0.0);
+    }
+
+    /// The simulation's state, owned (what a checkpoint reads back).
+    fn owned_state(sim: &Simulation) -> State<'static> {
+        let s = sim.state();
+        State {
+            particles: std::borrow::Cow::Owned(s.particles.into_owned()),
+            solid: std::borrow::Cow::Owned(s.solid.into_owned()),
+            controls: s.controls,
+            time: s.time,
+            steps: s.steps,
+            air_energy_j: s.air_energy_j,
+            wall_energy_j: s.wall_energy_j,
+            last_step: s.last_step,
+        }
+    }
 
     /// A falling block of water beside a block of ice in warm air, on one
     /// worker thread (the allocation count is per thread).

@@ -45,11 +45,6 @@ impl Input<'_> {
     pub fn len(&self) -> usize {
         self.x.len()
     }
-
-    /// True when there are none.
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
-    }
 }
 
 impl<'a> From<&'a Particles> for Input<'a> {
@@ -682,6 +677,7 @@ impl Solid {
     }
 
     /// Every cluster, with its seed and its members (particle slots).
+    #[cfg_attr(not(any(test, feature = "bench")), allow(dead_code))]
     pub fn clusters(&self) -> impl Iterator<Item = (Seed, &[u32])> + '_ {
         (0..self.seed.len()).filter_map(|c| self.seed[c].map(|s| (s, self.members_of(c))))
     }

@@ -180,8 +180,7 @@ fn lap(clock: &mut std::time::Instant) -> f64 {
 /// What one step did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepReport {
-    /// Step length (s).
-    pub dt: f32,
+    /// What the pressure solve did.
     pub solver: SolverReport,
     /// Phase changes of the heat stage.
     pub heat: HeatReport,
@@ -191,7 +190,8 @@ pub struct StepReport {
     pub contacts: u32,
     /// Wall time of each stage (s).
     pub times: StageTimes,
-    /// What stage 4 changed in the solid.
+    /// What stage 4 changed in the solid (read by tests).
+    #[cfg_attr(not(test), allow(dead_code))]
     pub topology: crate::solid::Change,
     /// Stage 4 copied the solid into the backup it was given before it
     /// changed it ([`step`]'s `backup`).
@@ -268,7 +268,6 @@ pub fn step(
         checked,
     } = mode;
     let failed = |stage: Stage| StepReport {
-        dt,
         non_finite: true,
         non_finite_stage: Some(stage),
         ..Default::default()
@@ -341,7 +340,6 @@ pub fn step(
     let has_solid = !solid.is_empty();
     if !params.motion {
         return StepReport {
-            dt,
             heat,
             topology: topology_change,
             solid_saved,
@@ -397,7 +395,6 @@ pub fn step(
     times.sph = lap(&mut clock);
     if !solver.converged {
         return StepReport {
-            dt,
             solver,
             heat,
             topology: topology_change,
@@ -493,7 +490,6 @@ pub fn step(
     times.integrate = lap(&mut clock);
     check!(Stage::Contacts, all_finite(p));
     StepReport {
-        dt,
         solver,
         heat,
         clamped,

@@ -83,10 +83,15 @@ pub fn relax_held_compression(held_compression: &mut [f32], dt: f32) {
 /// What the stage reads of the particles (what the solid reads, and the
 /// latent fractions), and the fields it writes.
 pub struct View<'a> {
+    /// What the solid reads of the particles.
     pub solid: solid::Input<'a>,
+    /// Latent fractions (0 solid, 1 liquid), for β.
     pub latent_fraction: &'a [f64],
+    /// Held particles.
     pub pinned: &'a mut [bool],
+    /// The compression a held particle's density solve keeps.
     pub held_compression: &'a mut [f32],
+    /// Each particle's share of SPH motion.
     pub beta: &'a mut [f32],
 }
 

@@ -52,11 +52,6 @@ impl<'a> View<'a> {
     pub fn len(&self) -> usize {
         self.x.len()
     }
-
-    /// True when there are none.
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
-    }
 }
 
 /// The neighbour data of one step, with the kernel values of
