@@ -1593,7 +1593,22 @@ pub fn build_with(
     settle: Option<&mut dyn FnMut(f64)>,
 ) -> Result<Simulation, SceneError> {
     scene.setup.build(settle).map_err(|e| {
-        let at = match &e.part {
+        let field = e.field.map(scene_key);
+        let mut at = match &e.part {
+            Part::Params => {
+                let table = match e.field {
+                    Some("thermal_time_scale") => "thermal",
+                    Some("container_max" | "body_temperature") => "container",
+                    Some("materials") => "materials",
+                    _ => "simulation",
+                };
+                vec![Key::Table(table)]
+            }
+            Part::Material(k) => match scene.file.materials.keys().nth(*k) {
+                Some(name) => vec![Key::Table("materials"), Key::Table(name)],
+                None => vec![Key::Table("materials")],
+            },
+            Part::Obstacle(k) => vec![Key::Element("obstacle", *k)],
             Part::Solid(k) => vec![Key::Element("solid", *k)],
             Part::PinnedRegion(k) => vec![Key::Element("solid", *k), Key::Field("pinned_region")],
             Part::Liquid(k) => vec![Key::Element("liquid", *k)],
@@ -1601,8 +1616,26 @@ pub fn build_with(
             Part::Settle => vec![Key::Table("liquid")],
             _ => Vec::new(),
         };
-        src.error(&at, e.reason)
+        at.extend(field.map(Key::Field));
+        let message = match field {
+            Some(key) if !e.reason.starts_with(key) => format!("{key}: {}", e.reason),
+            _ => e.reason,
+        };
+        src.error(&at, message)
     })
+}
+
+/// The scene file's key for a field the engine names (`"solver.density_tolerance"`
+/// is `density_tolerance`, `"heat.state.solidus"` is `solidus`,
+/// `"thermal_time_scale"` is `time_scale`, a block's `"shape"` its `box`).
+fn scene_key(field: &'static str) -> &'static str {
+    match field {
+        "thermal_time_scale" => "time_scale",
+        "container_max" => "max",
+        "shape" => "box",
+        "solid.clusters" => "cluster_max",
+        _ => field.rsplit('.').next().unwrap_or(field),
+    }
 }
 
 /// The scene key path of a control's key (`air.temperature`,

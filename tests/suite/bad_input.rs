@@ -44,6 +44,21 @@ fn the_good_scene_is_good() {
     resolve(GOOD).unwrap();
 }
 
+/// A rule only the engine keeps (`Setup::check`: no more than 1000
+/// shape-matching sub-steps in a step) is reported at the scene's key.
+#[test]
+fn an_engine_rule_is_reported_at_its_key() {
+    let text = GOOD.replace(
+        "frames = 2\n",
+        "frames = 2\ndt_max = 0.01\nsolid_substep = 0.000001\n",
+    );
+    check(
+        &text,
+        Some(5),
+        &["solid_substep", "dt_max / 1000", "0.000001"],
+    );
+}
+
 #[test]
 fn broken_toml() {
     check(

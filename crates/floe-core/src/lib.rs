@@ -121,7 +121,10 @@ pub use params::{
 };
 pub use particles::{Particles, Phase};
 pub use sampling::{Shape, TriMesh};
-pub use setup::{Estimate, LiquidBlock, Part, Setup, SetupError, SolidBlock};
+pub use setup::{
+    Estimate, LiquidBlock, Part, Setup, SetupError, SolidBlock, MAX_CLUSTER, MAX_ITERATIONS,
+    MAX_SETTLE,
+};
 pub use simulation::{
     FrameReport, Measures, RestoreError, Simulation, SolidStats, State, Unstable, UnstableReason,
     ESCAPING, ESCAPING_MIN,

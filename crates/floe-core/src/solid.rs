@@ -677,7 +677,7 @@ impl Solid {
     }
 
     /// Every cluster, with its seed and its members (particle slots).
-    #[cfg_attr(not(any(test, feature = "bench")), allow(dead_code))]
+    #[cfg_attr(not(feature = "bench"), allow(dead_code))]
     pub fn clusters(&self) -> impl Iterator<Item = (Seed, &[u32])> + '_ {
         (0..self.seed.len()).filter_map(|c| self.seed[c].map(|s| (s, self.members_of(c))))
     }

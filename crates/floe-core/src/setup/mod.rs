@@ -11,6 +11,10 @@
 //! ([`crate::controls`]) and lets the liquid blocks that ask for it settle.
 //! Its errors name the block they are about ([`Part`]).
 
+mod check;
+
+pub use check::{MAX_CLUSTER, MAX_ITERATIONS, MAX_SETTLE};
+
 use crate::boundary::{Boundary, ContainerShape};
 use crate::kernel::CubicSpline;
 use crate::params::Params;
@@ -74,6 +78,12 @@ pub struct Setup {
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum Part {
+    /// `Setup::params`, but for its materials.
+    Params,
+    /// `Setup::params.materials[k]`.
+    Material(usize),
+    /// `Setup::obstacles[k]`.
+    Obstacle(usize),
     /// `Setup::solids[k]`.
     Solid(usize),
     /// `Setup::liquids[k]`.
@@ -92,6 +102,11 @@ pub enum Part {
 pub struct SetupError {
     /// The part of the setup it is about.
     pub part: Part,
+    /// The field of that part, named as in the engine's types
+    /// (`"particle_radius"`, `"solver.density_tolerance"`,
+    /// `"fluid.density"`, `"temperature"`, `"shape"`), when the error is
+    /// about one.
+    pub field: Option<&'static str>,
     /// What is wrong with it.
     pub reason: String,
 }
@@ -99,6 +114,9 @@ pub struct SetupError {
 impl std::fmt::Display for Part {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            Part::Params => f.write_str("the parameters"),
+            Part::Material(k) => write!(f, "material {k}"),
+            Part::Obstacle(k) => write!(f, "obstacle {}", k + 1),
             Part::Solid(k) => write!(f, "solid block {}", k + 1),
             Part::Liquid(k) => write!(f, "liquid block {}", k + 1),
             Part::PinnedRegion(k) => write!(f, "the pinned region of solid block {}", k + 1),
@@ -110,7 +128,10 @@ impl std::fmt::Display for Part {
 
 impl std::fmt::Display for SetupError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.part, self.reason)
+        match self.field {
+            Some(field) => write!(f, "{}, {field}: {}", self.part, self.reason),
+            None => write!(f, "{}: {}", self.part, self.reason),
+        }
     }
 }
 
@@ -135,7 +156,7 @@ const BYTES_PER_PARTICLE: u64 = 1200;
 
 impl Setup {
     /// The global particle lattice of the container.
-    pub fn lattice(&self) -> Lattice {
+    pub(crate) fn lattice(&self) -> Lattice {
         let p = &self.params;
         Lattice::new(p.container_min, p.container_max, p.particle_radius)
     }
@@ -156,7 +177,10 @@ impl Setup {
         }
         for b in &self.solids {
             let bound = b.shape.count_bound(&lattice);
-            let m = &self.params.materials[b.material as usize].solid;
+            let Some(m) = self.params.materials.get(b.material as usize) else {
+                continue;
+            };
+            let m = &m.solid;
             // Clusters per particle (one per tet is about six) of up to
             // `max` members at 40 bytes each, and 200 bytes of tets.
             let per_particle = match m.cluster_kind {
@@ -194,7 +218,7 @@ impl Setup {
     /// The particles of every block, their tets, and per particle whether
     /// it settles.
     #[allow(clippy::type_complexity)]
-    pub fn sample(&self) -> Result<(Particles, Vec<[u32; 4]>, Vec<bool>), SetupError> {
+    fn sample(&self) -> Result<(Particles, Vec<[u32; 4]>, Vec<bool>), SetupError> {
         let params = &self.params;
         let r = params.particle_radius;
         let lattice = self.lattice();
@@ -204,7 +228,13 @@ impl Setup {
                 .iter()
                 .any(|&(lo, hi)| p.cmpgt(lo - g).all() && p.cmplt(hi + g).all())
         };
-        let refuse = |part, reason: String| Err(SetupError { part, reason });
+        let refuse = |part, reason: String| {
+            Err(SetupError {
+                part,
+                field: None,
+                reason,
+            })
+        };
         let nothing = format!(
             "the block gets no particles at particle_radius = {r} m (spacing {} m): make it at least one spacing wide on every axis or decrease particle_radius, and keep it out of obstacles and other blocks",
             2.0 * r
@@ -220,6 +250,7 @@ impl Setup {
             if let Shape::Points(cloud) = &b.shape {
                 check_cloud(cloud, params.spacing()).map_err(|reason| SetupError {
                     part: Part::Solid(k),
+                    field: Some("shape"),
                     reason,
                 })?;
             }
@@ -313,6 +344,7 @@ impl Setup {
     /// with `progress` told the settled time (s), or not settling at all
     /// for `None` (to check a setup without running it).
     pub fn build(&self, settle: Option<&mut dyn FnMut(f64)>) -> Result<Simulation, SetupError> {
+        self.check()?;
         let (particles, tets, settles) = self.sample()?;
         let params = self.params.clone();
         let (cmin, cmax) = (params.container_min, params.container_max);
@@ -337,6 +369,7 @@ impl Setup {
         if let Err(e) = sim.set_controls(sim.controls()) {
             return Err(SetupError {
                 part: Part::Control(e.key),
+                field: None,
                 reason: e.reason,
             });
         }
@@ -346,6 +379,7 @@ impl Setup {
             sim.settle(duration, &settles, progress)
                 .map_err(|e| SetupError {
                     part: Part::Settle,
+                    field: None,
                     reason: format!("the liquid could not settle: {e}"),
                 })?;
         }
