@@ -523,13 +523,24 @@ pub fn main() -> i32 {
             run::interrupt::install();
             run::run(&opts).map(|s| {
                 let out = s.out.display();
+                // What this run wrote: frames as .vtu (with the series) or
+                // .ply or both, as the formats asked.
+                let has = |name: &str| s.out.join(name).exists();
+                let mut files = String::new();
+                if has(crate::sink::SERIES) {
+                    files += "\n  frames.pvd    open in ParaView (File > Open, Apply; colour by velocity or density; 'Point Gaussian' draws particles)";
+                }
+                let kinds: Vec<&str> = [("vtu", ".vtu"), ("ply", ".ply for Blender/Houdini")]
+                    .into_iter()
+                    .filter(|(ext, _)| has(&format!("frames/frame_00000.{ext}")))
+                    .map(|(_, what)| what)
+                    .collect();
+                if !kinds.is_empty() {
+                    files += &format!("\n  frames/       one {} per frame", kinds.join(" and one "));
+                }
                 println!(
-                    "Done: {} frames of {} particles, {} steps in {:.1} s.\nOutput: {out}/\n  frames.pvd    open in ParaView (File > Open, Apply; colour by velocity or density; 'Point Gaussian' draws particles)\n  frames/       one .vtu per frame{}\n  stats.jsonl   one JSON line per frame\n  scene.toml    the scene with every default filled in\nNext: `floe render {out}` for pictures and a GIF, `floe surface {out}` for meshes (Blender, Houdini), `floe view {out}` to replay it in a browser",
-                    s.frames_written,
-                    s.particles,
-                    s.steps,
-                    s.wall_s,
-                    if opts.formats.as_ref().is_some_and(|f| f.iter().any(|x| x == "ply")) { " (and .ply for Blender/Houdini)" } else { "" }
+                    "Done: {} frames of {} particles, {} steps in {:.1} s.\nOutput: {out}/{files}\n  stats.jsonl   one JSON line per frame\n  scene.toml    the scene with every default filled in\nNext: `floe render {out}` for pictures and a GIF, `floe surface {out}` for meshes (Blender, Houdini), `floe view {out}` to replay it in a browser",
+                    s.frames_written, s.particles, s.steps, s.wall_s,
                 );
             })
         }

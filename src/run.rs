@@ -170,6 +170,7 @@ pub(crate) fn tell_left(left: &[String], out: &Path, quiet: bool) {
 /// Run a scene to the end, writing every frame (or go on with a stopped
 /// one, `opts.resume`).
 pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
+    interrupt::reset();
     if let Some(dir) = &opts.resume {
         return resume(opts, dir);
     }
@@ -447,6 +448,12 @@ pub mod interrupt {
                 );
             });
         });
+    }
+
+    /// Forget earlier presses: a run starts with none (a program that
+    /// runs again after an interrupted run is not stopped by its Ctrl-C).
+    pub fn reset() {
+        COUNT.store(0, Ordering::SeqCst);
     }
 
     /// True once Ctrl-C was pressed.

@@ -1248,6 +1248,41 @@ pub fn resolve(
     if heat_dt < scene.simulation.dt_min as f64
         || per_frame > scene.simulation.max_steps_per_frame as f64
     {
+        // Blame the time scale only if real time would do; otherwise the
+        // material that bounds the step (a tiny density or heat capacity,
+        // a huge conductivity).
+        let at_real_time = floe_core::Params {
+            thermal_time_scale: 1.0,
+            ..setup.params.clone()
+        };
+        let at_real_time = at_real_time.heat_dt();
+        let stalls = |dt: f64| {
+            dt < scene.simulation.dt_min as f64
+                || (frame / dt).ceil() > scene.simulation.max_steps_per_frame as f64
+        };
+        if stalls(at_real_time) {
+            let bound = |m: &Material| {
+                floe_core::Params {
+                    materials: vec![m.clone()],
+                    ..setup.params.clone()
+                }
+                .heat_dt()
+            };
+            let worst = (setup.params.materials.iter().enumerate())
+                .min_by(|a, b| bound(a.1).total_cmp(&bound(b.1)))
+                .map_or(0, |(k, _)| k);
+            let name = scene
+                .materials
+                .keys()
+                .nth(worst)
+                .cloned()
+                .unwrap_or_default();
+            return Err(src.error(&[Table("materials"), Table(&name)], format!(
+                "material \"{name}\" needs heat time steps of at most {at_real_time:.3e} s even in real time ({} per frame; the cap is max_steps_per_frame = {}, the floor dt_min = {} s): its density, specific heats or conductivities are far from any real material's; check their units (kg/m³, J/(kg·K), W/(m·K))",
+                (frame / at_real_time).ceil(),
+                scene.simulation.max_steps_per_frame, scene.simulation.dt_min
+            )));
+        }
         return Err(src.error(&[Table("thermal"), Field("time_scale")], format!(
             "heat conduction at particle_radius = {r} m needs time steps of at most {heat_dt:.3e} s ({per_frame} per frame; the cap is max_steps_per_frame = {}, the floor dt_min = {} s): lower [thermal] time_scale or the conductivities, increase particle_radius, or raise [simulation] max_steps_per_frame",
             scene.simulation.max_steps_per_frame, scene.simulation.dt_min

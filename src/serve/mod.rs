@@ -49,8 +49,14 @@ const VIEWER_JS: &str = include_str!("viewer/viewer.js");
 
 /// Largest WebSocket message the page may send (bytes).
 const MAX_MESSAGE: usize = 64 * 1024;
-/// The container's floor among the boundary bodies (`CONTAINER_BODIES`).
-const FLOOR_BODY: usize = 2;
+/// The container's floor among the boundary bodies (and so in
+/// `Controls::body_temperature`).
+fn floor_body() -> usize {
+    floe_core::CONTAINER_BODIES
+        .iter()
+        .position(|b| *b == floe_core::BodyKind::Floor)
+        .expect("the container has a floor")
+}
 
 /// What `floe serve` was asked to do.
 #[derive(Clone, Debug, Default)]
@@ -549,7 +555,7 @@ fn controls_json(c: &floe_core::Controls) -> serde_json::Value {
     serde_json::json!({
         "air_temperature": c.air_temperature,
         "heat_transfer": c.air_heat_transfer,
-        "plate_temperature": c.body_temperature.get(FLOOR_BODY).copied().flatten(),
+        "plate_temperature": c.body_temperature.get(floor_body()).copied().flatten(),
         "time_scale": c.thermal_time_scale,
     })
 }
@@ -584,7 +590,7 @@ fn apply_controls(sim: &mut Simulation, v: &serde_json::Value) -> Result<(), Str
                     .ok_or("plate_temperature must be a number or null")?,
             )
         };
-        if let Some(slot) = c.body_temperature.get_mut(FLOOR_BODY) {
+        if let Some(slot) = c.body_temperature.get_mut(floor_body()) {
             *slot = held;
         }
     }

@@ -59,6 +59,23 @@ fn an_engine_rule_is_reported_at_its_key() {
     );
 }
 
+/// A material whose heat steps would stall the run even in real time is
+/// blamed, not the thermal time scale.
+#[test]
+fn a_material_that_stalls_the_heat_step_is_named() {
+    let text = format!("{GOOD}\n[materials.water]\npreset = \"water\"\ndensity = 1e-6\n");
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("[materials"))
+        .unwrap()
+        + 1;
+    check(
+        &text,
+        Some(line),
+        &["material \"water\"", "even in real time", "density"],
+    );
+}
+
 #[test]
 fn broken_toml() {
     check(

@@ -237,7 +237,7 @@ impl Setup {
         };
         let nothing = format!(
             "the block gets no particles at particle_radius = {r} m (spacing {} m): make it at least one spacing wide on every axis or decrease particle_radius, and keep it out of obstacles and other blocks",
-            2.0 * r
+            params.spacing()
         );
         let mut particles = Particles::default();
         let mut taken: HashMap<[i64; 3], usize> = HashMap::new();
@@ -245,7 +245,7 @@ impl Setup {
         for (k, b) in self.solids.iter().enumerate() {
             let material = &params.materials[b.material as usize];
             let rho0 = material.fluid.density;
-            let mass = rho0 * (2.0 * r).powi(3);
+            let mass = rho0 * params.spacing().powi(3);
             let points = b.shape.sample(&lattice);
             if let Shape::Points(cloud) = &b.shape {
                 check_cloud(cloud, params.spacing()).map_err(|reason| SetupError {
@@ -314,7 +314,7 @@ impl Setup {
         for (k, b) in self.liquids.iter().enumerate() {
             let material = &params.materials[b.material as usize];
             let rho0 = material.fluid.density;
-            let mass = rho0 * (2.0 * r).powi(3);
+            let mass = rho0 * params.spacing().powi(3);
             let before = particles.len();
             for p in b.shape.sample(&lattice) {
                 let key = lattice.key(p);
