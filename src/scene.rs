@@ -1627,7 +1627,12 @@ pub fn build_with(
     src: &Source,
     settle: Option<&mut dyn FnMut(f64)>,
 ) -> Result<Simulation, SceneError> {
-    scene.setup.build(settle).map_err(|e| {
+    // Stage times go into stats.jsonl (`stage_ms`) and `floe bench`.
+    let timed = |mut sim: Simulation| {
+        sim.set_timing(true);
+        sim
+    };
+    scene.setup.build(settle).map(timed).map_err(|e| {
         let field = e.field.map(scene_key);
         let mut at = match &e.part {
             Part::Params => {

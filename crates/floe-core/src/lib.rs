@@ -42,7 +42,7 @@
 //! 7. `integrate` — the blend of both motions and the container guard;
 //!    `contact` — the solid against floor, walls, obstacles and other pieces
 //!
-//! References are cited by key ([BK17], [AIAT12], …); the full list is in
+//! References are cited by key (`[BK17]`, `[AIAT12]`, …); the full list is in
 //! `docs/papers.md` of the repository.
 //!
 //! A cube of water falling beside a cube of ice, built without any scene file:

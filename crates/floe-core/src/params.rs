@@ -57,7 +57,7 @@ pub enum ClusterKind {
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolidMaterial {
     /// Shape-matching stiffness α ∈ (0, 1]: the fraction of the gap to the
-    /// goal closed per `Params::solid_substep` ([`crate::shape_matching`]).
+    /// goal closed per `Params::solid_substep` (the shape-matching stage, `shape_matching.rs`).
     pub stiffness: f32,
     /// Cluster growth: layers of neighbour tets, min and max particles.
     pub clusters: crate::clusters::ClusterLimits,
@@ -85,7 +85,7 @@ pub struct SolidMaterial {
     /// Largest plastic strain a rest shape takes on.
     pub plastic_max: f32,
     /// Rigid: each piece of the solid moves as one rigid body (the best
-    /// rigid fit of the whole piece, [`crate::shape_matching`]) instead of
+    /// rigid fit of the whole piece, `shape_matching.rs`) instead of
     /// by its clusters; stiffness, damping and the deformation options do
     /// not apply. Melting and freezing change its pieces as they do any
     /// solid's.
@@ -213,9 +213,9 @@ pub enum Coupling {
 /// The pressure solver, chosen by name in the scene.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PressureSolver {
-    /// Divergence-free SPH, Bender & Koschier 2015/2017 [BK17].
+    /// Divergence-free SPH, Bender & Koschier 2015/2017 `[BK17]`.
     Dfsph(DfsphParams),
-    /// Weakly compressible SPH with the Tait equation [BT07]: the simple reference.
+    /// Weakly compressible SPH with the Tait equation `[BT07]`: the simple reference.
     Wcsph(WcsphParams),
 }
 
@@ -287,7 +287,7 @@ pub struct Params {
     pub coupling: Coupling,
     /// Shape-matching reference sub-step (s): the stiffness α is the gap
     /// closed per sub-step of this length whatever the time step, and steps
-    /// longer than it are split ([`crate::shape_matching`]).
+    /// longer than it are split (`shape_matching.rs`).
     pub solid_substep: f32,
     /// Speed-up of every heat exchange (1 = physical time).
     pub thermal_time_scale: f64,

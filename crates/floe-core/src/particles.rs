@@ -25,7 +25,7 @@ pub struct Particles {
     /// Index into the scene's material table.
     pub material: Vec<u16>,
     /// Specific enthalpy (J/kg) from the solid at absolute zero: the thermal
-    /// state ([`crate::enthalpy`]); f64 like every thermal quantity.
+    /// state (`enthalpy.rs`); f64 like every thermal quantity.
     pub enthalpy: Vec<f64>,
     /// Temperature (°C), derived from `enthalpy`.
     pub temperature: Vec<f64>,
@@ -45,7 +45,7 @@ pub struct Particles {
     pub kappa_divergence: Vec<f32>,
     /// Compression (density ratio − 1) the density solve leaves alone: that
     /// of a particle when it melted, fading over
-    /// [`crate::topology::MELT_RELAXATION`], and that of a particle in its
+    /// the topology stage's `MELT_RELAXATION`, and that of a particle in its
     /// melting range (0 < β < 1), which its solid part holds; 0 for everyone
     /// else. Set by the topology stage.
     pub held_compression: Vec<f32>,

@@ -27,6 +27,8 @@ pub struct Simulation {
     pub(crate) boundary: Boundary,
     /// `index_by_id[id]` is the index of the particle with that id.
     index_by_id: Vec<u32>,
+    /// Measure the stages' wall times ([`Simulation::set_timing`]).
+    timed: bool,
     /// Fixed at construction but for the controls ([`Simulation::params`],
     /// [`Simulation::set_controls`]).
     pub(crate) params: Params,
@@ -325,7 +327,7 @@ impl Simulation {
         &mut self.params
     }
 
-    /// The controls in effect ([`crate::controls`]).
+    /// The controls in effect ([`Controls`]).
     pub fn controls(&self) -> Controls {
         Controls::of(&self.params)
     }
@@ -402,6 +404,13 @@ impl Simulation {
         Ok(())
     }
 
+    /// Measure the wall time of each stage of every step, for
+    /// [`FrameReport::times`] (off by default: then the step reads no
+    /// clock, and the times are zero).
+    pub fn set_timing(&mut self, on: bool) {
+        self.timed = on;
+    }
+
     /// The particles: positions, velocities, temperatures, phases and the
     /// rest, one array each, by index. Indices change when the particles
     /// are reordered (every `Params::reorder_interval` steps); `id` does
@@ -458,6 +467,7 @@ impl Simulation {
         let mut sim = Self {
             particles,
             index_by_id: Vec::new(),
+            timed: false,
             solid: Solid::default(),
             boundary,
             params,
@@ -574,6 +584,7 @@ impl Simulation {
         let mode = step::Mode {
             find_neighbours: self.params.motion || !self.lists_current,
             checked,
+            timed: self.timed,
         };
         let fixed = step::Fixed {
             boundary: &self.boundary,
@@ -596,7 +607,7 @@ impl Simulation {
     }
 
     /// Advance by `duration` (s) in equal sub-steps no longer than the stable
-    /// time step ([`crate::timestep`]), ending exactly `duration` later; then
+    /// time step (`timestep.rs`), ending exactly `duration` later; then
     /// refresh densities so that the state is consistent for output. A step
     /// whose density solve does not converge is taken again at half the
     /// length (and the steps after it grow back by half each). Fails
@@ -708,7 +719,7 @@ impl Simulation {
     }
 
     /// Let liquid come to rest before the run starts: `duration` seconds
-    /// (s) of motion with the velocities damped at [`SETTLE_DAMPING`],
+    /// (s) of motion with the velocities damped at `SETTLE_DAMPING` (1/s),
     /// heat and phases held, after which the clock, the step count and the
     /// energy ledgers start again from zero and the velocities are the
     /// initial ones again; positions and the solver's stiffness (the
@@ -890,6 +901,21 @@ mod tests {
     use crate::kernel::CubicSpline;
     use crate::sampling::Lattice;
     use crate::*;
+
+    /// Timing is off by default (every stage time zero) and changes
+    /// nothing but the times.
+    #[test]
+    fn timing_is_asked_for_and_changes_nothing_else() {
+        let mut quiet = water_and_ice(Params::default().coupling, false);
+        let mut timed = water_and_ice(Params::default().coupling, false);
+        timed.set_timing(true);
+        let (a, b) = (quiet.advance(0.02).unwrap(), timed.advance(0.02).unwrap());
+        let total = |t: &StageTimes| t.neighbours + t.density + t.heat + t.sph + t.integrate;
+        assert_eq!(total(&a.times), 0.0);
+        assert!(total(&b.times) > 0.0);
+        assert_eq!(quiet.particles().x, timed.particles().x);
+        assert_eq!(quiet.particles().v, timed.particles().v);
+    }
 
     /// `index_of` inverts `id` after the reorders of a run (a reorder
     /// every 16 steps) and after a restore.

@@ -169,12 +169,25 @@ impl StageTimes {
     }
 }
 
-/// Seconds since the last lap, starting the next.
-fn lap(clock: &mut std::time::Instant) -> f64 {
-    let now = std::time::Instant::now();
-    let t = (now - *clock).as_secs_f64();
-    *clock = now;
-    t
+/// The stages' wall clock, or `None` when the step is not timed: then it
+/// makes no `std::time` call (which some targets, wasm32, do not have).
+struct Clock(Option<std::time::Instant>);
+
+impl Clock {
+    fn start(timed: bool) -> Self {
+        Self(timed.then(std::time::Instant::now))
+    }
+
+    /// Seconds since the last lap (0 untimed), starting the next.
+    fn lap(&mut self) -> f64 {
+        let Some(clock) = &mut self.0 else {
+            return 0.0;
+        };
+        let now = std::time::Instant::now();
+        let t = (now - *clock).as_secs_f64();
+        *clock = now;
+        t
+    }
 }
 
 /// What one step did.
@@ -239,6 +252,9 @@ pub struct Mode {
     /// first stage that made one (`StepReport::non_finite_stage`): a
     /// diagnosis, not the normal path.
     pub checked: bool,
+    /// Measure each stage's wall time (`StepReport::times`); all zero
+    /// otherwise.
+    pub timed: bool,
 }
 
 /// One time step of length `dt` (s). ARCHITECTURE.md, "The step". Writes
@@ -266,6 +282,7 @@ pub fn step(
     let Mode {
         find_neighbours,
         checked,
+        timed,
     } = mode;
     let failed = |stage: Stage| StepReport {
         non_finite: true,
@@ -288,13 +305,13 @@ pub fn step(
         .without_stage();
     }
     let mut times = StageTimes::default();
-    let mut clock = std::time::Instant::now();
+    let mut clock = Clock::start(timed);
     // 1. Neighbour search, and 2. density, boundary contributions included.
     if find_neighbours {
         find_neighbors(p, boundary, kernel, ws);
-        times.neighbours = lap(&mut clock);
+        times.neighbours = clock.lap();
         compute_density(p, params, boundary, kernel, ws);
-        times.density = lap(&mut clock);
+        times.density = clock.lap();
     }
     check!(Stage::Density, p.density.iter().all(|d| d.is_finite()));
     // 3. Heat: conduction, air, thermal state, phase changes.
@@ -315,7 +332,7 @@ pub fn step(
         dt,
         &mut ws.heat,
     );
-    times.heat = lap(&mut clock);
+    times.heat = clock.lap();
     check!(Stage::Heat, all_finite(p));
     // 4. Topology: melted particles leave the solid, frozen ones join it,
     // each particle gets its blend weight β.
@@ -332,7 +349,7 @@ pub fn step(
         backup,
     );
     topology::update_blend(&mut view, params, solid, &ws.ratio);
-    times.topology = lap(&mut clock);
+    times.topology = clock.lap();
     check!(
         Stage::Topology,
         solid.reference().iter().all(|x| x.is_finite())
@@ -392,7 +409,7 @@ pub fn step(
         }
     };
     check!(Stage::Sph, view.v.iter().all(|v| v.is_finite()));
-    times.sph = lap(&mut clock);
+    times.sph = clock.lap();
     if !solver.converged {
         return StepReport {
             solver,
@@ -409,7 +426,7 @@ pub fn step(
     } else {
         body_force.fill(Vec3::ZERO);
     }
-    times.sph += lap(&mut clock);
+    times.sph += clock.lap();
     // 6. Shape matching from the same start state gives v_SM and x_SM; in
     // coupled mode under the liquid's pressure force as well.
     let sm = &mut ws.shape_matching;
@@ -459,7 +476,7 @@ pub fn step(
                 }
             }
         }
-        times.shape_matching = lap(&mut clock);
+        times.shape_matching = clock.lap();
         check!(
             Stage::ShapeMatching,
             sm.x.iter().chain(&sm.v).all(|x| x.is_finite())
@@ -487,7 +504,7 @@ pub fn step(
     } else {
         0
     };
-    times.integrate = lap(&mut clock);
+    times.integrate = clock.lap();
     check!(Stage::Contacts, all_finite(p));
     StepReport {
         solver,
