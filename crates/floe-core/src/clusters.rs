@@ -53,7 +53,8 @@ impl Clusters {
 }
 
 /// Where a cluster starts growing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Seed {
     /// The cluster of a particle: it and the tets that contain it.
     Particle(u32),

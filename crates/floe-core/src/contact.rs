@@ -32,11 +32,11 @@
 
 use crate::boundary::Boundary;
 use crate::neighbors::NeighborLists;
+use crate::par::*;
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::Solid;
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// Scratch of the stage.
 #[derive(Clone, Debug, Default)]

@@ -22,7 +22,8 @@ use glam::Vec3;
 use std::fmt;
 
 /// The parameters that may change during a run.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Controls {
     /// Air temperature (°C).
     pub air_temperature: f64,
@@ -40,7 +41,8 @@ pub struct Controls {
 }
 
 /// A material's solid parameters that may change during a run.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MaterialControls {
     /// Shape-matching stiffness α ∈ (0, 1].
     pub stiffness: f32,

@@ -17,10 +17,10 @@
 use crate::boundary::Boundary;
 use crate::kernel::CubicSpline;
 use crate::neighbors::{NeighborLists, Neighbours};
+use crate::par::*;
 use crate::params::Material;
 use crate::particles::Particles;
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// Kernel values of one step, reused by every pass of the solvers.
 #[derive(Clone, Debug, Default)]

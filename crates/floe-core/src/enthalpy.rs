@@ -36,7 +36,8 @@ pub const ABSOLUTE_ZERO: f64 = -273.15;
 
 /// Phase of a particle (the thermal state's other half; `Particles`
 /// stores one per particle). Stored as a byte; `0` liquid, `1` solid in outputs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(u8)]
 pub enum Phase {
     /// Moved by SPH (its share `β` of the blend aside).

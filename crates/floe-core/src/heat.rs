@@ -89,10 +89,10 @@ use crate::boundary::Boundary;
 use crate::density::EXPOSURE_RADIUS;
 use crate::enthalpy::PhaseChange;
 use crate::neighbors::Neighbours;
+use crate::par::*;
 use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
 use crate::reduce;
-use rayon::prelude::*;
 use std::f64::consts::PI;
 
 /// The Laplacian of the viscosity kernel, normalised on the particle

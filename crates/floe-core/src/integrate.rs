@@ -17,9 +17,9 @@
 //! Reads: velocities, β, the shape-matching result. Writes: positions and
 //! velocities.
 
+use crate::par::*;
 use crate::params::Params;
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// Move every particle (positions `x`, velocities `v`, blend weights
 /// `beta`) to the end of the step; `sm` is `(x_SM, v_SM)` when there is a

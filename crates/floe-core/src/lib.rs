@@ -86,6 +86,8 @@
 #![warn(missing_docs)]
 
 mod boundary;
+#[cfg(feature = "timing")]
+mod clock;
 mod clusters;
 mod contact;
 mod controls;
@@ -95,6 +97,7 @@ mod heat;
 mod integrate;
 mod kernel;
 mod neighbors;
+mod par;
 mod params;
 mod particles;
 mod reduce;

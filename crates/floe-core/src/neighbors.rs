@@ -22,8 +22,8 @@
 //! Reads: positions. Writes: the grid, the fluid–fluid and fluid–boundary
 //! neighbour lists, and (when reordering) the order of every particle array.
 
+use crate::par::*;
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// Cells per search radius: a cell is `h / REACH` wide and a query scans
 /// the `(2 REACH + 1)³` cells around its own. Cells of `h/2` (125 to scan,
@@ -237,7 +237,11 @@ impl NeighborLists {
     /// the query points, as a parallel iterator of `&mut` rows in query
     /// order: for a pass that writes each point's pairs. An empty `data`
     /// gives every point an empty row (a pass that keeps no per-pair data).
-    pub fn par_rows_mut<'a, T: Send>(&'a self, data: &'a mut [T]) -> RowsMut<'a, T> {
+    pub fn par_rows_mut<'a, T: Send>(&'a self, data: &'a mut [T]) -> Rows<'a, T> {
+        Rows::from(self.rows_mut(data))
+    }
+
+    fn rows_mut<'a, T: Send>(&'a self, data: &'a mut [T]) -> RowsMut<'a, T> {
         let queries = self.offsets.len().saturating_sub(1);
         if data.is_empty() {
             return RowsMut {
@@ -274,6 +278,21 @@ impl<'a, T: Send> RowsMut<'a, T> {
 
 /// [`RowsMut`] taken in sequence, within one thread's share.
 pub struct RowIter<'a, T>(RowsMut<'a, T>);
+
+/// What [`NeighborLists::par_rows_mut`] gives: a parallel iterator with
+/// the `rayon` feature, a sequential one without.
+#[cfg(feature = "rayon")]
+pub type Rows<'a, T> = RowsMut<'a, T>;
+/// What [`NeighborLists::par_rows_mut`] gives: a parallel iterator with
+/// the `rayon` feature, a sequential one without.
+#[cfg(not(feature = "rayon"))]
+pub type Rows<'a, T> = RowIter<'a, T>;
+
+impl<'a, T> From<RowsMut<'a, T>> for RowIter<'a, T> {
+    fn from(rows: RowsMut<'a, T>) -> Self {
+        RowIter(rows)
+    }
+}
 
 impl<'a, T: Send> Iterator for RowIter<'a, T> {
     type Item = &'a mut [T];
@@ -320,6 +339,7 @@ impl<'a, T: Send> DoubleEndedIterator for RowIter<'a, T> {
     }
 }
 
+#[cfg(feature = "rayon")]
 impl<'a, T: Send> rayon::iter::plumbing::Producer for RowsMut<'a, T> {
     type Item = &'a mut [T];
     type IntoIter = RowIter<'a, T>;
@@ -359,6 +379,7 @@ impl<'a, T: Send> rayon::iter::plumbing::Producer for RowsMut<'a, T> {
     }
 }
 
+#[cfg(feature = "rayon")]
 impl<'a, T: Send> ParallelIterator for RowsMut<'a, T> {
     type Item = &'a mut [T];
 
@@ -374,6 +395,7 @@ impl<'a, T: Send> ParallelIterator for RowsMut<'a, T> {
     }
 }
 
+#[cfg(feature = "rayon")]
 impl<'a, T: Send> IndexedParallelIterator for RowsMut<'a, T> {
     fn len(&self) -> usize {
         self.rows()

@@ -8,7 +8,6 @@
 
 use crate::enthalpy::ThermalMaterial;
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 
 /// A material's properties used by the liquid solver.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,8 +31,9 @@ pub struct HeatMaterial {
 
 /// How a solid particle's blend weight β follows its thermal state
 /// (scene files: `"binary"`, `"continuous"`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum PhaseBlend {
     /// β = 0 while solid, 1 once liquid (water and ice).
     Binary,
@@ -44,8 +44,9 @@ pub enum PhaseBlend {
 
 /// Which particles seed shape-matching clusters (scene files:
 /// `"particle"`, `"tet"`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum ClusterKind {
     /// One cluster per solid particle (the paper's choice).
     Particle,
@@ -194,8 +195,9 @@ impl Material {
 
 /// How the solid's motion and the liquid's are combined (paper §2.6;
 /// scene files: `"blend"`, `"coupled"`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum Coupling {
     /// Eqs. (2)(3): SPH and shape matching from the same start state, blended
     /// per particle by β. The solid pushes the liquid; the liquid does not

@@ -12,7 +12,8 @@ use crate::enthalpy::ThermalMaterial;
 use glam::Vec3;
 
 /// All simulated (non-boundary) particles.
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Particles {
     /// Stable particle id, assigned at creation, never reused.
     pub id: Vec<u32>,

@@ -5,7 +5,7 @@
 //! fixed-size chunks in parallel and the chunk sums in order, so the result is
 //! bit-identical for any number of threads (docs/design.md §3).
 
-use rayon::prelude::*;
+use crate::par::*;
 
 /// Chunk length of every reduction.
 const CHUNK: usize = 2048;
@@ -24,12 +24,16 @@ pub fn sum(n: usize, partials: &mut Vec<f64>, f: impl Fn(usize) -> f64 + Sync) -
 
 /// `max f(i)` for `i` in `0..n` (order-independent; 0 when `n == 0`).
 pub fn max(n: usize, f: impl Fn(usize) -> f32 + Sync + Send) -> f32 {
-    (0..n).into_par_iter().map(f).reduce(|| 0.0, f32::max)
+    #[cfg(feature = "rayon")]
+    return (0..n).into_par_iter().map(f).reduce(|| 0.0, f32::max);
+    #[cfg(not(feature = "rayon"))]
+    (0..n).map(f).fold(0.0, f32::max)
 }
 
 #[cfg(test)]
 mod tests {
     #[test]
+    #[cfg(feature = "rayon")]
     fn sum_is_the_same_for_any_pool() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3 + 1.0 / (i as f64 + 1.0);
         let mut p = Vec::new();

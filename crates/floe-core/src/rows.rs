@@ -10,7 +10,8 @@
 //! solid costs the size of the rows it touches, never a pass over all rows.
 
 /// Rows of `u32`, one per key `0..len()`.
-#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Rows {
     start: Vec<u32>,
     len: Vec<u32>,

@@ -70,11 +70,14 @@
 //! solid. Writes: the stage's `x_SM`, `v_SM` ([`Scratch`]), the solid's
 //! warm-start rotations and plastic states.
 
+use crate::boundary::Boundary;
+use crate::contact;
+use crate::neighbors::NeighborLists;
+use crate::par::*;
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::{Solid, SLOT};
 use glam::{DMat3, DQuat, DVec3, Mat3, Vec3};
-use rayon::prelude::*;
 
 /// The rotation iteration stops once it turns by less than this (rad):
 /// a thousand times below what f32 positions resolve. (At 10⁻¹² a resting
@@ -136,6 +139,67 @@ impl SubSteps {
             scale: (delta / tau).powi(2),
         }
     }
+}
+
+/// Contact passes per shape-matching sub-step when a material is rigid,
+/// each answered by the rigid pieces ([`rigid_contacts`]): contacts
+/// between pieces are resolved half each, so a stack needs a few. Three
+/// 8³ cubes stacked on the floor, 10 s: with 4 passes their centres stay
+/// within 0.46 mm and their fastest particle is at 3.8 cm/s (a contact's
+/// residue of each sub-step), with 8 passes 0.22 mm and 1.5 cm/s at 1.6
+/// times the cost (a single cube dropped flat rests with any).
+const RIGID_CONTACT_PASSES: u32 = 4;
+
+/// Stage 6 of a step of `dt` (s): from the step's start positions (the
+/// particles') and velocities, shape matching in sub-steps of at most
+/// `solid_substep`, each followed by the solid's contacts ([`contact`]),
+/// so that a resting solid has a static equilibrium; rigid pieces answer
+/// each contact pass as rigid bodies. Leaves `x_SM` and `v_SM` in `s`.
+pub fn stage(
+    p: &Particles,
+    solid: &mut Solid,
+    params: &Params,
+    start: Start,
+    dt: f32,
+    s: &mut Scratch,
+    contacts: &mut contact::Scratch,
+) {
+    let sub = SubSteps::of(params, dt);
+    let rigid = params.has_rigid();
+    let passes = if rigid { RIGID_CONTACT_PASSES } else { 1 };
+    begin(&p.x, start.v0, solid, start.liquid.is_some(), s);
+    for _ in 0..sub.count {
+        substep(p, solid, params, start.liquid, sub, s);
+        for _ in 0..passes {
+            if rigid {
+                s.before_contacts();
+            }
+            let around = contact::Around {
+                boundary: start.boundary,
+                solid,
+                neighbours: start.neighbours,
+            };
+            let input = contact::Input::of(p);
+            contact::resolve(input, params, around, &mut s.x, &mut s.v, contacts);
+            if rigid {
+                rigid_contacts(p, solid, params, s);
+            }
+        }
+    }
+}
+
+/// What stage 6 reads besides the particles, the solid and the
+/// parameters.
+#[derive(Clone, Copy)]
+pub struct Start<'a> {
+    /// The step's start velocities (stage 5 changed the particles').
+    pub v0: &'a [Vec3],
+    /// Coupled mode: the liquid's force per unit mass on each particle
+    /// (stage 5's).
+    pub liquid: Option<&'a [Vec3]>,
+    /// What the contacts after each sub-step push against.
+    pub boundary: &'a Boundary,
+    pub neighbours: &'a NeighborLists,
 }
 
 /// Start shape matching of a step from positions `x` and velocities `v0`

@@ -29,6 +29,9 @@ pub struct Simulation {
     index_by_id: Vec<u32>,
     /// Measure the stages' wall times ([`Simulation::set_timing`]).
     timed: bool,
+    /// Densities for the positions `advance` leaves
+    /// ([`Simulation::set_refresh_density`]).
+    refresh: bool,
     /// Fixed at construction but for the controls ([`Simulation::params`],
     /// [`Simulation::set_controls`]).
     pub(crate) params: Params,
@@ -248,7 +251,7 @@ pub struct Measures {
 /// writing; what a checkpoint reads back owns them.
 /// Opaque: saved with serde (any format) and handed back to
 /// [`Simulation::restore`].
-#[derive(serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct State<'a> {
     particles: Cow<'a, Particles>,
     solid: Cow<'a, Solid>,
@@ -406,9 +409,22 @@ impl Simulation {
 
     /// Measure the wall time of each stage of every step, for
     /// [`FrameReport::times`] (off by default: then the step reads no
-    /// clock, and the times are zero).
+    /// clock, and the times are zero). Without the `timing` feature there
+    /// is no clock and the times stay zero.
     pub fn set_timing(&mut self, on: bool) {
         self.timed = on;
+    }
+
+    /// Whether [`Simulation::advance`] ends with a neighbour search and a
+    /// density pass for the positions it leaves (on by default), so that
+    /// `particles().density` (and pressure's inputs) belong to
+    /// `particles().x` when a frame is written. Off, the densities are
+    /// those the last step started from, and a program that reads only
+    /// positions (a game calling `advance` once per frame) saves that pass,
+    /// about a tenth of a step; the motion is the same either way (a
+    /// test), since every step computes its own densities first.
+    pub fn set_refresh_density(&mut self, on: bool) {
+        self.refresh = on;
     }
 
     /// The particles: positions, velocities, temperatures, phases and the
@@ -468,6 +484,7 @@ impl Simulation {
             particles,
             index_by_id: Vec::new(),
             timed: false,
+            refresh: true,
             solid: Solid::default(),
             boundary,
             params,
@@ -608,7 +625,8 @@ impl Simulation {
 
     /// Advance by `duration` (s) in equal sub-steps no longer than the stable
     /// time step (`timestep.rs`), ending exactly `duration` later; then
-    /// refresh densities so that the state is consistent for output. A step
+    /// (unless switched off: [`Simulation::set_refresh_density`]) refresh
+    /// densities so that the state is consistent for output. A step
     /// whose density solve does not converge is taken again at half the
     /// length (and the steps after it grow back by half each). Fails
     /// ([`Unstable`]) when the step would have to fall below `dt_min`, the
@@ -710,7 +728,9 @@ impl Simulation {
             report.min_dt = 0.0;
         }
         self.last_step = last;
-        self.refresh_density();
+        if self.refresh {
+            self.refresh_density();
+        }
         // (Every step checked its own values: `Simulation::step`.)
         result.map(|()| report).map_err(|reason| Unstable {
             time: self.time,
@@ -861,7 +881,7 @@ impl Simulation {
         let p = &self.particles;
         let n = p.len();
         let ratio = &self.ws.ratio;
-        let partials = &mut self.ws.sph.partials;
+        let partials = &mut self.ws.sph.solver.partials;
         let liquid = p.phase.iter().filter(|&&ph| ph == Phase::Liquid).count();
         let is_liquid = |i: usize| p.phase[i] == Phase::Liquid;
         let compression = |i: usize| {
@@ -912,9 +932,33 @@ mod tests {
         let (a, b) = (quiet.advance(0.02).unwrap(), timed.advance(0.02).unwrap());
         let total = |t: &StageTimes| t.neighbours + t.density + t.heat + t.sph + t.integrate;
         assert_eq!(total(&a.times), 0.0);
-        assert!(total(&b.times) > 0.0);
+        // Without the `timing` feature there is no clock to read.
+        assert_eq!(total(&b.times) > 0.0, cfg!(feature = "timing"));
         assert_eq!(quiet.particles().x, timed.particles().x);
         assert_eq!(quiet.particles().v, timed.particles().v);
+    }
+
+    /// Without the density pass at the end of `advance` the motion and
+    /// heat are the same bit for bit; only the densities lag a step, until
+    /// the pass is asked for again.
+    #[test]
+    fn the_last_density_pass_changes_only_the_densities() {
+        let mut with = water_and_ice(Params::default().coupling, false);
+        let mut without = water_and_ice(Params::default().coupling, false);
+        without.set_refresh_density(false);
+        for _ in 0..3 {
+            with.advance(0.01).unwrap();
+            without.advance(0.01).unwrap();
+            let (a, b) = (with.particles(), without.particles());
+            assert_eq!(a.x, b.x);
+            assert_eq!(a.v, b.v);
+            assert_eq!(a.enthalpy, b.enthalpy);
+            assert_ne!(a.density, b.density, "the densities of the start of the last step");
+        }
+        without.set_refresh_density(true);
+        with.advance(0.01).unwrap();
+        without.advance(0.01).unwrap();
+        assert_eq!(with.particles().density, without.particles().density);
     }
 
     /// `index_of` inverts `id` after the reorders of a run (a reorder
@@ -1165,17 +1209,23 @@ mod tests {
     /// either coupling and with rigid ice.
     #[test]
     fn a_warm_step_allocates_nothing() {
+        // On one thread, so that every allocation is counted on this one.
+        #[cfg(feature = "rayon")]
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
             .unwrap();
+        #[cfg(feature = "rayon")]
+        let install = |f: &(dyn Fn() + Sync)| pool.install(f);
+        #[cfg(not(feature = "rayon"))]
+        let install = |f: &(dyn Fn() + Sync)| f();
         use crate::params::Coupling;
         let cases = [
             (Coupling::Coupled, false),
             (Coupling::Blend, false),
             (Coupling::Coupled, true),
         ];
-        pool.install(|| {
+        install(&|| {
             for (coupling, rigid) in cases {
                 let start = crate::counting_alloc::bytes();
                 let mut sim = water_and_ice(coupling, rigid);

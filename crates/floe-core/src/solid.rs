@@ -91,7 +91,8 @@ pub(crate) const SLOT: u32 = !SCANNED;
 /// arrays directly (`pub(crate)`); everything else goes through methods.
 /// Everything but the scratch (growth stamps, event lists) is state: a
 /// checkpoint saves it as it is, slots, free lists and frames included.
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Solid {
     /// Per tet slot: four particle slots, positively oriented ([`DEAD`]
     /// for a free slot).
@@ -138,7 +139,7 @@ pub struct Solid {
     owners: Rows,
     /// While the solid is built (the owner rows are filled at the end):
     /// per member entry, its [`SCANNED`] flag. Empty afterwards.
-    #[serde(skip)]
+    #[cfg_attr(feature = "serde", serde(skip))]
     build_scanned: Vec<bool>,
     /// Per particle: its outward direction in the rest shape (unit, the
     /// mean of its offsets from the centres of its clusters; zero inside a
@@ -170,12 +171,12 @@ pub struct Solid {
     /// the last rigid fit of its piece (rigid materials,
     /// [`crate::shape_matching`]), the next fit's warm start.
     pub(crate) frame_rotation: Vec<DQuat>,
-    #[serde(skip)]
+    #[cfg_attr(feature = "serde", serde(skip))]
     grower: Grower,
     /// The members of the cluster being grown.
-    #[serde(skip)]
+    #[cfg_attr(feature = "serde", serde(skip))]
     grown: Vec<u32>,
-    #[serde(skip)]
+    #[cfg_attr(feature = "serde", serde(skip))]
     scratch: Scratch,
 }
 

@@ -5,10 +5,10 @@ use crate::density::PairCache;
 use crate::heat::{self, HeatKernel, HeatReport, HeatScratch};
 use crate::kernel::CubicSpline;
 use crate::neighbors::{self, Grid, NeighborLists, Neighbours};
-use crate::params::{Coupling, Params};
+use crate::params::Params;
 use crate::particles::{Particles, PermuteScratch};
 use crate::solid::Solid;
-use crate::sph::{self, Pairs, SolverReport};
+use crate::sph::{self, SolverReport};
 use crate::{contact, density, integrate, shape_matching, topology};
 use glam::Vec3;
 
@@ -24,20 +24,15 @@ pub struct Workspace {
     pub near_boundary: NeighborLists,
     /// `ρ/ρ₀` of every particle.
     pub ratio: Vec<f32>,
-    pub sph: sph::Scratch,
+    /// Stage 5's memory.
+    pub sph: sph::Work,
     /// Scratch of the heat stage.
     pub heat: HeatScratch,
-    /// Per particle: a moving boundary sample of the pressure solve.
-    pub rigid: Vec<bool>,
     /// Velocities at the start of the step (shape matching starts there).
     pub v_start: Vec<Vec3>,
-    /// Coupled mode: the liquid's force per unit mass on each solid particle.
-    pub liquid_force: Vec<Vec3>,
     /// Shape matching's result, `x_SM` and `v_SM`.
     pub shape_matching: shape_matching::Scratch,
     pub contact: contact::Scratch,
-    /// Coupled mode: the solid's free pieces of this step.
-    pub pieces: sph::pieces::Pieces,
     /// Stage 4's list of particles (melted, then joining).
     pub melted: Vec<u32>,
     morton_keys: Vec<(u64, u32)>,
@@ -54,14 +49,11 @@ impl Workspace {
             cache: PairCache::default(),
             near_boundary: NeighborLists::default(),
             ratio: Vec::new(),
-            sph: sph::Scratch::default(),
+            sph: sph::Work::default(),
             heat: HeatScratch::default(),
-            rigid: Vec::new(),
             v_start: Vec::new(),
-            liquid_force: Vec::new(),
             shape_matching: Default::default(),
             contact: Default::default(),
-            pieces: Default::default(),
             melted: Vec::new(),
             morton_keys: Vec::new(),
             order: Vec::new(),
@@ -119,18 +111,9 @@ impl Stage {
     }
 }
 
-impl StepReport {
-    fn without_stage(self) -> Self {
-        Self {
-            non_finite_stage: None,
-            ..self
-        }
-    }
-}
-
 /// True when every position, velocity and enthalpy is a finite number.
 pub fn all_finite(p: &Particles) -> bool {
-    use rayon::prelude::*;
+    use crate::par::*;
     (0..p.len())
         .into_par_iter()
         .with_min_len(1024)
@@ -169,24 +152,21 @@ impl StageTimes {
     }
 }
 
-/// The stages' wall clock, or `None` when the step is not timed: then it
-/// makes no `std::time` call (which some targets, wasm32, do not have).
-struct Clock(Option<std::time::Instant>);
+#[cfg(feature = "timing")]
+use crate::clock::Clock;
 
+/// Without the `timing` feature there is no clock: every lap is 0.
+#[cfg(not(feature = "timing"))]
+struct Clock;
+
+#[cfg(not(feature = "timing"))]
 impl Clock {
-    fn start(timed: bool) -> Self {
-        Self(timed.then(std::time::Instant::now))
+    fn start(_timed: bool) -> Self {
+        Self
     }
 
-    /// Seconds since the last lap (0 untimed), starting the next.
     fn lap(&mut self) -> f64 {
-        let Some(clock) = &mut self.0 else {
-            return 0.0;
-        };
-        let now = std::time::Instant::now();
-        let t = (now - *clock).as_secs_f64();
-        *clock = now;
-        t
+        0.0
     }
 }
 
@@ -223,15 +203,6 @@ pub struct StepReport {
     pub non_finite_stage: Option<Stage>,
 }
 
-/// Contact passes per shape-matching sub-step when a material is rigid,
-/// each answered by the rigid pieces (`shape_matching::rigid_contacts`):
-/// contacts between pieces are resolved half each, so a stack needs a few.
-/// Three 8³ cubes stacked on the floor, 10 s: with 4 passes their centres
-/// stay within 0.46 mm and their fastest particle is at 3.8 cm/s (a
-/// contact's residue of each sub-step), with 8 passes 0.22 mm and 1.5 cm/s
-/// at 1.6 times the cost (a single cube dropped flat rests with any).
-const RIGID_CONTACT_PASSES: u32 = 4;
-
 /// What a step reads and never changes: the boundary, the parameters and
 /// the kernels.
 #[derive(Clone, Copy)]
@@ -257,10 +228,10 @@ pub struct Mode {
     pub timed: bool,
 }
 
-/// One time step of length `dt` (s). ARCHITECTURE.md, "The step". Writes
-/// the particles, the solid, and the force (N) of the liquid on each
-/// boundary body into `body_force`; `ws` is scratch. With a `backup`,
-/// stage 4 copies the solid into it before changing it
+/// One time step of length `dt` (s): the seven stages of docs/design.md
+/// §2, one call each. Writes the particles, the solid, and the force (N)
+/// of the liquid on each boundary body into `body_force`; `ws` is scratch.
+/// With a `backup`, stage 4 copies the solid into it before changing it
 /// (`StepReport::solid_saved`), so that the step can be undone.
 #[allow(clippy::too_many_arguments)]
 pub fn step(
@@ -277,247 +248,223 @@ pub fn step(
         boundary,
         params,
         kernel,
-        heat_kernel,
+        ..
     } = fixed;
-    let Mode {
-        find_neighbours,
-        checked,
-        timed,
-    } = mode;
-    let failed = |stage: Stage| StepReport {
-        non_finite: true,
-        non_finite_stage: Some(stage),
-        ..Default::default()
-    };
-    macro_rules! check {
-        ($stage:expr, $ok:expr) => {
-            if checked && !$ok {
-                return failed($stage);
-            }
-        };
-    }
-    if checked && !all_finite(p) {
+    if mode.checked && !all_finite(p) {
         // Non-finite before the step: no stage made it.
         return StepReport {
             non_finite: true,
-            ..failed(Stage::Density)
+            ..Default::default()
+        };
+    }
+    let mut r = StepReport::default();
+    let mut watch = Watch {
+        checked: mode.checked,
+        clock: Clock::start(mode.timed),
+    };
+    let stages = || -> Result<(), Stage> {
+        // 1. Neighbour search, and 2. density, boundary contributions included.
+        if mode.find_neighbours {
+            find_neighbors(p, boundary, kernel, ws);
+            r.times.neighbours = watch.lap();
+            compute_density(p, params, boundary, kernel, ws);
+            r.times.density = watch.lap();
         }
-        .without_stage();
+        watch.check(Stage::Density, || p.density.iter().all(|d| d.is_finite()))?;
+        // 3. Heat: conduction, air, thermal state, phase changes.
+        r.heat = conduct_heat(p, fixed, ws, mode.find_neighbours, dt);
+        r.times.heat = watch.lap();
+        watch.check(Stage::Heat, || all_finite(p))?;
+        // 4. Topology: melted particles leave the solid, frozen ones join
+        // it, each particle gets its blend weight β.
+        (r.topology, r.solid_saved) = change_solid(p, params, solid, ws, dt, backup);
+        r.times.topology = watch.lap();
+        watch.check(Stage::Topology, || {
+            solid.reference().iter().all(|x| x.is_finite())
+        })?;
+        if !params.motion {
+            return Ok(());
+        }
+        // 5. SPH: non-pressure forces and the pressure solve give v_SPH.
+        let has_solid = !solid.is_empty();
+        if has_solid {
+            ws.v_start.clone_from(&p.v); // where stage 6 starts
+        }
+        let liquid_force = liquid_motion(p, solid, fixed, ws, body_force, dt, &mut r.solver);
+        r.times.sph = watch.lap();
+        watch.check(Stage::Sph, || p.v.iter().all(|v| v.is_finite()))?;
+        if !r.solver.converged {
+            r.rejected = true;
+            return Ok(());
+        }
+        // 6. Shape matching from the same start state gives v_SM and x_SM;
+        // in coupled mode under the liquid's pressure force as well.
+        let sm = &mut ws.shape_matching;
+        if has_solid {
+            let start = shape_matching::Start {
+                v0: &ws.v_start,
+                liquid: liquid_force.then_some(&ws.sph.liquid_force[..]),
+                boundary,
+                neighbours: &ws.fluid,
+            };
+            shape_matching::stage(p, solid, params, start, dt, sm, &mut ws.contact);
+            r.times.shape_matching = watch.lap();
+            watch.check(Stage::ShapeMatching, || {
+                sm.x.iter().chain(&sm.v).all(|x| x.is_finite())
+            })?;
+        }
+        // 7. Blend the two motions and integrate, guard the container; then
+        // the solid's contacts.
+        let solid_motion = has_solid.then_some((&sm.x[..], &sm.v[..]));
+        r.clamped =
+            integrate::advance_positions(&mut p.x, &mut p.v, &p.beta, params, solid_motion, dt);
+        watch.check(Stage::Integrate, || all_finite(p))?;
+        if has_solid {
+            let (input, x, v) = contact::Input::split(p);
+            let around = contact::Around {
+                boundary,
+                solid,
+                neighbours: &ws.fluid,
+            };
+            r.contacts = contact::resolve(input, params, around, x, v, &mut ws.contact);
+        }
+        r.times.integrate = watch.lap();
+        watch.check(Stage::Contacts, || all_finite(p))
+    };
+    match stages() {
+        Ok(()) => r,
+        Err(stage) => StepReport {
+            non_finite: true,
+            non_finite_stage: Some(stage),
+            ..Default::default()
+        },
     }
-    let mut times = StageTimes::default();
-    let mut clock = Clock::start(timed);
-    // 1. Neighbour search, and 2. density, boundary contributions included.
-    if find_neighbours {
-        find_neighbors(p, boundary, kernel, ws);
-        times.neighbours = clock.lap();
-        compute_density(p, params, boundary, kernel, ws);
-        times.density = clock.lap();
+}
+
+/// The step's diagnosis and clock: in a checked step ([`Mode::checked`])
+/// a stage whose results are not finite stops it.
+struct Watch {
+    checked: bool,
+    clock: Clock,
+}
+
+impl Watch {
+    /// Seconds since the last lap (0 when the step is not timed).
+    fn lap(&mut self) -> f64 {
+        self.clock.lap()
     }
-    check!(Stage::Density, p.density.iter().all(|d| d.is_finite()));
-    // 3. Heat: conduction, air, thermal state, phase changes.
+
+    /// `Err(stage)` when the step is checked and `finite` says no.
+    fn check(&self, stage: Stage, finite: impl FnOnce() -> bool) -> Result<(), Stage> {
+        if self.checked && !finite() {
+            Err(stage)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// Stage 3 over the lists of stage 1 (`lists_new`: they changed since the
+/// last step).
+fn conduct_heat(
+    p: &mut Particles,
+    fixed: Fixed,
+    ws: &mut Workspace,
+    lists_new: bool,
+    dt: f32,
+) -> HeatReport {
     let around = heat::Surroundings {
-        boundary,
+        boundary: fixed.boundary,
         lists: Neighbours {
             fluid: &ws.fluid,
             boundary: &ws.near_boundary,
         },
         neighbour_count: &ws.cache.neighbour_count,
     };
-    let heat = heat::conduct(
-        heat::View::of(p),
-        params,
-        heat_kernel,
+    let view = heat::View::of(p);
+    heat::conduct(
+        view,
+        fixed.params,
+        fixed.heat_kernel,
         around,
-        find_neighbours,
+        lists_new,
         dt,
         &mut ws.heat,
-    );
-    times.heat = clock.lap();
-    check!(Stage::Heat, all_finite(p));
-    // 4. Topology: melted particles leave the solid, frozen ones join it,
-    // each particle gets its blend weight β.
+    )
+}
+
+/// Stage 4: the heat stage's phase changes applied to the solid, then β.
+fn change_solid(
+    p: &mut Particles,
+    params: &Params,
+    solid: &mut Solid,
+    ws: &mut Workspace,
+    dt: f32,
+    backup: Option<&mut Solid>,
+) -> (crate::solid::Change, bool) {
     topology::relax_held_compression(&mut p.held_compression, dt);
     let mut view = topology::View::of(p);
-    let (topology_change, solid_saved) = topology::apply_events(
+    let events = &ws.heat.events;
+    let changed = topology::apply_events(
         &mut view,
         params,
         solid,
-        &ws.heat.events,
+        events,
         &ws.fluid,
         &ws.ratio,
         &mut ws.melted,
         backup,
     );
     topology::update_blend(&mut view, params, solid, &ws.ratio);
-    times.topology = clock.lap();
-    check!(
-        Stage::Topology,
-        solid.reference().iter().all(|x| x.is_finite())
-    );
-    let has_solid = !solid.is_empty();
-    if !params.motion {
-        return StepReport {
-            heat,
-            topology: topology_change,
-            solid_saved,
-            times,
-            ..Default::default()
-        };
-    }
-    // 5. SPH: non-pressure forces and the pressure solve give v_SPH; β = 0
-    // solid particles and pinned particles (also liquid held while other
-    // liquid settles, `Simulation::settle`) are moving boundary samples in it.
-    ws.rigid.clear();
-    if has_solid {
-        ws.v_start.clone_from(&p.v);
-        ws.rigid
-            .extend((0..p.len()).map(|i| p.pinned[i] || p.beta[i] == 0.0));
-    } else {
-        ws.rigid.extend_from_slice(&p.pinned);
-    }
-    let coupled = has_solid && params.coupling == Coupling::Coupled;
-    // With every particle a moving boundary sample (a scene of solid only)
-    // the stage moves nothing and is skipped, and stage 2 leaves out the
-    // pair gradients only it reads; a particle that melted in this step
-    // needs them now.
-    let sph_moves = ws.rigid.iter().any(|&r| !r);
-    if sph_moves && !ws.cache.has_gradients(&ws.fluid) {
-        compute_density(p, params, boundary, kernel, ws);
-    }
-    let mut view = sph::View::of(p);
-    if coupled && sph_moves {
-        ws.pieces.build(&view, params, solid, &ws.rigid);
-    }
-    let pairs = Pairs {
-        fluid: &ws.fluid,
-        fluid_grad: &ws.cache.fluid_grad,
-        boundary: &ws.near_boundary,
-        boundary_grad: &ws.cache.boundary_grad,
-        boundary_grad_sum: &ws.cache.boundary_grad_sum,
-        boundary_weight: &ws.cache.boundary_weight,
-        boundary_volume: &boundary.volume,
-        boundary_body: &boundary.body,
-        rigid: &ws.rigid,
-        pieces: (coupled && !ws.pieces.is_empty()).then_some(&ws.pieces),
-    };
-    let solver = if sph_moves {
-        sph::advance(&mut view, params, kernel, pairs, &ws.ratio, &mut ws.sph, dt)
-    } else {
-        sph::SolverReport {
+    changed
+}
+
+/// Stage 5 ([`sph::stage`]) when it moves a particle; true when it left
+/// the liquid's force on the solid for stage 6. Without a particle to
+/// move the liquid pushes on nothing.
+fn liquid_motion(
+    p: &mut Particles,
+    solid: &Solid,
+    fixed: Fixed,
+    ws: &mut Workspace,
+    body_force: &mut [Vec3],
+    dt: f32,
+    report: &mut SolverReport,
+) -> bool {
+    let Fixed {
+        boundary,
+        params,
+        kernel,
+        ..
+    } = fixed;
+    if !ws.sph.prepare(p, !solid.is_empty()) {
+        body_force.fill(Vec3::ZERO);
+        *report = SolverReport {
             converged: true,
             ..Default::default()
-        }
-    };
-    check!(Stage::Sph, view.v.iter().all(|v| v.is_finite()));
-    times.sph = clock.lap();
-    if !solver.converged {
-        return StepReport {
-            solver,
-            heat,
-            topology: topology_change,
-            solid_saved,
-            times,
-            rejected: true,
-            ..Default::default()
         };
+        return false;
     }
-    if sph_moves {
-        sph::boundary_forces(&view, params, pairs, body_force);
-    } else {
-        body_force.fill(Vec3::ZERO);
+    // Stage 2 leaves out the pair gradients only this stage reads when no
+    // particle was to move; a particle that melted in this step needs them.
+    if !ws.cache.has_gradients(&ws.fluid) {
+        compute_density(p, params, boundary, kernel, ws);
     }
-    times.sph += clock.lap();
-    // 6. Shape matching from the same start state gives v_SM and x_SM; in
-    // coupled mode under the liquid's pressure force as well.
-    let sm = &mut ws.shape_matching;
-    if has_solid {
-        // Without liquid (stage 5 skipped) there is no force from it: the
-        // sub-steps run as in blend mode, which is the same then.
-        let liquid = if coupled && sph_moves {
-            sph::solid_forces(
-                &view,
-                params,
-                pairs,
-                &ws.sph.xsph_reaction,
-                &mut ws.liquid_force,
-            );
-            Some(&ws.liquid_force[..])
-        } else {
-            None
-        };
-        // In sub-steps of at most `solid_substep`, each followed by the
-        // solid's contacts, so that a resting solid has a static equilibrium.
-        let sub = shape_matching::SubSteps::of(params, dt);
-        // Rigid pieces answer each contact pass as rigid bodies.
-        let rigid = params.has_rigid();
-        let passes = if rigid { RIGID_CONTACT_PASSES } else { 1 };
-        shape_matching::begin(&p.x, &ws.v_start, solid, liquid.is_some(), sm);
-        for _ in 0..sub.count {
-            shape_matching::substep(p, solid, params, liquid, sub, sm);
-            for _ in 0..passes {
-                if rigid {
-                    sm.before_contacts();
-                }
-                let around = contact::Around {
-                    boundary,
-                    solid,
-                    neighbours: &ws.fluid,
-                };
-                contact::resolve(
-                    contact::Input::of(p),
-                    params,
-                    around,
-                    &mut sm.x,
-                    &mut sm.v,
-                    &mut ws.contact,
-                );
-                if rigid {
-                    shape_matching::rigid_contacts(p, solid, params, sm);
-                }
-            }
-        }
-        times.shape_matching = clock.lap();
-        check!(
-            Stage::ShapeMatching,
-            sm.x.iter().chain(&sm.v).all(|x| x.is_finite())
-        );
-    }
-    // 7. Blend the two motions and integrate, guard the container; then the
-    // solid's contacts.
-    let clamped = integrate::advance_positions(
-        &mut p.x,
-        &mut p.v,
-        &p.beta,
+    let around = sph::Around {
         params,
-        has_solid.then_some((&sm.x[..], &sm.v[..])),
-        dt,
-    );
-    check!(Stage::Integrate, all_finite(p));
-    let contacts = if has_solid {
-        let (input, x, v) = contact::Input::split(p);
-        let around = contact::Around {
-            boundary,
-            solid,
-            neighbours: &ws.fluid,
-        };
-        contact::resolve(input, params, around, x, v, &mut ws.contact)
-    } else {
-        0
+        kernel,
+        boundary,
+        lists: Neighbours {
+            fluid: &ws.fluid,
+            boundary: &ws.near_boundary,
+        },
+        cache: &ws.cache,
+        ratio: &ws.ratio,
+        solid,
     };
-    times.integrate = clock.lap();
-    check!(Stage::Contacts, all_finite(p));
-    StepReport {
-        solver,
-        heat,
-        clamped,
-        contacts,
-        times,
-        topology: topology_change,
-        solid_saved,
-        rejected: false,
-        non_finite: false,
-        non_finite_stage: None,
-    }
+    let outcome = sph::stage(p, around, &mut ws.sph, body_force, dt);
+    *report = outcome.solver;
+    outcome.liquid_force
 }
 
 /// Reorder the particles along the Morton curve for cache locality, and

@@ -55,10 +55,10 @@
 
 use crate::enthalpy::PhaseChange;
 use crate::neighbors::NeighborLists;
+use crate::par::*;
 use crate::params::{Params, PhaseBlend};
 use crate::particles::{Particles, Phase};
 use crate::solid::{self, Change, Solid};
-use rayon::prelude::*;
 
 /// Time scale (s) over which a particle that melted while compressed (soft
 /// ice under load is, by up to 20%) is brought to rest density. Released at

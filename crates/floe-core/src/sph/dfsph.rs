@@ -30,9 +30,9 @@
 
 use super::View;
 use super::{Pairs, Scratch};
+use crate::par::*;
 use crate::params::{DfsphParams, Params};
 use crate::reduce;
-use rayon::prelude::*;
 
 /// Below this many neighbours (liquid + boundary) a particle is taken to be
 /// at the free surface and is left out of the divergence solve, as in

@@ -29,9 +29,9 @@
 use super::View;
 use super::{rest_density, Pairs, Scratch};
 use crate::kernel::CubicSpline;
+use crate::par::*;
 use crate::params::{Coupling, Params};
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// `v += Δt (g + a_viscous)` for every particle, then XSPH; `s.accel` is
 /// scratch, `s.xsph_reaction` gets XSPH's force per unit mass (m/s²) on

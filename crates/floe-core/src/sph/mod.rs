@@ -1,5 +1,8 @@
 //! Stage 5 of the step (docs/design.md §2): the liquid's SPH velocity update.
 //!
+//! [`stage`] is the stage: after its set-up ([`Work::prepare`]: which
+//! particles are moving boundary samples) it runs [`advance`], then the
+//! liquid's forces on the bodies and on the solid.
 //! [`advance`] runs the chosen pressure solver and the non-pressure forces
 //! ([`forces`]) in the order that solver needs, and leaves `v_SPH` in the
 //! particles' velocities. Positions are integrated afterwards by
@@ -10,10 +13,13 @@ pub mod forces;
 pub mod pieces;
 pub mod wcsph;
 
+use crate::boundary::Boundary;
+use crate::density::PairCache;
 use crate::kernel::CubicSpline;
-use crate::neighbors::NeighborLists;
-use crate::params::{Params, PressureSolver};
+use crate::neighbors::{NeighborLists, Neighbours};
+use crate::params::{Coupling, Params, PressureSolver};
 use crate::particles::Particles;
+use crate::solid::Solid;
 use glam::Vec3;
 
 /// What the stage reads of the particles, and the fields it writes:
@@ -122,6 +128,117 @@ pub struct SolverReport {
     pub converged: bool,
 }
 
+/// Stage 5's own memory, reused across steps.
+#[derive(Clone, Debug, Default)]
+pub struct Work {
+    /// Per particle: a moving boundary sample of the pressure solve
+    /// ([`Pairs::rigid`]).
+    pub rigid: Vec<bool>,
+    /// Coupled mode: the solid's free pieces of this step.
+    pub pieces: pieces::Pieces,
+    /// The solvers' scratch.
+    pub solver: Scratch,
+    /// Coupled mode: the liquid's force per unit mass on each solid
+    /// particle, which stage 6 takes.
+    pub liquid_force: Vec<Vec3>,
+}
+
+impl Work {
+    /// Stage 5's set-up: mark the moving boundary samples, the solid
+    /// particles of β = 0 (when there is a solid) and the pinned ones (also
+    /// liquid held while other liquid settles, `Simulation::settle`). True
+    /// when any particle is left for the stage to move: with none (a scene
+    /// of solid only) the stage moves nothing and is skipped.
+    pub fn prepare(&mut self, p: &Particles, has_solid: bool) -> bool {
+        self.rigid.clear();
+        if has_solid {
+            self.rigid
+                .extend((0..p.len()).map(|i| p.pinned[i] || p.beta[i] == 0.0));
+        } else {
+            self.rigid.extend_from_slice(&p.pinned);
+        }
+        self.rigid.iter().any(|&r| !r)
+    }
+}
+
+/// What stage 5 reads besides the particles.
+#[derive(Clone, Copy)]
+pub struct Around<'a> {
+    pub params: &'a Params,
+    pub kernel: &'a CubicSpline,
+    pub boundary: &'a Boundary,
+    pub lists: Neighbours<'a>,
+    /// Stage 2's pair cache, with its gradients.
+    pub cache: &'a PairCache,
+    /// `ρ/ρ₀` of every particle.
+    pub ratio: &'a [f32],
+    pub solid: &'a Solid,
+}
+
+/// What stage 5 did: the solver's report, and whether it left the
+/// liquid's force on the solid in [`Work::liquid_force`] for stage 6.
+pub struct Outcome {
+    pub solver: SolverReport,
+    pub liquid_force: bool,
+}
+
+/// Stage 5 of a step of `dt` (s), after [`Work::prepare`] said it moves a
+/// particle: the non-pressure forces and the pressure solve leave `v_SPH`
+/// in the particles' velocities; then, unless the density solve failed
+/// ([`SolverReport::converged`]), the liquid's force (N) on each boundary
+/// body goes into `body_force` and, in coupled mode, its force on the
+/// solid into [`Work::liquid_force`].
+pub fn stage(
+    p: &mut Particles,
+    around: Around,
+    w: &mut Work,
+    body_force: &mut [Vec3],
+    dt: f32,
+) -> Outcome {
+    let Around {
+        params,
+        kernel,
+        boundary,
+        lists,
+        cache,
+        ratio,
+        solid,
+    } = around;
+    let coupled = !solid.is_empty() && params.coupling == Coupling::Coupled;
+    let mut view = View::of(p);
+    if coupled {
+        w.pieces.build(&view, params, solid, &w.rigid);
+    }
+    let pairs = Pairs {
+        fluid: lists.fluid,
+        fluid_grad: &cache.fluid_grad,
+        boundary: lists.boundary,
+        boundary_grad: &cache.boundary_grad,
+        boundary_grad_sum: &cache.boundary_grad_sum,
+        boundary_weight: &cache.boundary_weight,
+        boundary_volume: &boundary.volume,
+        boundary_body: &boundary.body,
+        rigid: &w.rigid,
+        pieces: (coupled && !w.pieces.is_empty()).then_some(&w.pieces),
+    };
+    let solver = advance(&mut view, params, kernel, pairs, ratio, &mut w.solver, dt);
+    if !solver.converged {
+        return Outcome {
+            solver,
+            liquid_force: false,
+        };
+    }
+    boundary_forces(&view, params, pairs, body_force);
+    if coupled {
+        let xsph = &w.solver.xsph_reaction;
+        solid_forces(&view, params, pairs, xsph, &mut w.liquid_force);
+    }
+    Outcome {
+        solver,
+        liquid_force: coupled,
+    }
+}
+
 /// Velocity update of one SPH step of length `dt` (s). `ratio` holds `ρ/ρ₀`.
 pub fn advance(
     p: &mut View,
@@ -201,7 +318,7 @@ pub(crate) fn rest_density(p: &View, params: &Params, i: usize) -> f32 {
 /// row, so it is deterministic. Zero for every other particle. Plus the
 /// reaction of XSPH's pull (`xsph`, from [`forces::apply`]).
 pub fn solid_forces(p: &View, params: &Params, pairs: Pairs, xsph: &[Vec3], out: &mut Vec<Vec3>) {
-    use rayon::prelude::*;
+    use crate::par::*;
     out.resize(p.len(), Vec3::ZERO);
     out.par_iter_mut().enumerate().for_each(|(j, a)| {
         *a = Vec3::ZERO;

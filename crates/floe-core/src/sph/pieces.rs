@@ -22,10 +22,10 @@
 
 use super::Pairs;
 use super::View;
+use crate::par::*;
 use crate::params::Params;
 use crate::solid::{root, Solid};
 use glam::{Mat3, Vec3};
-use rayon::prelude::*;
 
 /// Marks a particle that belongs to no piece.
 const NONE: u32 = u32::MAX;

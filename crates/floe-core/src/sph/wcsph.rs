@@ -16,9 +16,9 @@
 
 use super::View;
 use super::{rest_density, Pairs};
+use crate::par::*;
 use crate::params::{Params, WcsphParams};
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// How many times the boundary term counts `i`'s pressure: once, as in
 /// [AIAT12] and the DFSPH solver. (Twice, its own and a mirrored one, held
