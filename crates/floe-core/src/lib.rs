@@ -28,6 +28,21 @@
 //! - **Stage times.** [`FrameReport::times`]: [`StageTimes`], one per
 //!   [`Stage`].
 //!
+//! # Features
+//! All three are on by default; switched off, the frames are the same bit
+//! for bit (a test runs both builds):
+//! - `rayon` — the stages run on rayon's thread pool; without it, in
+//!   order on the calling thread.
+//! - `serde` — [`State`], [`Params`] and [`Controls`] derive serde's
+//!   traits (checkpoints).
+//! - `timing` — [`Simulation::set_timing`] can measure the stages' wall
+//!   time (`std::time`; wasm32 has no clock).
+//!
+//! With `default-features = false` glam is the only dependency and the
+//! engine calls no `std::time`, `std::thread` or `std::fs`. Beyond the
+//! features, [`Simulation::set_refresh_density`] drops the density pass
+//! that ends each `advance`, for a program that reads only positions.
+//!
 //! # One step
 //! One step calls one stage per module, in the order of
 //! `docs/design.md` §2 of the repository (the modules are private; the
