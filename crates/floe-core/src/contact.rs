@@ -108,80 +108,12 @@ pub fn resolve(
     if solid.is_empty() {
         return 0;
     }
-    let n = x.len();
-    s.dx.resize(n, Vec3::ZERO);
-    s.dv.resize(n, Vec3::ZERO);
-    let d = params.spacing();
-    let d2 = d * d;
-    {
-        let (pr, px, pv) = (&p, &*x, &*v);
-        s.dx.par_iter_mut()
-            .zip(s.dv.par_iter_mut())
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, (dx, dv))| {
-                *dx = Vec3::ZERO;
-                *dv = Vec3::ZERO;
-                if !is_solid(pr, i) || solid.owners(i).is_empty() {
-                    return;
-                }
-                let (xi, vi) = (px[i], pv[i]);
-                for &j in neighbours.of(i) {
-                    let ju = j as usize;
-                    if pr.beta[ju] >= 1.0 || solid.owners(ju).is_empty() {
-                        continue;
-                    }
-                    let xij = xi - px[ju];
-                    let l2 = xij.length_squared();
-                    if l2 >= d2 || l2 < 1e-12 || solid.share_tet(i, j) {
-                        continue;
-                    }
-                    let l = l2.sqrt();
-                    // The direction: the difference of the two pieces'
-                    // surface normals, n_j − n_i, when it is clear (over
-                    // half a unit) and within 60° of the line between the
-                    // particles; otherwise that line. It stays upright for
-                    // a block resting on another whatever their particles'
-                    // lateral offset, where the line tilts with it: with
-                    // the line, the upper block of a stack slid into the
-                    // hollows of the lower one. Along a face's edge the
-                    // normals are diagonal but their difference is still
-                    // upright: taking the line there too (only normals
-                    // facing within 60° counted) pushed offset edges
-                    // further apart, and three stacked 8³ cubes slid apart
-                    // by 21 mm in 10 s (2.1 mm now; rigid ones 16 and
-                    // 0.46 mm).
-                    let (ni, nj) = (solid.surface_normal(i), solid.surface_normal(ju));
-                    let n = nj - ni;
-                    let len = n.length();
-                    let normal = if len > 0.5 && n.dot(xij) > 0.5 * len * l {
-                        n / len
-                    } else {
-                        xij / l
-                    };
-                    // A pinned partner does not move: this side takes it all.
-                    let share = if pr.pinned[ju] { 1.0 } else { 0.5 };
-                    *dx += normal * ((d - l) * share);
-                    let vij = vi - pv[ju];
-                    let approach = vij.dot(normal);
-                    if approach < 0.0 {
-                        // Stop the approach; friction on the relative
-                        // tangential velocity, both halves alike.
-                        let mu = params.materials[pr.material[i] as usize].solid.friction;
-                        let vt = vij - normal * approach;
-                        let speed = vt.length();
-                        let slow = if speed > 0.0 {
-                            (mu * -approach / speed).min(1.0)
-                        } else {
-                            0.0
-                        };
-                        *dv -= (normal * approach + vt * slow) * share;
-                    }
-                }
-            });
-    }
-    let (lo, hi) = params.solid_region();
-    let r = params.particle_radius;
+    between_pieces(&p, params, solid, neighbours, (&*x, &*v), s);
+    let walls = Walls {
+        region: params.solid_region(),
+        obstacles: &boundary.obstacles,
+        radius: params.particle_radius,
+    };
     x.par_iter_mut()
         .zip(v.par_iter_mut())
         .enumerate()
@@ -191,48 +123,162 @@ pub fn resolve(
                 return 0;
             }
             let mu = params.materials[p.material[i] as usize].solid.friction;
-            let mut touched = s.dx[i] != Vec3::ZERO;
+            let pushed = s.dx[i] != Vec3::ZERO;
             *x += s.dx[i];
             *v += s.dv[i];
-            // Container faces (the lid only when there is one: `hi.y` is
-            // infinite without).
-            for a in 0..3 {
-                let mut normal = Vec3::ZERO;
-                if x[a] < lo[a] {
-                    x[a] = lo[a];
-                    normal[a] = 1.0;
-                } else if x[a] > hi[a] {
-                    x[a] = hi[a];
-                    normal[a] = -1.0;
-                }
-                if normal != Vec3::ZERO {
-                    touched = true;
-                    stop(v, normal, mu);
-                }
+            let touched = walls.resolve(x, v, mu);
+            (pushed || touched) as u32
+        })
+        .sum()
+}
+
+/// Each solid particle's push `s.dx` and velocity change `s.dv` from the
+/// particles of other pieces (or parts of its piece it shares no tet with)
+/// closer than a spacing, at positions and velocities `xv`.
+fn between_pieces(
+    p: &Input,
+    params: &Params,
+    solid: &Solid,
+    neighbours: &NeighborLists,
+    xv: (&[Vec3], &[Vec3]),
+    s: &mut Scratch,
+) {
+    let (px, pv) = xv;
+    let n = px.len();
+    s.dx.resize(n, Vec3::ZERO);
+    s.dv.resize(n, Vec3::ZERO);
+    let d = params.spacing();
+    let d2 = d * d;
+    s.dx.par_iter_mut()
+        .zip(s.dv.par_iter_mut())
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, (dx, dv))| {
+            *dx = Vec3::ZERO;
+            *dv = Vec3::ZERO;
+            if !is_solid(p, i) || solid.owners(i).is_empty() {
+                return;
             }
-            for &(omin, omax) in &boundary.obstacles {
-                let (blo, bhi) = (omin - Vec3::splat(r), omax + Vec3::splat(r));
-                if !(x.cmpgt(blo).all() && x.cmplt(bhi).all()) {
+            let (xi, vi) = (px[i], pv[i]);
+            for &j in neighbours.of(i) {
+                let ju = j as usize;
+                if p.beta[ju] >= 1.0 || solid.owners(ju).is_empty() {
                     continue;
                 }
-                // Out across the face of least penetration.
-                let (mut best, mut axis, mut side) = (f32::INFINITY, 0, 1.0);
-                for a in 0..3 {
-                    for (depth, sgn) in [(x[a] - blo[a], -1.0), (bhi[a] - x[a], 1.0)] {
-                        if depth < best {
-                            (best, axis, side) = (depth, a, sgn);
-                        }
-                    }
+                let xij = xi - px[ju];
+                let l2 = xij.length_squared();
+                if l2 >= d2 || l2 < COINCIDENT || solid.share_tet(i, j) {
+                    continue;
                 }
-                x[axis] = if side > 0.0 { bhi[axis] } else { blo[axis] };
-                let mut normal = Vec3::ZERO;
-                normal[axis] = side;
+                let l = l2.sqrt();
+                let normal = contact_normal(solid, i, ju, xij, l);
+                // A pinned partner does not move: this side takes it all.
+                let share = if p.pinned[ju] { 1.0 } else { 0.5 };
+                *dx += normal * ((d - l) * share);
+                let vij = vi - pv[ju];
+                let approach = vij.dot(normal);
+                if approach < 0.0 {
+                    // Stop the approach; friction on the relative
+                    // tangential velocity, both halves alike.
+                    let mu = params.materials[p.material[i] as usize].solid.friction;
+                    let vt = vij - normal * approach;
+                    let speed = vt.length();
+                    let slow = if speed > 0.0 {
+                        (mu * -approach / speed).min(1.0)
+                    } else {
+                        0.0
+                    };
+                    *dv -= (normal * approach + vt * slow) * share;
+                }
+            }
+        });
+}
+
+/// Two particles closer than this squared distance (m²) are taken as one
+/// point: no direction between them to push along.
+const COINCIDENT: f32 = 1e-12;
+
+/// The direction of the contact between solid particles `i` and `j` at
+/// offset `xij` of length `l`.
+// The direction: the difference of the two pieces'
+// surface normals, n_j − n_i, when it is clear (over
+// half a unit) and within 60° of the line between the
+// particles; otherwise that line. It stays upright for
+// a block resting on another whatever their particles'
+// lateral offset, where the line tilts with it: with
+// the line, the upper block of a stack slid into the
+// hollows of the lower one. Along a face's edge the
+// normals are diagonal but their difference is still
+// upright: taking the line there too (only normals
+// facing within 60° counted) pushed offset edges
+// further apart, and three stacked 8³ cubes slid apart
+// by 21 mm in 10 s (2.1 mm now; rigid ones 16 and
+// 0.46 mm).
+#[inline]
+fn contact_normal(solid: &Solid, i: usize, j: usize, xij: Vec3, l: f32) -> Vec3 {
+    let (ni, nj) = (solid.surface_normal(i), solid.surface_normal(j));
+    let n = nj - ni;
+    let len = n.length();
+    if len > 0.5 && n.dot(xij) > 0.5 * len * l {
+        n / len
+    } else {
+        xij / l
+    }
+}
+
+/// What holds the solid from outside: the container's faces (the region
+/// the solid's particle centres keep to; the lid only when there is one,
+/// `hi.y` is infinite without) and the obstacle boxes, grown by the
+/// particle radius.
+struct Walls<'a> {
+    region: (Vec3, Vec3),
+    obstacles: &'a [(Vec3, Vec3)],
+    radius: f32,
+}
+
+impl Walls<'_> {
+    /// Put `x` back inside and stop its velocity into what it crossed
+    /// (friction `mu`); true when it touched something.
+    fn resolve(&self, x: &mut Vec3, v: &mut Vec3, mu: f32) -> bool {
+        let (lo, hi) = self.region;
+        let mut touched = false;
+        for a in 0..3 {
+            let mut normal = Vec3::ZERO;
+            if x[a] < lo[a] {
+                x[a] = lo[a];
+                normal[a] = 1.0;
+            } else if x[a] > hi[a] {
+                x[a] = hi[a];
+                normal[a] = -1.0;
+            }
+            if normal != Vec3::ZERO {
                 touched = true;
                 stop(v, normal, mu);
             }
-            touched as u32
-        })
-        .sum()
+        }
+        let r = Vec3::splat(self.radius);
+        for &(omin, omax) in self.obstacles {
+            let (blo, bhi) = (omin - r, omax + r);
+            if !(x.cmpgt(blo).all() && x.cmplt(bhi).all()) {
+                continue;
+            }
+            // Out across the face of least penetration.
+            let (mut best, mut axis, mut side) = (f32::INFINITY, 0, 1.0);
+            for a in 0..3 {
+                for (depth, sgn) in [(x[a] - blo[a], -1.0), (bhi[a] - x[a], 1.0)] {
+                    if depth < best {
+                        (best, axis, side) = (depth, a, sgn);
+                    }
+                }
+            }
+            x[axis] = if side > 0.0 { bhi[axis] } else { blo[axis] };
+            let mut normal = Vec3::ZERO;
+            normal[axis] = side;
+            touched = true;
+            stop(v, normal, mu);
+        }
+        touched
+    }
 }
 
 /// Remove the velocity into a surface of outward `normal`, with friction.

@@ -286,16 +286,112 @@ pub fn conduct(
     dt: f32,
     scratch: &mut HeatScratch,
 ) -> HeatReport {
+    if isothermal(&p, params) {
+        scratch.events.clear();
+        return HeatReport::default();
+    }
+    let held = params.body_temperature.iter().any(|t| t.is_some());
+    // Volumes once per particle, not once per pair, and the per-particle
+    // normalisation: 1 over the largest eigenvalue of the Laplacian's
+    // second-moment tensor over the neighbours that conduct (1 inside the
+    // lattice; near a surface, the direction along it). Both depend on
+    // positions and densities only: a thermal-only scene computes them once.
+    if moved || scratch.norm.len() != p.len() {
+        volumes_and_norms(&p, params, kernel, around, held, scratch);
+    }
+    powers(&p, params, kernel, around, held, scratch);
     let HeatScratch {
-        power,
         air,
         wall,
-        volume,
-        norm,
-        changed,
-        events,
         partials,
+        ..
     } = scratch;
+    let air_energy_j = dt as f64 * reduce::sum(p.len(), partials, |i| air[i]);
+    let wall_energy_j = if held {
+        dt as f64 * reduce::sum(p.len(), partials, |i| wall[i])
+    } else {
+        0.0
+    };
+    let (melted, frozen) = change_phases(p, params, dt as f64, scratch);
+    HeatReport {
+        melted,
+        frozen,
+        air_energy_j,
+        wall_energy_j,
+    }
+}
+
+/// Each particle's volume `m/ρ`, and its conduction normalisation.
+fn volumes_and_norms(
+    p: &View,
+    params: &Params,
+    kernel: &HeatKernel,
+    around: Surroundings,
+    held: bool,
+    scratch: &mut HeatScratch,
+) {
+    let Surroundings {
+        boundary,
+        lists: Neighbours {
+            fluid,
+            boundary: near_boundary,
+        },
+        ..
+    } = around;
+    let HeatScratch { volume, norm, .. } = scratch;
+    volume.resize(p.len(), 0.0);
+    volume
+        .par_iter_mut()
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(i, v)| *v = p.mass[i] as f64 / p.density[i] as f64);
+    norm.resize(p.len(), 0.0);
+    let volume = &*volume;
+    let pr = &p;
+    norm.par_iter_mut()
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, c)| {
+            let xi = pr.x[i];
+            // Σ V_j r_a r_b ∇²W as xx, yy, zz, xy, xz, yz.
+            let mut m = [0.0; 6];
+            let mut add = |r: glam::Vec3, v: f64| {
+                let w = v * kernel.laplacian(r.length());
+                let (x, y, z) = (r.x as f64, r.y as f64, r.z as f64);
+                let (wx, wy) = (w * x, w * y);
+                m[0] += wx * x;
+                m[1] += wy * y;
+                m[2] += w * z * z;
+                m[3] += wx * y;
+                m[4] += wx * z;
+                m[5] += wy * z;
+            };
+            for &j in fluid.of(i) {
+                let j = j as usize;
+                add(xi - pr.x[j], volume[j]);
+            }
+            if held {
+                for &b in near_boundary.of(i) {
+                    let b = b as usize;
+                    if params.body_temperature[boundary.body[b] as usize].is_some() {
+                        add(xi - boundary.x[b], boundary.thermal_volume[b] as f64);
+                    }
+                }
+            }
+            *c = 1.0 / (0.5 * largest_eigenvalue(m)).max(MIN_MOMENT);
+        });
+}
+
+/// Each particle's heat power (W): conduction from its neighbours, from
+/// the air, and from held-temperature walls and obstacles.
+fn powers(
+    p: &View,
+    params: &Params,
+    kernel: &HeatKernel,
+    around: Surroundings,
+    held: bool,
+    scratch: &mut HeatScratch,
+) {
     let Surroundings {
         boundary,
         lists: Neighbours {
@@ -304,10 +400,14 @@ pub fn conduct(
         },
         neighbour_count,
     } = around;
-    if isothermal(&p, params) {
-        events.clear();
-        return HeatReport::default();
-    }
+    let HeatScratch {
+        power,
+        air,
+        wall,
+        volume,
+        norm,
+        ..
+    } = scratch;
     let conductivity = |i: usize, p: &View| {
         let m = &params.materials[p.material[i] as usize].heat;
         match p.phase[i] {
@@ -320,119 +420,73 @@ pub fn conduct(
     air.resize(p.len(), 0.0);
     wall.resize(p.len(), 0.0);
     let air_coefficient = s * params.air_heat_transfer;
-    let held = params.body_temperature.iter().any(|t| t.is_some());
-    // Volumes once per particle, not once per pair, and the per-particle
-    // normalisation: 1 over the largest eigenvalue of the Laplacian's
-    // second-moment tensor over the neighbours that conduct (1 inside the
-    // lattice; near a surface, the direction along it). Both depend on
-    // positions and densities only: a thermal-only scene computes them once.
-    if moved || norm.len() != p.len() {
-        volume.resize(p.len(), 0.0);
-        volume
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, v)| *v = p.mass[i] as f64 / p.density[i] as f64);
-        norm.resize(p.len(), 0.0);
-        let volume = &*volume;
-        let pr = &p;
-        norm.par_iter_mut()
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, c)| {
-                let xi = pr.x[i];
-                // Σ V_j r_a r_b ∇²W as xx, yy, zz, xy, xz, yz.
-                let mut m = [0.0; 6];
-                let mut add = |r: glam::Vec3, v: f64| {
-                    let w = v * kernel.laplacian(r.length());
-                    let (x, y, z) = (r.x as f64, r.y as f64, r.z as f64);
-                    let (wx, wy) = (w * x, w * y);
-                    m[0] += wx * x;
-                    m[1] += wy * y;
-                    m[2] += w * z * z;
-                    m[3] += wx * y;
-                    m[4] += wx * z;
-                    m[5] += wy * z;
+    let (volume, norm) = (&*volume, &*norm);
+    let pr = &p;
+    power
+        .par_iter_mut()
+        .zip(air.par_iter_mut().zip(wall.par_iter_mut()))
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, (out, (air, wall)))| {
+            let (xi, ti) = (pr.x[i], pr.temperature[i]);
+            let ki = conductivity(i, pr);
+            let vi = volume[i];
+            let mut sum = 0.0;
+            for &j in fluid.of(i) {
+                let j = j as usize;
+                let kj = conductivity(j, pr);
+                // (Same material and phase: the mean is k itself.)
+                let kij = if ki == kj {
+                    ki
+                } else if ki + kj > 0.0 {
+                    2.0 * ki * kj / (ki + kj)
+                } else {
+                    0.0
                 };
-                for &j in fluid.of(i) {
-                    let j = j as usize;
-                    add(xi - pr.x[j], volume[j]);
-                }
-                if held {
-                    for &b in near_boundary.of(i) {
-                        let b = b as usize;
-                        if params.body_temperature[boundary.body[b] as usize].is_some() {
-                            add(xi - boundary.x[b], boundary.thermal_volume[b] as f64);
-                        }
+                let vj = volume[j];
+                // Written symmetrically in i and j, so that P_ji = −P_ij bit for bit.
+                let nij = 0.5 * (norm[i] + norm[j]);
+                sum += kij
+                    * nij
+                    * (vi * vj)
+                    * (pr.temperature[j] - ti)
+                    * kernel.laplacian((xi - pr.x[j]).length());
+            }
+            // Newton's law over the area the neighbour count says is
+            // exposed (boundary particles count: a wall is not air).
+            let n = neighbour_count[i] as usize;
+            *air = air_coefficient * kernel.exposed_area(n) * (params.air_temperature - ti);
+            // Walls and obstacles held at a temperature conduct like a
+            // layer of particles at that temperature, with i's conductivity.
+            let mut from_walls = 0.0;
+            if held {
+                for &b in near_boundary.of(i) {
+                    let b = b as usize;
+                    if let Some(tb) = params.body_temperature[boundary.body[b] as usize] {
+                        let vb = boundary.thermal_volume[b] as f64;
+                        from_walls += ki
+                            * norm[i]
+                            * (vi * vb)
+                            * (tb - ti)
+                            * kernel.laplacian((xi - boundary.x[b]).length());
                     }
                 }
-                *c = 1.0 / (0.5 * largest_eigenvalue(m)).max(MIN_MOMENT);
-            });
-    }
-    {
-        let pr = &p;
-        power
-            .par_iter_mut()
-            .zip(air.par_iter_mut().zip(wall.par_iter_mut()))
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, (out, (air, wall)))| {
-                let (xi, ti) = (pr.x[i], pr.temperature[i]);
-                let ki = conductivity(i, pr);
-                let vi = volume[i];
-                let mut sum = 0.0;
-                for &j in fluid.of(i) {
-                    let j = j as usize;
-                    let kj = conductivity(j, pr);
-                    // (Same material and phase: the mean is k itself.)
-                    let kij = if ki == kj {
-                        ki
-                    } else if ki + kj > 0.0 {
-                        2.0 * ki * kj / (ki + kj)
-                    } else {
-                        0.0
-                    };
-                    let vj = volume[j];
-                    // Written symmetrically in i and j, so that P_ji = −P_ij bit for bit.
-                    let nij = 0.5 * (norm[i] + norm[j]);
-                    sum += kij
-                        * nij
-                        * (vi * vj)
-                        * (pr.temperature[j] - ti)
-                        * kernel.laplacian((xi - pr.x[j]).length());
-                }
-                // Newton's law over the area the neighbour count says is
-                // exposed (boundary particles count: a wall is not air).
-                let n = neighbour_count[i] as usize;
-                *air = air_coefficient * kernel.exposed_area(n) * (params.air_temperature - ti);
-                // Walls and obstacles held at a temperature conduct like a
-                // layer of particles at that temperature, with i's conductivity.
-                let mut from_walls = 0.0;
-                if held {
-                    for &b in near_boundary.of(i) {
-                        let b = b as usize;
-                        if let Some(tb) = params.body_temperature[boundary.body[b] as usize] {
-                            let vb = boundary.thermal_volume[b] as f64;
-                            from_walls += ki
-                                * norm[i]
-                                * (vi * vb)
-                                * (tb - ti)
-                                * kernel.laplacian((xi - boundary.x[b]).length());
-                        }
-                    }
-                }
-                *wall = s * from_walls;
-                *out = s * sum + *air + *wall;
-            });
-    }
-    let air_energy_j = dt as f64 * reduce::sum(p.len(), partials, |i| air[i]);
-    let wall_energy_j = if held {
-        dt as f64 * reduce::sum(p.len(), partials, |i| wall[i])
-    } else {
-        0.0
-    };
-    let dt = dt as f64;
-    let mut report = HeatReport::default();
+            }
+            *wall = s * from_walls;
+            *out = s * sum + *air + *wall;
+        });
+}
+
+/// The powers applied for `dt` (s) to the enthalpies, the thermal state
+/// that follows, and the phase changes as the topology stage's events.
+/// Returns how many particles melted and froze.
+fn change_phases(p: View, params: &Params, dt: f64, scratch: &mut HeatScratch) -> (u32, u32) {
+    let HeatScratch {
+        power,
+        changed,
+        events,
+        ..
+    } = scratch;
     let View {
         enthalpy,
         temperature,
@@ -468,11 +522,8 @@ pub fn conduct(
             .enumerate()
             .filter_map(|(i, c)| c.map(|c| (i as u32, c))),
     );
-    report.melted = events.iter().filter(|e| e.1 == PhaseChange::Melt).count() as u32;
-    report.frozen = events.len() as u32 - report.melted;
-    report.air_energy_j = air_energy_j;
-    report.wall_energy_j = wall_energy_j;
-    report
+    let melted = events.iter().filter(|e| e.1 == PhaseChange::Melt).count() as u32;
+    (melted, events.len() as u32 - melted)
 }
 
 /// Every particle of one material in one thermal state (the same enthalpy,
@@ -509,53 +560,6 @@ fn isothermal(p: &View, params: &Params) -> bool {
                 && p.temperature[i] == t0
                 && p.latent_fraction[i] == f0
         })
-}
-
-/// The largest time step explicit conduction and air exchange are stable at (s).
-pub fn stable_dt(params: &Params, kernel: &HeatKernel) -> f64 {
-    let d = params.spacing() as f64;
-    // Air: a particle with no neighbours exchanges over full · area; keep
-    // Δt below half its time constant m c / (s h A).
-    let area = kernel.exposed_area(0);
-    let air = params
-        .materials
-        .iter()
-        .map(|m| (&m.heat, &m.fluid))
-        .map(|(m, f)| {
-            let c = m
-                .state
-                .specific_heat_solid
-                .min(m.state.specific_heat_liquid);
-            let k = params.thermal_time_scale * params.air_heat_transfer * area;
-            if k > 0.0 {
-                0.5 * f.density as f64 * d * d * d * c / k
-            } else {
-                f64::INFINITY
-            }
-        })
-        .fold(f64::INFINITY, f64::min);
-    air.min(conduction_dt(params))
-}
-
-fn conduction_dt(params: &Params) -> f64 {
-    let d = params.spacing() as f64;
-    params
-        .materials
-        .iter()
-        .map(|m| (&m.heat, &m.fluid))
-        .map(|(m, f)| {
-            let k = m.conductivity_solid.max(m.conductivity_liquid) * params.thermal_time_scale;
-            let c = m
-                .state
-                .specific_heat_solid
-                .min(m.state.specific_heat_liquid);
-            if k > 0.0 {
-                0.1 * f.density as f64 * c * d * d / k
-            } else {
-                f64::INFINITY
-            }
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]

@@ -157,7 +157,7 @@ pub use timestep::Limit;
 #[doc(hidden)]
 pub mod bench {
     pub use crate::boundary::{Boundary, CONTAINER_BODIES};
-    pub use crate::heat::{stable_dt as heat_stable_dt, HeatKernel};
+    pub use crate::heat::HeatKernel;
     pub use crate::kernel::CubicSpline;
     pub use crate::sampling::Lattice;
     pub use crate::shape_matching::extract_rotation;
@@ -165,7 +165,7 @@ pub mod bench {
     pub use crate::solid::Solid;
     pub use crate::step::{all_finite, StepReport};
     pub use crate::tetra::{Tet, CONNECTION};
-    pub use crate::timestep::stable_dt;
+    pub use crate::timestep::{heat_dt as heat_stable_dt, stable_dt};
 
     use crate::{Params, Particles, Simulation, Vec3};
 

@@ -383,11 +383,4 @@ impl Params {
     pub fn has_rigid(&self) -> bool {
         self.materials.iter().any(|m| m.solid.rigid)
     }
-
-    /// The longest time step (s) explicit heat exchange allows at these
-    /// parameters (conduction, the air), whatever the particles do.
-    pub fn heat_dt(&self) -> f64 {
-        let kernel = crate::heat::HeatKernel::new(self.support(), self.spacing());
-        crate::heat::stable_dt(self, &kernel)
-    }
 }

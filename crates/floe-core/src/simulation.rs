@@ -953,7 +953,10 @@ mod tests {
             assert_eq!(a.x, b.x);
             assert_eq!(a.v, b.v);
             assert_eq!(a.enthalpy, b.enthalpy);
-            assert_ne!(a.density, b.density, "the densities of the start of the last step");
+            assert_ne!(
+                a.density, b.density,
+                "the densities of the start of the last step"
+            );
         }
         without.set_refresh_density(true);
         with.advance(0.01).unwrap();

@@ -29,6 +29,7 @@
 //! no longer than this, so frames land on exact times, and stops with
 //! [`crate::Unstable`] when the bound falls below `dt_min`.
 
+use crate::heat::HeatKernel;
 use crate::params::{Params, PressureSolver};
 
 /// How far (in spacings) gravity alone may move a particle in one step:
@@ -112,6 +113,61 @@ fn bounds(v_max: f32, params: &Params, heat: &crate::heat::HeatKernel) -> (f32, 
             bound(0.1 * d * d / nu_max, Limit::Viscosity);
         }
     }
-    bound(crate::heat::stable_dt(params, heat) as f32, Limit::Heat);
+    bound(heat_dt(params, heat) as f32, Limit::Heat);
     (dt, limit)
+}
+
+/// The largest time step explicit conduction and air exchange are stable at (s).
+pub fn heat_dt(params: &Params, kernel: &HeatKernel) -> f64 {
+    let d = params.spacing() as f64;
+    // Air: a particle with no neighbours exchanges over full · area; keep
+    // Δt below half its time constant m c / (s h A).
+    let area = kernel.exposed_area(0);
+    let air = params
+        .materials
+        .iter()
+        .map(|m| (&m.heat, &m.fluid))
+        .map(|(m, f)| {
+            let c = m
+                .state
+                .specific_heat_solid
+                .min(m.state.specific_heat_liquid);
+            let k = params.thermal_time_scale * params.air_heat_transfer * area;
+            if k > 0.0 {
+                0.5 * f.density as f64 * d * d * d * c / k
+            } else {
+                f64::INFINITY
+            }
+        })
+        .fold(f64::INFINITY, f64::min);
+    air.min(conduction_dt(params))
+}
+
+fn conduction_dt(params: &Params) -> f64 {
+    let d = params.spacing() as f64;
+    params
+        .materials
+        .iter()
+        .map(|m| (&m.heat, &m.fluid))
+        .map(|(m, f)| {
+            let k = m.conductivity_solid.max(m.conductivity_liquid) * params.thermal_time_scale;
+            let c = m
+                .state
+                .specific_heat_solid
+                .min(m.state.specific_heat_liquid);
+            if k > 0.0 {
+                0.1 * f.density as f64 * c * d * d / k
+            } else {
+                f64::INFINITY
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+impl Params {
+    /// The longest time step (s) explicit heat exchange allows at these
+    /// parameters (conduction, the air), whatever the particles do.
+    pub fn heat_dt(&self) -> f64 {
+        heat_dt(self, &HeatKernel::new(self.support(), self.spacing()))
+    }
 }

@@ -9,7 +9,7 @@
 
 use super::{Part, Setup, SetupError};
 use crate::enthalpy::ABSOLUTE_ZERO;
-use crate::params::{Material, PressureSolver};
+use crate::params::{Material, Params, PressureSolver};
 use crate::sampling::Shape;
 use glam::Vec3;
 
@@ -100,91 +100,10 @@ impl Setup {
         if !finite(p.gravity) {
             return param("gravity", "must be three finite numbers in m/s²".into());
         }
-        match &p.solver {
-            PressureSolver::Dfsph(d) => {
-                for (field, v) in [
-                    ("solver.density_tolerance", d.density_tolerance),
-                    ("solver.divergence_tolerance", d.divergence_tolerance),
-                ] {
-                    if !(v > 0.0 && v < 1.0) {
-                        return param(
-                            field,
-                            format!("is a fraction in (0, 1) (0.0005 = 0.05%), got {v}"),
-                        );
-                    }
-                }
-                if d.max_iterations == 0
-                    || d.min_iterations > d.max_iterations
-                    || d.max_iterations > MAX_ITERATIONS
-                {
-                    return param(
-                        "solver.max_iterations",
-                        format!(
-                            "need 1 ≤ max_iterations ≤ {MAX_ITERATIONS} and min_iterations ≤ max_iterations, got min {} max {}",
-                            d.min_iterations, d.max_iterations
-                        ),
-                    );
-                }
-            }
-            PressureSolver::Wcsph(w) => {
-                if !positive(w.speed_of_sound as f64) {
-                    return param(
-                        "solver.speed_of_sound",
-                        format!("must be a positive speed in m/s, got {}", w.speed_of_sound),
-                    );
-                }
-            }
-        }
         if p.materials.is_empty() || p.materials.len() > u16::MAX as usize + 1 {
             return param(
                 "materials",
                 format!("need 1 to 65536 materials, got {}", p.materials.len()),
-            );
-        }
-        if !(p.dt_min > 0.0 && p.dt_min <= p.dt_max && p.dt_max.is_finite()) {
-            return param(
-                "dt_max",
-                format!(
-                    "need 0 < dt_min ≤ dt_max (s), got dt_min {} dt_max {}",
-                    p.dt_min, p.dt_max
-                ),
-            );
-        }
-        // (Nothing moves in thermal-only mode: no sub-steps to bound.)
-        let substeps = p.dt_max / p.solid_substep;
-        if !(positive(p.solid_substep as f64) && (!p.motion || substeps <= MAX_SUBSTEPS as f32)) {
-            return param(
-                "solid_substep",
-                format!(
-                    "must be a duration in s of at least dt_max / {MAX_SUBSTEPS} ({} s; a step is split into sub-steps this long), got {}",
-                    p.dt_max / MAX_SUBSTEPS as f32,
-                    p.solid_substep
-                ),
-            );
-        }
-        if !positive(p.thermal_time_scale) {
-            return param(
-                "thermal_time_scale",
-                format!(
-                    "must be positive (1 = real time), got {}",
-                    p.thermal_time_scale
-                ),
-            );
-        }
-        let bodies = 6 + self.obstacles.len();
-        if p.body_temperature.len() != bodies {
-            return param(
-                "body_temperature",
-                format!(
-                    "needs one entry per body (the six container faces, then each obstacle: {bodies}), got {}",
-                    p.body_temperature.len()
-                ),
-            );
-        }
-        if !(p.cfl > 0.0 && p.cfl <= 1.0) {
-            return param(
-                "cfl",
-                format!("must be in (0, 1], got {} (0.4 is the default)", p.cfl),
             );
         }
         if !(p.xsph >= 0.0 && p.xsph <= 0.5) {
@@ -205,21 +124,9 @@ impl Setup {
                 ),
             );
         }
-        let (lo, hi) = (p.container_min, p.container_max);
-        if !(finite(lo) && finite(hi) && lo.cmplt(hi).all()) {
-            return param(
-                "container_max",
-                format!("the container needs min < max on every axis, got min {lo} max {hi}"),
-            );
-        }
-        let spacing = p.spacing();
-        if (hi - lo).min_element() < 2.0 * spacing {
-            return param(
-                "container_max",
-                format!("the container is thinner than two particle spacings ({spacing} m): enlarge it or decrease particle_radius"),
-            );
-        }
-        Ok(())
+        check_solver(p)?;
+        check_steps(p)?;
+        check_container(p, 6 + self.obstacles.len())
     }
 
     fn check_blocks(&self) -> Checked {
@@ -350,6 +257,119 @@ impl Setup {
         }
         Ok(())
     }
+}
+
+/// The pressure solver's tolerances and iteration limits.
+fn check_solver(p: &Params) -> Checked {
+    let param = |field, reason| refuse(Part::Params, field, reason);
+    match &p.solver {
+        PressureSolver::Dfsph(d) => {
+            for (field, v) in [
+                ("solver.density_tolerance", d.density_tolerance),
+                ("solver.divergence_tolerance", d.divergence_tolerance),
+            ] {
+                if !(v > 0.0 && v < 1.0) {
+                    return param(
+                        field,
+                        format!("is a fraction in (0, 1) (0.0005 = 0.05%), got {v}"),
+                    );
+                }
+            }
+            if d.max_iterations == 0
+                || d.min_iterations > d.max_iterations
+                || d.max_iterations > MAX_ITERATIONS
+            {
+                return param(
+                    "solver.max_iterations",
+                    format!(
+                        "need 1 ≤ max_iterations ≤ {MAX_ITERATIONS} and min_iterations ≤ max_iterations, got min {} max {}",
+                        d.min_iterations, d.max_iterations
+                    ),
+                );
+            }
+        }
+        PressureSolver::Wcsph(w) => {
+            if !positive(w.speed_of_sound as f64) {
+                return param(
+                    "solver.speed_of_sound",
+                    format!("must be a positive speed in m/s, got {}", w.speed_of_sound),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The time step's bounds and the sub-steps it is split into.
+fn check_steps(p: &Params) -> Checked {
+    let param = |field, reason| refuse(Part::Params, field, reason);
+    if !(p.dt_min > 0.0 && p.dt_min <= p.dt_max && p.dt_max.is_finite()) {
+        return param(
+            "dt_max",
+            format!(
+                "need 0 < dt_min ≤ dt_max (s), got dt_min {} dt_max {}",
+                p.dt_min, p.dt_max
+            ),
+        );
+    }
+    // (Nothing moves in thermal-only mode: no sub-steps to bound.)
+    let substeps = p.dt_max / p.solid_substep;
+    if !(positive(p.solid_substep as f64) && (!p.motion || substeps <= MAX_SUBSTEPS as f32)) {
+        return param(
+            "solid_substep",
+            format!(
+                "must be a duration in s of at least dt_max / {MAX_SUBSTEPS} ({} s; a step is split into sub-steps this long), got {}",
+                p.dt_max / MAX_SUBSTEPS as f32,
+                p.solid_substep
+            ),
+        );
+    }
+    if !positive(p.thermal_time_scale) {
+        return param(
+            "thermal_time_scale",
+            format!(
+                "must be positive (1 = real time), got {}",
+                p.thermal_time_scale
+            ),
+        );
+    }
+    if !(p.cfl > 0.0 && p.cfl <= 1.0) {
+        return param(
+            "cfl",
+            format!("must be in (0, 1], got {} (0.4 is the default)", p.cfl),
+        );
+    }
+    Ok(())
+}
+
+/// The container, and one held temperature entry per body of it
+/// (`bodies`: its six faces, then the obstacles).
+fn check_container(p: &Params, bodies: usize) -> Checked {
+    let param = |field, reason| refuse(Part::Params, field, reason);
+    if p.body_temperature.len() != bodies {
+        return param(
+            "body_temperature",
+            format!(
+                "needs one entry per body (the six container faces, then each obstacle: {bodies}), got {}",
+                p.body_temperature.len()
+            ),
+        );
+    }
+    let (lo, hi) = (p.container_min, p.container_max);
+    if !(finite(lo) && finite(hi) && lo.cmplt(hi).all()) {
+        return param(
+            "container_max",
+            format!("the container needs min < max on every axis, got min {lo} max {hi}"),
+        );
+    }
+    let spacing = p.spacing();
+    if (hi - lo).min_element() < 2.0 * spacing {
+        return param(
+            "container_max",
+            format!("the container is thinner than two particle spacings ({spacing} m): enlarge it or decrease particle_radius"),
+        );
+    }
+    Ok(())
 }
 
 fn check_material(k: usize, m: &Material) -> Checked {
