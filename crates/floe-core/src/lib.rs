@@ -109,6 +109,8 @@ mod step;
 mod tetra;
 mod timestep;
 mod topology;
+#[cfg(test)]
+mod unit;
 
 pub use boundary::{BodyKind, ContainerShape, Side, CONTAINER_BODIES};
 pub use clusters::ClusterLimits;
