@@ -202,3 +202,76 @@ fn the_factor_of_an_interior_particle_is_that_of_the_lattice() {
         "α = {got}, lattice {want}"
     );
 }
+
+/// A slab of water moving into the floor at 0.5 m/s: the divergence
+/// solve, through the boundary terms, stops its bottom layer's approach
+/// (the error below tolerance), and the push it gets is the floor's
+/// reaction: the slab's momentum change is `−Δt` times the force
+/// `sph::boundary_forces` reports on the floor (Newton's third law), and
+/// no other body gets any.
+#[test]
+fn the_floor_stops_liquid_moving_into_it_with_an_equal_reaction() {
+    let dt = 2e-3;
+    let mut params = params();
+    params.solver = PressureSolver::Dfsph(solver());
+    let d = params.spacing();
+    let origin = Vec3::new(super::R + 20.0 * d, super::R, super::R + 20.0 * d);
+    let x = lattice([6, 4, 6], d, origin);
+    let mut p = water(&params, &x);
+    p.v.fill(Vec3::new(0.0, -0.5, 0.0));
+    let mut bed = super::Bed::boxed(params.clone(), p, &[]);
+    let d = solver();
+    let before = divergence_error(&mut bed, dt);
+    assert!(before > 5.0 * d.divergence_tolerance, "{before}");
+    let v0 = bed.p.v.clone();
+    let (mut view, pairs, ratio, s) = bed.sph();
+    dfsph::compute_factors(&view, pairs, &mut s.factor);
+    dfsph::correct_divergence(&mut view, &d, pairs, ratio, s, dt);
+    let mut force = vec![Vec3::ZERO; 6];
+    crate::sph::boundary_forces(&view, &params, pairs, &mut force);
+    let after = divergence_error(&mut bed, dt);
+    assert!(after <= d.divergence_tolerance, "{before} → {after}");
+    let (p0, p1) = (momentum(&bed.p.mass, &v0), momentum(&bed.p.mass, &bed.p.v));
+    let gained = Vec3::new(
+        (p1[0] - p0[0]) as f32,
+        (p1[1] - p0[1]) as f32,
+        (p1[2] - p0[2]) as f32,
+    );
+    assert!(gained.y > 0.0, "pushed up: {gained}");
+    let floor = crate::boundary::CONTAINER_BODIES
+        .iter()
+        .position(|b| *b == crate::boundary::BodyKind::Floor)
+        .unwrap();
+    let reaction = -force[floor] * dt;
+    assert!(
+        (gained - reaction).length() <= 1e-3 * gained.length(),
+        "{gained} vs {reaction}"
+    );
+    for (k, f) in force.iter().enumerate() {
+        if k != floor {
+            assert_eq!(*f, Vec3::ZERO, "body {k}");
+        }
+    }
+}
+
+/// The same slab at rest on the floor is at (just under) rest density
+/// everywhere, the floor's layer included: no pressure, nothing moves.
+#[test]
+fn liquid_at_rest_on_the_floor_gets_no_pressure() {
+    let dt = 2e-3;
+    let mut params = params();
+    params.solver = PressureSolver::Dfsph(solver());
+    let d = params.spacing();
+    let origin = Vec3::new(super::R + 20.0 * d, super::R, super::R + 20.0 * d);
+    let x = lattice([6, 4, 6], d, origin);
+    let p = water(&params, &x);
+    let mut bed = super::Bed::boxed(params.clone(), p, &[]);
+    assert!(bed.ws.ratio.iter().all(|&r| r <= 1.0));
+    let d = solver();
+    let (mut view, pairs, ratio, s) = bed.sph();
+    dfsph::compute_factors(&view, pairs, &mut s.factor);
+    dfsph::correct_divergence(&mut view, &d, pairs, ratio, s, dt);
+    dfsph::correct_density(&mut view, &params, &d, pairs, ratio, s, dt);
+    assert!(bed.p.v.iter().all(|v| *v == Vec3::ZERO));
+    assert!(bed.p.pressure.iter().all(|&p| p == 0.0));
+}

@@ -266,16 +266,40 @@ fn bad_values_are_refused_with_their_part_and_field() {
     }
 }
 
+/// `Setup::estimate` bounds the boundary particles from above, as its
+/// doc says ("an upper bound"). It does not: it counts each container
+/// face over the container's own extent, but `Boundary::sample` runs
+/// each face one particle radius and one kernel support past the box's
+/// edges (`boundary.rs`): at radius 2 cm in a metre cube with one small
+/// obstacle it estimates 4152 and 5792 are sampled (40% more; relatively
+/// more for small containers).
+#[test]
+#[ignore = "bug: Setup::estimate's boundary count is below the boundary sampled (faces extended past the edges are not counted)"]
+fn the_estimate_bounds_the_boundary() {
+    let setup = scene();
+    let estimate = setup.estimate();
+    let sim = setup.build(None).unwrap();
+    assert!(
+        estimate.boundary >= sim.boundary_particles() as u64,
+        "estimated {}, sampled {}",
+        estimate.boundary,
+        sim.boundary_particles()
+    );
+}
+
 /// The valid scene builds the particles its blocks ask for (5³ of water,
-/// 2³ of ice in 6 tets), each of mass ρ₀ d³; the falling water, a block
+/// 2³ of ice in 6 tets; no more than `estimate` said), each of mass
+/// ρ₀ d³; the falling water, a block
 /// on the lattice where nothing compresses, then moves as one body in
 /// free fall: every particle at `v = g t` (all of them the same), the
-/// block's total momentum `M g t`, its drop `½ g t²` up to the
-/// symplectic Euler's `½ g t Δt`, and it stays a lattice.
+/// block's total momentum `M g t`, its drop `½ g t²` and the
+/// symplectic Euler's `½ g t Δt` exactly, and it stays a lattice.
 #[test]
 fn a_valid_setup_builds_and_steps() {
     let setup = scene();
+    let estimate = setup.estimate();
     let mut sim = setup.build(None).unwrap();
+    assert!(estimate.particles >= sim.particles().len() as u64);
     let p = sim.particles();
     let liquid: Vec<usize> = (0..p.len())
         .filter(|&i| p.phase[i] == Phase::Liquid)
@@ -295,12 +319,14 @@ fn a_valid_setup_builds_and_steps() {
     assert!(report.steps >= 20, "{} steps", report.steps);
     let p = sim.particles();
     let g = setup.params.gravity;
+    // The frame in equal sub-steps of Δt: the drop is g Δt² Σ_k k over
+    // them, ½ g t² + ½ g t Δt (0.05139 m in 21 steps).
+    assert!(report.max_dt - report.min_dt <= 1e-6 * report.max_dt);
+    let step = t / report.steps as f32;
+    assert!((report.max_dt - step).abs() <= 1e-6 * step);
     let drop = start[0].y - p.x[sim.index_of(id_of[0]).unwrap()].y;
-    let parabola = 0.5 * 9.81 * t * t;
-    assert!(
-        drop >= parabola && drop <= parabola + 0.5 * 9.81 * t * report.max_dt * 1.001,
-        "dropped {drop}, ½ g t² = {parabola}"
-    );
+    let want = 0.5 * 9.81 * t * (t + step);
+    assert!((drop - want).abs() < 1e-5, "dropped {drop}, want {want}");
     let mut momentum = Vec3::ZERO;
     for (k, &id) in id_of.iter().enumerate() {
         let i = sim.index_of(id).unwrap();
@@ -314,11 +340,11 @@ fn a_valid_setup_builds_and_steps() {
     }
     let mass: f32 = liquid.iter().map(|&i| p.mass[i]).sum();
     assert!((momentum - g * (mass * t)).length() <= 1e-4 * mass * 9.81 * t);
-    // The ice on the floor stays there, at rest to within a cm/s.
+    // The ice on the floor stays there, at rest (2 µm/s measured).
     for i in 0..p.len() {
         if p.phase[i] == Phase::Solid {
             assert!(
-                p.v[i].length() < 1e-2 && p.x[i].y > 0.0,
+                p.v[i].length() < 1e-4 && p.x[i].y > 0.0,
                 "{} {}",
                 p.x[i],
                 p.v[i]
