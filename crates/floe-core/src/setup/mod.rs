@@ -195,11 +195,14 @@ impl Setup {
             let n = ((hi - lo) / spacing).ceil() + Vec3::ONE;
             (2.0 * (n.x * n.y + n.y * n.z + n.x * n.z)) as u64
         };
+        // The container's faces are planes that run one particle radius
+        // and one kernel support past its edges (`Boundary::sample`).
+        let reach = Vec3::splat(0.5 * spacing + self.params.support());
         let (cmin, cmax) = (self.params.container_min, self.params.container_max);
         let boundary = self
             .obstacles
             .iter()
-            .fold(surface(cmin, cmax), |t, &(lo, hi)| {
+            .fold(surface(cmin - reach, cmax + reach), |t, &(lo, hi)| {
                 t.saturating_add(surface(lo, hi))
             });
         let cells = crate::neighbors::Grid::cell_count(cmin, cmax, self.params.support());

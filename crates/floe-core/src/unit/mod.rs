@@ -162,8 +162,8 @@ impl Bed {
             &self.kernel,
             &mut self.ws,
         );
-        self.ws.rigid.clear();
-        self.ws.rigid.resize(self.p.len(), false);
+        self.ws.sph.rigid.clear();
+        self.ws.sph.rigid.resize(self.p.len(), false);
     }
 
     /// What stage 5 is given: the particles' view, the pair data, the
@@ -179,10 +179,10 @@ impl Bed {
             boundary_weight: &ws.cache.boundary_weight,
             boundary_volume: &self.boundary.volume,
             boundary_body: &self.boundary.body,
-            rigid: &ws.rigid,
+            rigid: &ws.sph.rigid,
             pieces: None,
         };
-        (sph::View::of(&mut self.p), pairs, &ws.ratio, &mut ws.sph)
+        (sph::View::of(&mut self.p), pairs, &ws.ratio, &mut ws.sph.solver)
     }
 }
 

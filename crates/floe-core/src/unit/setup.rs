@@ -267,14 +267,12 @@ fn bad_values_are_refused_with_their_part_and_field() {
 }
 
 /// `Setup::estimate` bounds the boundary particles from above, as its
-/// doc says ("an upper bound"). It does not: it counts each container
-/// face over the container's own extent, but `Boundary::sample` runs
-/// each face one particle radius and one kernel support past the box's
-/// edges (`boundary.rs`): at radius 2 cm in a metre cube with one small
-/// obstacle it estimates 4152 and 5792 are sampled (40% more; relatively
-/// more for small containers).
+/// doc says ("an upper bound"), although `Boundary::sample` runs each
+/// container face one particle radius and one kernel support past the
+/// box's edges (at radius 2 cm in a metre cube with one small obstacle,
+/// 5792 are sampled; the estimate once counted the faces over the box
+/// alone and said 4152).
 #[test]
-#[ignore = "bug: Setup::estimate's boundary count is below the boundary sampled (faces extended past the edges are not counted)"]
 fn the_estimate_bounds_the_boundary() {
     let setup = scene();
     let estimate = setup.estimate();

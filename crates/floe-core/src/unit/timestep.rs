@@ -2,7 +2,7 @@
 //! bound holds, and the one reported is the one that binds.
 
 use super::{params, water};
-use crate::heat::{self, HeatKernel};
+use crate::heat::HeatKernel;
 use crate::params::{Params, PressureSolver, WcsphParams};
 use crate::timestep::{rest_dt, stable_dt, Limit, GRAVITY_REACH};
 use glam::Vec3;
@@ -102,7 +102,7 @@ fn the_heat_step_is_below_the_explicit_stability_limit() {
             ..params
         };
         let hk = kernel(&params);
-        let dt = heat::stable_dt(&params, &hk);
+        let dt = crate::timestep::heat_dt(&params, &hk);
         let m = &params.materials[0];
         let d = params.spacing() as f64;
         let (rho, c) = (
