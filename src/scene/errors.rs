@@ -4,6 +4,7 @@
 
 use super::{Scene, SceneError, SceneFile, Source};
 use floe_core::{Part, SetupError};
+use toml::de::{DeTable, DeValue};
 
 impl Source {
     /// An error at the key path `at` of this scene's text.
@@ -63,64 +64,46 @@ pub enum Key<'a> {
     Field(&'a str),
 }
 
-/// Best-effort line and column of a key path in scene text: finds the
-/// table header (the `k`-th `[[name]]` for an element), then the key's line
-/// inside it; falls back to the header.
+/// Line and column of a key path in scene text, from the TOML parser's
+/// spans: a key's own line and column; a table or an element of an array
+/// of tables at its header (`[name]`, the `k`-th `[[name]]`). A key the
+/// file leaves out is placed at its table; a table it leaves out has no
+/// place.
 fn locate(text: &str, at: &[Key]) -> Option<(usize, usize)> {
-    let mut header: Option<String> = None;
-    let mut nth = 0;
-    let mut field = None;
-    for k in at {
-        match *k {
-            Key::Table(t) => {
-                header = Some(match header {
-                    Some(h) => format!("{h}.{t}"),
-                    None => t.to_string(),
-                })
-            }
-            Key::Element(t, i) => {
-                header = Some(t.to_string());
-                nth = i;
-            }
-            Key::Field(f) => field = Some(f),
+    let root = DeTable::parse(text).ok()?;
+    let mut table = root.get_ref();
+    let mut place = None;
+    for step in at {
+        let entry = |name: &str| table.iter().find(|(k, _)| k.get_ref() == name);
+        let value = match *step {
+            Key::Table(name) => entry(name)?.1,
+            Key::Element(name, k) => match entry(name)?.1.get_ref() {
+                DeValue::Array(elements) => elements.get(k)?,
+                _ => return None,
+            },
+            Key::Field(name) => match entry(name) {
+                Some((key, _)) => {
+                    place = Some(key.span());
+                    break;
+                }
+                None => break,
+            },
+        };
+        place = Some(value.span());
+        // A table given as an array of tables (`[[liquid]]`): its first.
+        let value = match value.get_ref() {
+            DeValue::Array(elements) => elements.first().unwrap_or(value),
+            _ => value,
+        };
+        match value.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => break,
         }
     }
-    let mut found_header = None;
-    let mut seen = 0;
-    let lines: Vec<&str> = text.lines().collect();
-    let mut in_table = header.is_none();
-    for (n, line) in lines.iter().enumerate() {
-        let t = line.trim();
-        if t.starts_with('[') {
-            let name = t
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or("")
-                .trim();
-            in_table = false;
-            if Some(name) == header.as_deref() {
-                if seen == nth {
-                    found_header = Some(n);
-                    in_table = true;
-                }
-                seen += 1;
-            }
-            continue;
-        }
-        if in_table {
-            if let Some(f) = field {
-                let key = t.split(['=', '.']).next().unwrap_or("").trim();
-                if key == f {
-                    let col = line.find(f).unwrap_or(0) + 1;
-                    return Some((n + 1, col));
-                }
-            }
-        }
-    }
-    found_header.map(|n| (n + 1, 1))
+    place.map(|span| line_col(text, span.start))
 }
 
+/// The line and column (from 1; the column in bytes) of a byte offset.
 pub(super) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
@@ -174,5 +157,31 @@ pub(super) fn not_a_temperature(what: &str, t: f64) -> String {
         format!("{what} must be finite, got {t}")
     } else {
         format!("{what} {t} °C is below absolute zero (−273.15 °C)")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{locate, Key::*};
+
+    const TEXT: &str = "[simulation]\nparticle_radius = 0.02\n  frames = 2\n\n[[liquid]]\nbox = {}\n\n[[liquid]]\nsettle = 1.0\n\n[materials]\nwax.density = 900.0\n";
+
+    /// A key at its own line and column, a table or an element at its
+    /// header, a missing key at its table, a missing table nowhere.
+    #[test]
+    fn keys_tables_and_elements_are_found_where_they_are_written() {
+        let at = |path: &[_]| locate(TEXT, path);
+        assert_eq!(at(&[Table("simulation"), Field("frames")]), Some((3, 3)));
+        assert_eq!(at(&[Table("simulation"), Field("cfl")]), Some((1, 1)));
+        assert_eq!(at(&[Element("liquid", 1), Field("settle")]), Some((9, 1)));
+        assert_eq!(at(&[Element("liquid", 1), Field("box")]), Some((8, 1)));
+        assert_eq!(at(&[Element("liquid", 2)]), None);
+        assert_eq!(at(&[Table("liquid")]), Some((5, 1)));
+        assert_eq!(
+            at(&[Table("materials"), Table("wax"), Field("density")]),
+            Some((12, 5))
+        );
+        assert_eq!(at(&[Table("thermal"), Field("time_scale")]), None);
+        assert_eq!(at(&[]), None);
     }
 }
