@@ -25,8 +25,20 @@ impl Source {
 /// A refusal of the engine ([`floe_core::Setup::build`]) at the scene key
 /// of the block, material or control it is about.
 pub(super) fn engine_error(scene: &Scene, src: &Source, e: SetupError) -> SceneError {
+    let (mut at, field) = place(&scene.file, &e);
+    at.extend(field.map(Key::Field));
+    let message = match field {
+        Some(key) if !e.reason.starts_with(key) => format!("{key}: {}", e.reason),
+        _ => e.reason.clone(),
+    };
+    src.error(&at, message)
+}
+
+/// The table and the key of the scene file a refusal of the engine is
+/// about.
+fn place<'a>(file: &'a SceneFile, e: &'a SetupError) -> (Vec<Key<'a>>, Option<&'a str>) {
     let field = e.field.map(scene_key);
-    let mut at = match &e.part {
+    match &e.part {
         Part::Params => {
             let table = match e.field {
                 Some("thermal_time_scale") => "thermal",
@@ -34,26 +46,43 @@ pub(super) fn engine_error(scene: &Scene, src: &Source, e: SetupError) -> SceneE
                 Some("materials") => "materials",
                 _ => "simulation",
             };
-            vec![Key::Table(table)]
+            (vec![Key::Table(table)], field)
         }
-        Part::Material(k) => match scene.file.materials.keys().nth(*k) {
-            Some(name) => vec![Key::Table("materials"), Key::Table(name)],
-            None => vec![Key::Table("materials")],
+        // The material's key, from the key table (of melting_point and
+        // solidus/liquidus, the one the scene gives).
+        Part::Material(k) => match file.materials.iter().nth(*k) {
+            Some((name, m)) => (
+                vec![Key::Table("materials"), Key::Table(name)],
+                e.field.and_then(|f| m.key_of(f)),
+            ),
+            None => (vec![Key::Table("materials")], field),
         },
-        Part::Obstacle(k) => vec![Key::Element("obstacle", *k)],
-        Part::Solid(k) => vec![Key::Element("solid", *k)],
-        Part::PinnedRegion(k) => vec![Key::Element("solid", *k), Key::Field("pinned_region")],
-        Part::Liquid(k) => vec![Key::Element("liquid", *k)],
-        Part::Control(key) => control_key(&scene.file, key),
-        Part::Settle => vec![Key::Table("liquid")],
-        _ => Vec::new(),
-    };
-    at.extend(field.map(Key::Field));
-    let message = match field {
-        Some(key) if !e.reason.starts_with(key) => format!("{key}: {}", e.reason),
-        _ => e.reason,
-    };
-    src.error(&at, message)
+        Part::Obstacle(k) => (vec![Key::Element("obstacle", *k)], field),
+        Part::Solid(k) => {
+            let shape = file.solid.get(*k).and_then(|b| b.shapes().first().copied());
+            let field = if e.field == Some("shape") {
+                shape
+            } else {
+                field
+            };
+            (vec![Key::Element("solid", *k)], field)
+        }
+        Part::PinnedRegion(k) => (
+            vec![Key::Element("solid", *k), Key::Field("pinned_region")],
+            None,
+        ),
+        Part::Liquid(k) => {
+            let sphere = file.liquid.get(*k).is_some_and(|b| b.sphere.is_some());
+            let field = match e.field {
+                Some("shape") if sphere => Some("sphere"),
+                _ => field,
+            };
+            (vec![Key::Element("liquid", *k)], field)
+        }
+        Part::Control(key) => (control_key(file, key), None),
+        Part::Settle => (vec![Key::Table("liquid")], field),
+        _ => (Vec::new(), field),
+    }
 }
 
 /// One step of a key path: a table, an element of an array of tables, a key.
@@ -116,13 +145,13 @@ pub(super) fn line_col(text: &str, offset: usize) -> (usize, usize) {
 
 /// The scene file's key for a field the engine names (`"solver.density_tolerance"`
 /// is `density_tolerance`, `"heat.state.solidus"` is `solidus`,
-/// `"thermal_time_scale"` is `time_scale`, a block's `"shape"` its `box`).
+/// `"thermal_time_scale"` is `time_scale`). A material's fields are
+/// mapped by its key table, a block's shape by the shape it has.
 fn scene_key(field: &'static str) -> &'static str {
     match field {
         "thermal_time_scale" => "time_scale",
         "container_max" => "max",
         "shape" => "box",
-        "solid.clusters" => "cluster_max",
         _ => field.rsplit('.').next().unwrap_or(field),
     }
 }

@@ -28,7 +28,10 @@ mod resolve;
 
 pub use errors::Key;
 pub use file::*;
-pub use material::{MaterialSection, ABSOLUTE_ZERO, MAX_CLUSTER_DEPTH, MAX_CLUSTER_SIZE};
+pub use material::{
+    material_reference, MaterialKey, MaterialSection, ABSOLUTE_ZERO, MATERIAL_KEYS,
+    MAX_CLUSTER_DEPTH, MAX_CLUSTER_SIZE,
+};
 pub use resolve::resolve;
 
 use errors::line_col;

@@ -262,11 +262,7 @@ fn materials(scene: &mut SceneFile, src: &Source) -> Checked {
                 if !missing.is_empty() {
                     return Err(src.error(&at, format!("material \"{name}\" is not a preset, so it needs every key; missing: {}. Give them, or add preset = \"water\" or \"wax\" to its table (known presets: {})", missing.join(", "), PRESETS.join(", "))));
                 }
-                // Options a material of its own may leave out: off.
-                MaterialSection {
-                    rigid: Some(false),
-                    ..Default::default()
-                }
+                MaterialSection::own_defaults()
             }
             None => {
                 return Err(src.error(

@@ -113,6 +113,21 @@ fn the_scene_reference_shows_the_defaults() {
     assert!(compared > 40, "only {compared} keys compared");
 }
 
+/// The reference's `[materials.water]` lines are the material key table
+/// (`floe::scene::MATERIAL_KEYS`) as `material_reference` writes it: every
+/// key, its value in the preset and its unit and meaning, so a key added to
+/// the table (one line there) cannot be missing from the reference.
+#[test]
+fn the_scene_reference_lists_every_material_key() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let reference = std::fs::read_to_string(root.join("docs/scenes.md")).unwrap();
+    let expected = floe::scene::material_reference();
+    assert!(
+        reference.contains(&expected),
+        "docs/scenes.md's [materials.water] keys are not the key table's; they should read:\n{expected}"
+    );
+}
+
 /// ARCHITECTURE.md's first invariant: the engine does no I/O. No print,
 /// file or stdio call in `crates/floe-core/src` outside its test modules
 /// (everything after a file's `#[cfg(test)]`).
