@@ -1,0 +1,216 @@
+//! Where a scene error is in the file, and the engine's errors in the
+//! file's words: [`Key`] paths, located in the scene text, and the map
+//! from a [`SetupError`]'s part and field to the scene key it is about.
+
+use super::{Scene, SceneError, SceneFile, Source};
+use floe_core::{Part, SetupError};
+use toml::de::{DeTable, DeValue};
+
+impl Source {
+    /// An error at the key path `at` of this scene's text.
+    pub(super) fn error(&self, at: &[Key], message: impl Into<String>) -> SceneError {
+        let (line, column) = match locate(&self.text, at) {
+            Some((l, c)) => (Some(l), Some(c)),
+            None => (None, None),
+        };
+        SceneError {
+            file: self.file.clone(),
+            line,
+            column,
+            message: message.into(),
+        }
+    }
+}
+
+/// A refusal of the engine ([`floe_core::Setup::build`]) at the scene key
+/// of the block, material or control it is about.
+pub(super) fn engine_error(scene: &Scene, src: &Source, e: SetupError) -> SceneError {
+    let (mut at, field) = place(&scene.file, &e);
+    at.extend(field.map(Key::Field));
+    let message = match field {
+        Some(key) if !e.reason.starts_with(key) => format!("{key}: {}", e.reason),
+        _ => e.reason.clone(),
+    };
+    src.error(&at, message)
+}
+
+/// The table and the key of the scene file a refusal of the engine is
+/// about.
+fn place<'a>(file: &'a SceneFile, e: &'a SetupError) -> (Vec<Key<'a>>, Option<&'a str>) {
+    let field = e.field.map(scene_key);
+    match &e.part {
+        Part::Params => {
+            let table = match e.field {
+                Some("thermal_time_scale") => "thermal",
+                Some("container_max" | "body_temperature") => "container",
+                Some("materials") => "materials",
+                _ => "simulation",
+            };
+            (vec![Key::Table(table)], field)
+        }
+        // The material's key, from the key table (of melting_point and
+        // solidus/liquidus, the one the scene gives).
+        Part::Material(k) => match file.materials.iter().nth(*k) {
+            Some((name, m)) => (
+                vec![Key::Table("materials"), Key::Table(name)],
+                e.field.and_then(|f| m.key_of(f)),
+            ),
+            None => (vec![Key::Table("materials")], field),
+        },
+        Part::Obstacle(k) => (vec![Key::Element("obstacle", *k)], field),
+        Part::Solid(k) => {
+            let shape = file.solid.get(*k).and_then(|b| b.shapes().first().copied());
+            let field = if e.field == Some("shape") {
+                shape
+            } else {
+                field
+            };
+            (vec![Key::Element("solid", *k)], field)
+        }
+        Part::PinnedRegion(k) => (
+            vec![Key::Element("solid", *k), Key::Field("pinned_region")],
+            None,
+        ),
+        Part::Liquid(k) => {
+            let sphere = file.liquid.get(*k).is_some_and(|b| b.sphere.is_some());
+            let field = match e.field {
+                Some("shape") if sphere => Some("sphere"),
+                _ => field,
+            };
+            (vec![Key::Element("liquid", *k)], field)
+        }
+        Part::Control(key) => (control_key(file, key), None),
+        Part::Settle => (vec![Key::Table("liquid")], field),
+        _ => (Vec::new(), field),
+    }
+}
+
+/// One step of a key path: a table, an element of an array of tables, a key.
+#[derive(Clone, Copy, Debug)]
+pub enum Key<'a> {
+    Table(&'a str),
+    Element(&'a str, usize),
+    Field(&'a str),
+}
+
+/// Line and column of a key path in scene text, from the TOML parser's
+/// spans: a key's own line and column; a table or an element of an array
+/// of tables at its header (`[name]`, the `k`-th `[[name]]`). A key the
+/// file leaves out is placed at its table; a table it leaves out has no
+/// place.
+fn locate(text: &str, at: &[Key]) -> Option<(usize, usize)> {
+    let root = DeTable::parse(text).ok()?;
+    let mut table = root.get_ref();
+    let mut place = None;
+    for step in at {
+        let entry = |name: &str| table.iter().find(|(k, _)| k.get_ref() == name);
+        let value = match *step {
+            Key::Table(name) => entry(name)?.1,
+            Key::Element(name, k) => match entry(name)?.1.get_ref() {
+                DeValue::Array(elements) => elements.get(k)?,
+                _ => return None,
+            },
+            Key::Field(name) => match entry(name) {
+                Some((key, _)) => {
+                    place = Some(key.span());
+                    break;
+                }
+                None => break,
+            },
+        };
+        place = Some(value.span());
+        // A table given as an array of tables (`[[liquid]]`): its first.
+        let value = match value.get_ref() {
+            DeValue::Array(elements) => elements.first().unwrap_or(value),
+            _ => value,
+        };
+        match value.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => break,
+        }
+    }
+    place.map(|span| line_col(text, span.start))
+}
+
+/// The line and column (from 1; the column in bytes) of a byte offset.
+pub(super) fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before
+        .rfind('\n')
+        .map(|n| before.len() - n)
+        .unwrap_or(before.len() + 1);
+    (line, col)
+}
+
+/// The scene file's key for a field the engine names (`"solver.density_tolerance"`
+/// is `density_tolerance`, `"heat.state.solidus"` is `solidus`,
+/// `"thermal_time_scale"` is `time_scale`). A material's fields are
+/// mapped by its key table, a block's shape by the shape it has.
+fn scene_key(field: &'static str) -> &'static str {
+    match field {
+        "thermal_time_scale" => "time_scale",
+        "container_max" => "max",
+        "shape" => "box",
+        _ => field.rsplit('.').next().unwrap_or(field),
+    }
+}
+
+/// The scene key path of a control's key (`air.temperature`,
+/// `obstacle[2].temperature`, `materials[0].stiffness`).
+fn control_key<'a>(scene: &'a SceneFile, key: &'a str) -> Vec<Key<'a>> {
+    let (head, field) = key.split_once('.').unwrap_or((key, ""));
+    let indexed = head
+        .strip_suffix(']')
+        .and_then(|h| h.split_once('['))
+        .and_then(|(name, k)| Some((name, k.parse::<usize>().ok()?)));
+    let mut at = match indexed {
+        Some(("materials", k)) => match scene.materials.keys().nth(k) {
+            Some(name) => vec![Key::Table("materials"), Key::Table(name)],
+            None => vec![Key::Table("materials")],
+        },
+        Some((name, k)) => vec![Key::Element(name, k.saturating_sub(1))],
+        None => vec![Key::Table(head)],
+    };
+    if !field.is_empty() {
+        at.push(Key::Field(field));
+    }
+    at
+}
+
+/// Why `t` (°C) given for `what` is not a temperature.
+pub(super) fn not_a_temperature(what: &str, t: f64) -> String {
+    if t.is_nan() {
+        format!("{what} must be a number in °C, got nan")
+    } else if t.is_infinite() {
+        format!("{what} must be finite, got {t}")
+    } else {
+        format!("{what} {t} °C is below absolute zero (−273.15 °C)")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{locate, Key::*};
+
+    const TEXT: &str = "[simulation]\nparticle_radius = 0.02\n  frames = 2\n\n[[liquid]]\nbox = {}\n\n[[liquid]]\nsettle = 1.0\n\n[materials]\nwax.density = 900.0\n";
+
+    /// A key at its own line and column, a table or an element at its
+    /// header, a missing key at its table, a missing table nowhere.
+    #[test]
+    fn keys_tables_and_elements_are_found_where_they_are_written() {
+        let at = |path: &[_]| locate(TEXT, path);
+        assert_eq!(at(&[Table("simulation"), Field("frames")]), Some((3, 3)));
+        assert_eq!(at(&[Table("simulation"), Field("cfl")]), Some((1, 1)));
+        assert_eq!(at(&[Element("liquid", 1), Field("settle")]), Some((9, 1)));
+        assert_eq!(at(&[Element("liquid", 1), Field("box")]), Some((8, 1)));
+        assert_eq!(at(&[Element("liquid", 2)]), None);
+        assert_eq!(at(&[Table("liquid")]), Some((5, 1)));
+        assert_eq!(
+            at(&[Table("materials"), Table("wax"), Field("density")]),
+            Some((12, 5))
+        );
+        assert_eq!(at(&[Table("thermal"), Field("time_scale")]), None);
+        assert_eq!(at(&[]), None);
+    }
+}
