@@ -2,7 +2,7 @@
 //! file's words: [`Key`] paths, located in the scene text, and the map
 //! from a [`SetupError`]'s part and field to the scene key it is about.
 
-use super::{Scene, SceneError, SceneFile, Source};
+use super::{SceneError, SceneFile, Source};
 use floe_core::{Part, SetupError};
 use toml::de::{DeTable, DeValue};
 
@@ -24,8 +24,8 @@ impl Source {
 
 /// A refusal of the engine ([`floe_core::Setup::build`]) at the scene key
 /// of the block, material or control it is about.
-pub(super) fn engine_error(scene: &Scene, src: &Source, e: SetupError) -> SceneError {
-    let (mut at, field) = place(&scene.file, &e);
+pub(super) fn engine_error(file: &SceneFile, src: &Source, e: SetupError) -> SceneError {
+    let (mut at, field) = place(file, &e);
     at.extend(field.map(Key::Field));
     let message = match field {
         Some(key) if !e.reason.starts_with(key) => format!("{key}: {}", e.reason),
@@ -176,17 +176,6 @@ fn control_key<'a>(scene: &'a SceneFile, key: &'a str) -> Vec<Key<'a>> {
         at.push(Key::Field(field));
     }
     at
-}
-
-/// Why `t` (°C) given for `what` is not a temperature.
-pub(super) fn not_a_temperature(what: &str, t: f64) -> String {
-    if t.is_nan() {
-        format!("{what} must be a number in °C, got nan")
-    } else if t.is_infinite() {
-        format!("{what} must be finite, got {t}")
-    } else {
-        format!("{what} {t} °C is below absolute zero (−273.15 °C)")
-    }
 }
 
 #[cfg(test)]

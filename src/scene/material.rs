@@ -2,7 +2,7 @@
 //! (the core's [`Material::preset`]), the merge of a table over its preset,
 //! and the scene's rules for a material.
 
-use super::errors::{not_a_temperature, Key};
+use super::errors::Key;
 use super::{SceneError, Source};
 use floe_core::Material;
 use floe_core::{ClusterKind, PhaseBlend};
@@ -275,9 +275,12 @@ pub fn material_reference() -> String {
 pub const MAX_CLUSTER_DEPTH: u32 = 16;
 /// Largest cluster a material may ask for.
 pub const MAX_CLUSTER_SIZE: u32 = 4096;
-/// Absolute zero in °C.
-pub const ABSOLUTE_ZERO: f64 = -273.15;
-
+/// The scene's own rules for a material whose keys are all filled in
+/// (the engine checks the values, [`floe_core::Setup::check`]): its
+/// melting given one way, and the limits the scene file sets beyond the
+/// engine's — a latent heat (a material that melts takes some), clusters
+/// no deeper than [`MAX_CLUSTER_DEPTH`] and no larger than
+/// [`MAX_CLUSTER_SIZE`].
 pub(super) fn validate_material(
     m: &MaterialSection,
     src: &Source,
@@ -285,46 +288,8 @@ pub(super) fn validate_material(
 ) -> Result<(), SceneError> {
     use Key::{Field, Table};
     let at = |f| [Table("materials"), Table(name), Field(f)];
-    let checks: [(&str, Option<f64>, bool); 7] = [
-        ("density", m.density.map(f64::from), true),
-        ("specific_heat_solid", m.specific_heat_solid, true),
-        ("specific_heat_liquid", m.specific_heat_liquid, true),
-        ("conductivity_solid", m.conductivity_solid, false),
-        ("conductivity_liquid", m.conductivity_liquid, false),
-        ("latent_heat", m.latent_heat, true),
-        ("viscosity", m.viscosity.map(f64::from), false),
-    ];
-    for (key, v, strict) in checks {
-        let v = v.unwrap_or(f64::NAN);
-        if !v.is_finite() || v < 0.0 || (strict && v == 0.0) {
-            let what = if strict {
-                "positive"
-            } else {
-                "zero or positive"
-            };
-            return Err(src.error(
-                &at(key),
-                format!("{key} of material \"{name}\" must be {what}, got {v}"),
-            ));
-        }
-    }
-    for (key, v) in [
-        ("melting_point", m.melting_point),
-        ("solidus", m.solidus),
-        ("liquidus", m.liquidus),
-    ] {
-        if let Some(t) = v {
-            if t < ABSOLUTE_ZERO || !t.is_finite() {
-                return Err(src.error(&at(key), not_a_temperature(key, t)));
-            }
-        }
-    }
     match (m.melting_point, m.solidus, m.liquidus) {
-        (Some(_), None, None) => {}
-        (None, Some(a), Some(b)) if a < b => {}
-        (None, Some(_), Some(_)) => {
-            return Err(src.error(&at("liquidus"), "need solidus < liquidus"))
-        }
+        (Some(_), None, None) | (None, Some(_), Some(_)) => {}
         _ => {
             return Err(src.error(
                 &at("melting_point"),
@@ -334,39 +299,11 @@ pub(super) fn validate_material(
             ))
         }
     }
-    let linear = m.linear_deformation.unwrap_or(f32::NAN);
-    if !(0.0..=1.0).contains(&linear) {
+    let latent_heat = m.latent_heat.unwrap_or(f64::NAN);
+    if !(latent_heat > 0.0 && latent_heat.is_finite()) {
         return Err(src.error(
-            &at("linear_deformation"),
-            format!("linear_deformation is in [0, 1] (0: rigid goals, 1: linear), got {linear}"),
-        ));
-    }
-    let plastic_max = m.plastic_max.unwrap_or(f32::NAN);
-    if !(plastic_max > 0.0 && plastic_max.is_finite()) {
-        return Err(src.error(
-            &at("plastic_max"),
-            format!("plastic_max is a strain, positive (0.5 is the default), got {plastic_max}"),
-        ));
-    }
-    for (key, v) in [
-        ("damping", m.damping),
-        ("friction", m.friction),
-        ("plastic_yield", m.plastic_yield),
-        ("plastic_creep", m.plastic_creep),
-    ] {
-        let v = v.unwrap_or(f32::NAN);
-        if !(v >= 0.0 && v.is_finite()) {
-            return Err(src.error(
-                &at(key),
-                format!("{key} of material \"{name}\" must be zero or positive, got {v}"),
-            ));
-        }
-    }
-    let stiffness = m.stiffness.unwrap_or(f32::NAN);
-    if !(stiffness > 0.0 && stiffness <= 1.0) {
-        return Err(src.error(
-            &at("stiffness"),
-            format!("stiffness is in (0, 1], got {stiffness}"),
+            &at("latent_heat"),
+            format!("latent_heat of material \"{name}\" must be positive, got {latent_heat}"),
         ));
     }
     let (depth, lo, hi) = (

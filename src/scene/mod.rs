@@ -29,8 +29,8 @@ mod resolve;
 pub use errors::Key;
 pub use file::*;
 pub use material::{
-    material_reference, MaterialKey, MaterialSection, ABSOLUTE_ZERO, MATERIAL_KEYS,
-    MAX_CLUSTER_DEPTH, MAX_CLUSTER_SIZE,
+    material_reference, MaterialKey, MaterialSection, MATERIAL_KEYS, MAX_CLUSTER_DEPTH,
+    MAX_CLUSTER_SIZE,
 };
 pub use resolve::resolve;
 
@@ -40,7 +40,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// Longest a liquid block may settle before the run (s).
-pub const MAX_SETTLE: f64 = 60.0;
+pub use floe_core::MAX_SETTLE;
 
 /// The embedded default scene (`floe` with no scene file).
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/melting_cube.toml");
@@ -194,7 +194,7 @@ pub fn build_with(
         .setup
         .build(settle)
         .map(timed)
-        .map_err(|e| errors::engine_error(scene, src, e))
+        .map_err(|e| errors::engine_error(&scene.file, src, e))
 }
 
 /// The resolved scene as TOML (every default filled in).

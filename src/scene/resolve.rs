@@ -2,12 +2,10 @@
 //! rules checked, meshes read and blocks placed, into the engine's
 //! [`Setup`]. One function per section of the file, called in its order.
 
-use super::errors::{not_a_temperature, Key};
+use super::errors::{engine_error, Key};
 use super::material::validate_material;
 use super::{mesh_path, MaterialSection, Scene, SceneError, Source};
-use super::{
-    MeshShape, SceneFile, SimulationSection, SolidBlock, Solver, ABSOLUTE_ZERO, MAX_SETTLE,
-};
+use super::{MeshShape, SceneFile, SimulationSection, SolidBlock, Solver};
 use crate::mesh::{self, Mesh};
 use floe_core::{
     DfsphParams, LiquidBlock as LiquidSpec, Material, Params, PressureSolver, Setup, Shape,
@@ -16,25 +14,31 @@ use floe_core::{
 use std::collections::BTreeMap;
 
 /// Fill defaults and validate. Every error names the key and the fix.
+///
+/// The scene's own rules (its keys, files, presets, the shape a block is
+/// given in) are checked here; the engine's rules are [`Setup::check`]'s,
+/// whose errors are placed at the scene key they are about. The rules
+/// that need a valid setup (speeds, placement, the heat step, memory)
+/// come after it.
 pub fn resolve(
     mut scene: SceneFile,
     src: &Source,
     available_memory: u64,
 ) -> Result<Scene, SceneError> {
-    simulation(&mut scene.simulation, src)?;
-    thermal(&scene, src)?;
-    air(&scene, src)?;
-    container(&scene, src)?;
-    speed_of_sound(&mut scene, src)?;
+    simulation(&scene.simulation, src)?;
+    speed_of_sound(&mut scene);
     materials(&mut scene, src)?;
     if scene.liquid.is_empty() && scene.solid.is_empty() {
         return Err(src.error(&[], "the scene has no [[liquid]] or [[solid]] block: add one, e.g. [[liquid]] with box = { min = [..], max = [..] }"));
     }
     let liquids = liquids(&scene, src)?;
     let solids = solids(&mut scene, src)?;
-    obstacles(&scene, src)?;
     output(&scene, src)?;
     let setup = setup(&scene, liquids, solids);
+    setup.check().map_err(|e| engine_error(&scene, src, e))?;
+    settling(&scene, src)?;
+    speeds(&scene, &setup, src)?;
+    obstacles(&scene, src)?;
     heat_step(&scene, &setup, src)?;
     memory(&setup, src, available_memory)?;
     Ok(Scene { file: scene, setup })
@@ -42,208 +46,52 @@ pub fn resolve(
 
 type Checked = Result<(), SceneError>;
 
-fn positive(v: f64) -> bool {
-    v.is_finite() && v > 0.0
-}
-
 const SIM: Key = Key::Table("simulation");
 
-/// `[simulation]`.
-fn simulation(s: &mut SimulationSection, src: &Source) -> Checked {
+/// `[simulation]`: the keys of the run itself (the engine checks the
+/// parameters).
+fn simulation(s: &SimulationSection, src: &Source) -> Checked {
     use Key::Field;
-    let sim = SIM;
-    if !positive(s.particle_radius as f64) {
+    if !(s.frame_rate.is_finite() && s.frame_rate > 0.0) {
         return Err(src.error(
-            &[sim, Field("particle_radius")],
-            format!(
-                "particle_radius must be a positive length in m, got {}",
-                s.particle_radius
-            ),
-        ));
-    }
-    if !positive(s.frame_rate) {
-        return Err(src.error(
-            &[sim, Field("frame_rate")],
+            &[SIM, Field("frame_rate")],
             format!(
                 "frame_rate must be positive (frames per simulated second), got {}",
                 s.frame_rate
             ),
         ));
     }
-    if s.gravity.iter().any(|g| !g.is_finite()) {
-        return Err(src.error(
-            &[sim, Field("gravity")],
-            "gravity must be three finite numbers in m/s²",
-        ));
-    }
-    for (key, v) in [
-        ("density_tolerance", s.density_tolerance),
-        ("divergence_tolerance", s.divergence_tolerance),
-    ] {
-        if !(v > 0.0 && v < 1.0) {
-            return Err(src.error(
-                &[sim, Field(key)],
-                format!("{key} is a fraction in (0, 1) (0.0005 = 0.05%), got {v}"),
-            ));
-        }
-    }
-    if s.max_iterations == 0 || s.min_iterations > s.max_iterations {
-        return Err(src.error(
-            &[sim, Field("max_iterations")],
-            format!(
-                "need 1 ≤ max_iterations and min_iterations ≤ max_iterations, got min {} max {}",
-                s.min_iterations, s.max_iterations
-            ),
-        ));
-    }
-    if !(s.cfl > 0.0 && s.cfl <= 1.0) {
-        return Err(src.error(
-            &[sim, Field("cfl")],
-            format!("cfl must be in (0, 1], got {} (0.4 is the default)", s.cfl),
-        ));
-    }
-    if !(s.dt_min > 0.0 && s.dt_min <= s.dt_max && s.dt_max.is_finite()) {
-        return Err(src.error(
-            &[sim, Field("dt_max")],
-            format!(
-                "need 0 < dt_min ≤ dt_max (s), got dt_min {} dt_max {}",
-                s.dt_min, s.dt_max
-            ),
-        ));
-    }
-    if !(s.xsph >= 0.0 && s.xsph <= 0.5) {
-        return Err(src.error(
-            &[sim, Field("xsph")],
-            format!(
-                "xsph is a smoothing factor in [0, 0.5] (0.02 is the default), got {}",
-                s.xsph
-            ),
-        ));
-    }
-    if !(s.wall_friction >= 0.0 && s.wall_friction.is_finite()) {
-        return Err(src.error(
-            &[sim, Field("wall_friction")],
-            format!(
-                "wall_friction is a rate in 1/s, zero or positive, got {}",
-                s.wall_friction
-            ),
-        ));
-    }
     if s.threads > 4096 {
         return Err(src.error(
-            &[sim, Field("threads")],
+            &[SIM, Field("threads")],
             format!(
                 "threads = {} is more than any machine has; use 0 for one per core",
                 s.threads
             ),
         ));
     }
-    let substep = s.solid_substep;
-    if !(substep > 0.0 && substep <= 0.1) {
+    // The engine asks for a positive sub-step; the file caps it.
+    if s.solid_substep > 0.1 {
         return Err(src.error(
-            &[sim, Field("solid_substep")],
-            format!("solid_substep is a time in (0, 0.1] s (0.002 is the default), got {substep}"),
-        ));
-    }
-    Ok(())
-}
-
-/// `[thermal]`.
-fn thermal(scene: &SceneFile, src: &Source) -> Checked {
-    use Key::{Field, Table};
-    if !positive(scene.thermal.time_scale) {
-        return Err(src.error(
-            &[Table("thermal"), Field("time_scale")],
+            &[SIM, Field("solid_substep")],
             format!(
-                "time_scale must be positive (1 = real time), got {}",
-                scene.thermal.time_scale
+                "solid_substep is a time in (0, 0.1] s (0.002 is the default), got {}",
+                s.solid_substep
             ),
         ));
-    }
-    Ok(())
-}
-
-/// `[air]`.
-fn air(scene: &SceneFile, src: &Source) -> Checked {
-    use Key::{Field, Table};
-    if scene.air.temperature < ABSOLUTE_ZERO || !scene.air.temperature.is_finite() {
-        return Err(src.error(
-            &[Table("air"), Field("temperature")],
-            not_a_temperature("air temperature", scene.air.temperature),
-        ));
-    }
-    if !(scene.air.heat_transfer >= 0.0 && scene.air.heat_transfer.is_finite()) {
-        return Err(src.error(
-            &[Table("air"), Field("heat_transfer")],
-            format!(
-                "heat_transfer is in W/(m²·K) and cannot be negative, got {}",
-                scene.air.heat_transfer
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// `[container]`.
-fn container(scene: &SceneFile, src: &Source) -> Checked {
-    use Key::{Field, Table};
-    let spacing = 2.0 * scene.simulation.particle_radius;
-    let c = &scene.container;
-    let (cmin, cmax) = (Vec3::from(c.min), Vec3::from(c.max));
-    if !(cmin.cmplt(cmax).all()) || !cmin.is_finite() || !cmax.is_finite() {
-        return Err(src.error(
-            &[Table("container"), Field("max")],
-            format!(
-                "the container needs min < max on every axis, got min {:?} max {:?}",
-                c.min, c.max
-            ),
-        ));
-    }
-    let faces = [
-        ("floor_temperature", c.floor_temperature),
-        ("walls_temperature", c.walls_temperature),
-        ("x_min_temperature", c.x_min_temperature),
-        ("x_max_temperature", c.x_max_temperature),
-        ("z_min_temperature", c.z_min_temperature),
-        ("z_max_temperature", c.z_max_temperature),
-        ("lid_temperature", c.lid_temperature),
-    ];
-    for (key, t) in faces {
-        if let Some(t) = t {
-            if t < ABSOLUTE_ZERO || !t.is_finite() {
-                return Err(src.error(&[Table("container"), Field(key)], not_a_temperature(key, t)));
-            }
-        }
-    }
-    if (cmax - cmin).min_element() < 2.0 * spacing {
-        return Err(src.error(&[Table("container"), Field("max")], format!("the container is thinner than two particle spacings ({spacing} m): enlarge it or decrease particle_radius")));
     }
     Ok(())
 }
 
 /// WCSPH's speed of sound: by default 10 √(2 |g| H), H the container's
 /// height.
-fn speed_of_sound(scene: &mut SceneFile, src: &Source) -> Checked {
-    use Key::Field;
-    let sim = SIM;
-    let (cmin, cmax) = (
-        Vec3::from(scene.container.min),
-        Vec3::from(scene.container.max),
-    );
+fn speed_of_sound(scene: &mut SceneFile) {
+    let height = scene.container.max[1] - scene.container.min[1];
     let s = &mut scene.simulation;
     if s.speed_of_sound.is_none() && s.solver == Solver::Wcsph {
         let g = Vec3::from(s.gravity).length();
-        s.speed_of_sound = Some((10.0 * (2.0 * g * (cmax.y - cmin.y)).sqrt()).max(1.0));
+        s.speed_of_sound = Some((10.0 * (2.0 * g * height).sqrt()).max(1.0));
     }
-    if let Some(c) = s.speed_of_sound {
-        if !positive(c as f64) {
-            return Err(src.error(
-                &[sim, Field("speed_of_sound")],
-                format!("speed_of_sound must be positive (m/s), got {c}"),
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// `[materials]`: the tables given, over their presets, plus the presets
@@ -320,82 +168,32 @@ fn materials(scene: &mut SceneFile, src: &Source) -> Checked {
     Ok(())
 }
 
-/// `[[liquid]]`: each block's shape, inside the container.
+/// `[[liquid]]`: each block's shape (one of box and sphere).
 fn liquids(scene: &SceneFile, src: &Source) -> Result<Vec<Shape>, SceneError> {
-    use Key::{Element, Field};
-    let c = &scene.container;
-    let (cmin, cmax) = (Vec3::from(c.min), Vec3::from(c.max));
-    let eps = 1.0e-5 * (cmax - cmin).max_element();
+    use Key::Element;
     let mut liquids = Vec::with_capacity(scene.liquid.len());
     for (k, b) in scene.liquid.iter().enumerate() {
-        let at = |f| [Element("liquid", k), Field(f)];
-        if b.temperature < ABSOLUTE_ZERO || !b.temperature.is_finite() {
-            return Err(src.error(
-                &at("temperature"),
-                not_a_temperature("temperature", b.temperature),
-            ));
-        }
-        if b.velocity.iter().any(|v| !v.is_finite()) {
-            return Err(src.error(
-                &at("velocity"),
-                "velocity must be three finite numbers in m/s",
-            ));
-        }
-        if let Some(m) = too_fast(Vec3::from(b.velocity).length() as f64, &scene.simulation) {
-            return Err(src.error(&at("velocity"), m));
-        }
-        if !(b.settle >= 0.0 && b.settle <= MAX_SETTLE) {
-            return Err(src.error(
-                &at("settle"),
-                format!("settle is how long (s) the block comes to rest before the run, from 0 to {MAX_SETTLE}; got {}", b.settle),
-            ));
-        }
-        // Nothing but the container holds a settling block in place.
-        let fills = b.box_.is_some_and(|bx| {
-            [0, 2]
-                .iter()
-                .all(|&a| bx.min[a] <= c.min[a] + eps && bx.max[a] >= c.max[a] - eps)
-        });
-        if b.settle > 0.0 && !fills {
-            return Err(src.error(
-                &at("settle"),
-                "only a box block that fills the container in x and z can settle (nothing else holds it while it comes to rest): remove settle or widen the box to the container",
-            ));
-        }
         let shape = match (&b.box_, &b.sphere) {
-            (Some(bx), None) => {
-                let (lo, hi) = (Vec3::from(bx.min), Vec3::from(bx.max));
-                if !lo.cmplt(hi).all() {
-                    return Err(src.error(&at("box"), format!("the box needs min < max on every axis, got min {:?} max {:?}", bx.min, bx.max)));
-                }
-                Shape::Box { min: lo, max: hi }
-            }
-            (None, Some(sp)) => {
-                if sp.radius.is_nan() || sp.radius <= 0.0 {
-                    return Err(src.error(&at("sphere"), format!("the sphere's radius must be positive (m), got {}", sp.radius)));
-                }
-                Shape::Sphere { center: Vec3::from(sp.center), radius: sp.radius }
-            }
-            (Some(_), Some(_)) => return Err(src.error(&at("sphere"), "a block has either box = {..} or sphere = {..}, not both")),
+            (Some(bx), None) => Shape::Box {
+                min: Vec3::from(bx.min),
+                max: Vec3::from(bx.max),
+            },
+            (None, Some(sp)) => Shape::Sphere {
+                center: Vec3::from(sp.center),
+                radius: sp.radius,
+            },
+            (Some(_), Some(_)) => return Err(src.error(&[Element("liquid", k), Key::Field("sphere")], "a block has either box = {..} or sphere = {..}, not both")),
             (None, None) => return Err(src.error(&[Element("liquid", k)], "the block needs a shape: box = { min = [..], max = [..] } or sphere = { center = [..], radius = .. }")),
         };
-        let (lo, hi) = shape.bounds();
-        if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
-            let key = if b.box_.is_some() { "box" } else { "sphere" };
-            return Err(src.error(&at(key), format!("the block ({lo}..{hi}) extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", c.min, c.max)));
-        }
         liquids.push(shape);
     }
     Ok(liquids)
 }
 
-/// `[[solid]]`: each block's temperature (by default below its
-/// material's solidus) and shape, its mesh read, inside the container.
+/// `[[solid]]`: each block's temperature (by default 10 °C below its
+/// material's solidus) and its one shape, its file read.
 fn solids(scene: &mut SceneFile, src: &Source) -> Result<Vec<Shape>, SceneError> {
     use Key::{Element, Field};
-    let c = scene.container.clone();
-    let (cmin, cmax) = (Vec3::from(c.min), Vec3::from(c.max));
-    let eps = 1.0e-5 * (cmax - cmin).max_element();
     let mut solids = Vec::with_capacity(scene.solid.len());
     for k in 0..scene.solid.len() {
         let solidus = {
@@ -403,43 +201,7 @@ fn solids(scene: &mut SceneFile, src: &Source) -> Result<Vec<Shape>, SceneError>
             m.melting_point.or(m.solidus).unwrap_or(0.0)
         };
         let b = &mut scene.solid[k];
-        let at = |f| [Element("solid", k), Field(f)];
-        let t = *b.temperature.get_or_insert(solidus - 10.0);
-        if t < ABSOLUTE_ZERO || !t.is_finite() {
-            return Err(src.error(&at("temperature"), not_a_temperature("temperature", t)));
-        }
-        if t > solidus {
-            return Err(src.error(&at("temperature"), format!("a solid block starts at or below its material's melting point ({solidus} °C), got {t} °C: lower the temperature, or make it a [[liquid]] block")));
-        }
-        if b.velocity
-            .iter()
-            .chain(&b.angular_velocity)
-            .any(|v| !v.is_finite())
-        {
-            return Err(src.error(
-                &at("velocity"),
-                "velocity (m/s) and angular_velocity (rad/s) must be three finite numbers each",
-            ));
-        }
-        // The fastest point of a turning block is at most the container's
-        // diagonal from its centre.
-        let reach = (Vec3::from(scene.container.max) - Vec3::from(scene.container.min)).length();
-        let speed =
-            Vec3::from(b.velocity).length() + Vec3::from(b.angular_velocity).length() * reach;
-        if let Some(m) = too_fast(speed as f64, &scene.simulation) {
-            return Err(src.error(&at("velocity"), m));
-        }
-        if let Some(p) = &b.pinned_region {
-            if !Vec3::from(p.min).cmplt(Vec3::from(p.max)).all() {
-                return Err(src.error(
-                    &at("pinned_region"),
-                    format!(
-                        "the pinned region needs min < max on every axis, got min {:?} max {:?}",
-                        p.min, p.max
-                    ),
-                ));
-            }
-        }
+        b.temperature.get_or_insert(solidus - 10.0);
         let shapes = b.shapes();
         if shapes.len() != 1 {
             let message = if shapes.is_empty() {
@@ -452,56 +214,69 @@ fn solids(scene: &mut SceneFile, src: &Source) -> Result<Vec<Shape>, SceneError>
             };
             return Err(src.error(&[Element("solid", k)], message));
         }
-        let shape = solid_shape(b, src).map_err(|m| src.error(&at(shapes[0]), m))?;
-        let (lo, hi) = shape.bounds();
-        if !lo.cmplt(hi).all() {
-            return Err(src.error(
-                &at(shapes[0]),
-                "the shape is empty: give it a positive size on every axis",
-            ));
-        }
-        if lo.cmplt(cmin - Vec3::splat(eps)).any() || hi.cmpgt(cmax + Vec3::splat(eps)).any() {
-            return Err(src.error(&at(shapes[0]), format!("the block ({lo}..{hi}) extends outside the container {:?}..{:?}: move or shrink it, or enlarge [container]", c.min, c.max)));
-        }
+        let at = [Element("solid", k), Field(shapes[0])];
+        let shape = solid_shape(b, src).map_err(|m| src.error(&at, m))?;
         solids.push(shape);
     }
     Ok(solids)
 }
 
-/// `[[obstacle]]`.
-fn obstacles(scene: &SceneFile, src: &Source) -> Checked {
+/// `settle`: only a box block that fills the container in x and z can
+/// settle (nothing but the container holds it while it comes to rest).
+fn settling(scene: &SceneFile, src: &Source) -> Checked {
+    let c = &scene.container;
+    let eps = 1.0e-5 * (Vec3::from(c.max) - Vec3::from(c.min)).max_element();
+    for (k, b) in scene.liquid.iter().enumerate() {
+        let fills = b.box_.is_some_and(|bx| {
+            [0, 2]
+                .iter()
+                .all(|&a| bx.min[a] <= c.min[a] + eps && bx.max[a] >= c.max[a] - eps)
+        });
+        if b.settle > 0.0 && !fills {
+            return Err(src.error(
+                &[Key::Element("liquid", k), Key::Field("settle")],
+                "only a box block that fills the container in x and z can settle (nothing else holds it while it comes to rest): remove settle or widen the box to the container",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A block's starting speed must allow a first step of at least
+/// `dt_min` (a turning block's fastest point is at most the container's
+/// diagonal from its centre).
+fn speeds(scene: &SceneFile, setup: &Setup, src: &Source) -> Checked {
     use Key::{Element, Field};
+    let p = &setup.params;
+    let reach = (p.container_max - p.container_min).length();
+    let liquids =
+        (setup.liquids.iter().enumerate()).map(|(k, b)| ("liquid", k, b.velocity.length()));
+    let solids = (setup.solids.iter().enumerate()).map(|(k, b)| {
+        let speed = b.velocity.length() + b.angular_velocity.length() * reach;
+        ("solid", k, speed)
+    });
+    for (table, k, speed) in liquids.chain(solids) {
+        if let Some(m) = too_fast(speed as f64, &scene.simulation) {
+            return Err(src.error(&[Element(table, k), Field("velocity")], m));
+        }
+    }
+    Ok(())
+}
+
+/// `[[obstacle]]`: each inside the container, where the liquid can meet it.
+fn obstacles(scene: &SceneFile, src: &Source) -> Checked {
+    let c = &scene.container;
+    let (cmin, cmax) = (Vec3::from(c.min), Vec3::from(c.max));
     for (k, o) in scene.obstacle.iter().enumerate() {
         let (lo, hi) = (Vec3::from(o.box_.min), Vec3::from(o.box_.max));
-        if !lo.cmplt(hi).all() {
-            return Err(src.error(
-                &[Element("obstacle", k), Field("box")],
-                format!(
-                    "the box needs min < max on every axis, got min {:?} max {:?}",
-                    o.box_.min, o.box_.max
-                ),
-            ));
-        }
-        let (cmin, cmax) = (
-            Vec3::from(scene.container.min),
-            Vec3::from(scene.container.max),
-        );
         if !(lo.cmplt(cmax).all() && hi.cmpgt(cmin).all()) {
             return Err(src.error(
-                &[Element("obstacle", k), Field("box")],
+                &[Key::Element("obstacle", k), Key::Field("box")],
                 format!(
                     "the obstacle lies outside the container (min {:?}, max {:?}): move it inside, where the liquid can meet it",
-                    scene.container.min, scene.container.max
+                    c.min, c.max
                 ),
             ));
-        }
-        if let Some(t) = o.temperature {
-            if t < ABSOLUTE_ZERO || !t.is_finite() {
-                return Err(src.error(
-                    &[Element("obstacle", k), Field("temperature")],
-                    not_a_temperature("temperature", t),
-                ));
-            }
         }
     }
     Ok(())
@@ -637,21 +412,19 @@ fn solid_shape(b: &SolidBlock, src: &Source) -> Result<Shape, String> {
         });
     }
     if let Some(sp) = &b.sphere {
-        if sp.radius.is_nan() || sp.radius <= 0.0 {
-            return Err(format!(
-                "the sphere's radius must be positive (m), got {}",
-                sp.radius
-            ));
-        }
         return Ok(Shape::Sphere {
             center: Vec3::from(sp.center),
             radius: sp.radius,
         });
     }
     if let Some(cy) = &b.cylinder {
+        // The file gives a direction; the engine takes a unit vector.
         let axis = Vec3::from(cy.axis);
-        if !(cy.radius > 0.0 && cy.height > 0.0 && axis.length() > 0.0 && axis.is_finite()) {
-            return Err(format!("the cylinder needs a positive radius and height (m) and a non-zero axis, got radius {} height {} axis {:?}", cy.radius, cy.height, cy.axis));
+        if !(axis.length() > 0.0 && axis.is_finite()) {
+            return Err(format!(
+                "the cylinder's axis is a direction: three finite numbers, not all zero, got {:?}",
+                cy.axis
+            ));
         }
         return Ok(Shape::Cylinder {
             center: Vec3::from(cy.center),
@@ -660,13 +433,26 @@ fn solid_shape(b: &SolidBlock, src: &Source) -> Result<Shape, String> {
             axis: axis.normalize(),
         });
     }
-    if let Some(m) = &b.mesh {
-        return Ok(Shape::Mesh(load_placed(m, src, "mesh")?));
+    let (points, key) = match (&b.mesh, &b.points) {
+        (Some(m), _) => (m, "mesh"),
+        (None, Some(m)) => (m, "points"),
+        (None, None) => return Err("no shape".into()),
+    };
+    let mesh = load_placed(points, src, key)?;
+    let (lo, hi) = mesh
+        .vertices
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        });
+    if !lo.cmplt(hi).all() {
+        return Err("the shape is empty: give it a positive size on every axis".into());
     }
-    if let Some(m) = &b.points {
-        return Ok(Shape::Points(load_placed(m, src, "points")?.vertices));
-    }
-    Err("no shape".into())
+    Ok(if key == "mesh" {
+        Shape::Mesh(mesh)
+    } else {
+        Shape::Points(mesh.vertices)
+    })
 }
 
 /// The engine's setup of a scene whose keys are checked and filled in,

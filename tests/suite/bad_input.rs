@@ -180,7 +180,7 @@ fn a_block_outside_the_container() {
     check(
         &GOOD.replace("max = [0.2, 0.3, 0.4] }", "max = [0.2, 0.9, 0.4] }"),
         Some(10),
-        &["outside the container", "enlarge [container]"],
+        &["outside the container", "enlarge the container"],
     );
 }
 
@@ -695,12 +695,12 @@ fn materials_that_make_no_sense_for_phase_change_are_refused() {
     check(
         &with("solidus = 60.0\nliquidus = 40.0"),
         Some(16),
-        &["solidus < liquidus"],
+        &["solidus ≤ liquidus"],
     );
     check(
         &with("melting_point = -300.0"),
         Some(15),
-        &["melting_point", "below absolute zero"],
+        &["melting_point", "above absolute zero"],
     );
     check(
         &with("").replace("preset = \"water\"", "preset = \"lava\""),
@@ -748,7 +748,7 @@ fn nan_is_not_below_absolute_zero_and_an_obstacle_outside_the_container_is_refus
     check(
         &format!("{GOOD}[air]\ntemperature = nan\n"),
         Some(12),
-        &["air temperature must be a number", "nan"],
+        &["temperature", "must be a number", "NaN"],
     );
     let err = resolve(&format!("{GOOD}[air]\ntemperature = nan\n"))
         .unwrap_err()

@@ -182,7 +182,12 @@ impl Bed {
             rigid: &ws.sph.rigid,
             pieces: None,
         };
-        (sph::View::of(&mut self.p), pairs, &ws.ratio, &mut ws.sph.solver)
+        (
+            sph::View::of(&mut self.p),
+            pairs,
+            &ws.ratio,
+            &mut ws.sph.solver,
+        )
     }
 }
 
