@@ -53,7 +53,8 @@ enum Command {
         /// the Host check; repeat for more.
         #[arg(long = "allow-host", value_name = "NAME")]
         allow_host: Vec<String>,
-        /// Also write the live run's frames (.vtu) into this folder.
+        /// Also write the live run's outputs into this folder, as `floe
+        /// run` does (the scene's [output]); Reset starts it again.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Write into an --out folder that holds files floe did not write

@@ -189,54 +189,27 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, Error> {
     })
 }
 
-/// [`run`] into the opened folder `dir`: the names of the first frames
-/// reserved (so that a name the user's file holds stops the run before
-/// anything is removed), the earlier run's outputs removed, the resolved
-/// scene written, then the frame loop.
+/// [`run`] into the opened folder `dir`: its outputs prepared
+/// ([`prepare_out`]), the simulation built (the liquid settled first, as
+/// the scene asks), then the frame loop.
 fn start_run(
     opts: &RunOptions,
     dir: &OutDir,
     src: Source,
     resolved: scene::Scene,
 ) -> Result<RunSummary, Error> {
-    let out = dir.root();
-    let mut names = vec![SCENE_COPY.to_string(), sink::STATS.to_string()];
-    if resolved.file.output.format.contains(&Format::Vtu) {
-        names.push(sink::SERIES.into());
-    }
-    dir.reserve(names).map_err(Error)?;
-    let mut ahead = 0;
     let every = opts.checkpoint_every.unwrap_or(0);
-    reserve_ahead(dir, &mut ahead, 0, &resolved.file, every).map_err(Error)?;
-    tell_left(&dir.clear(), out, opts.quiet);
-    let text = scene::to_toml(&resolved.file);
-    dir.write(SCENE_COPY, |w| w.write_all(text.as_bytes()))
-        .map_err(|(p, e)| io_error("the resolved scene", &p, e))?;
-
+    let (ahead, text) = prepare_out(dir, &resolved.file, Some(every), opts.quiet)?;
     let pool = std::sync::Arc::new(pool(&resolved)?);
     pool.install(|| {
-        let settle = resolved.setup.settle_time();
-        if settle > 0.0 && !opts.quiet {
-            eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
-        }
-        // A line per tenth of the settling, with the time left.
-        let start = std::time::Instant::now();
-        let mut told = 0;
-        let mut progress = |t: f64| {
-            let tenth = (10.0 * t / settle).floor() as i32;
-            if !opts.quiet && tenth > told && t < settle {
-                told = tenth;
-                let left = start.elapsed().as_secs_f64() * (settle - t) / t;
-                eprintln!("settling: {t:.2} of {settle} s, about {left:.0} s left");
-            }
-        };
+        let mut progress = settling_progress(resolved.setup.settle_time(), opts.quiet);
         let mut sim = scene::build_with(&resolved, &src, Some(&mut progress))?;
         let ctx = Context {
             out: dir,
             scene: &resolved,
             scene_file: &src.file,
             scene_text: &text,
-            checkpoint_every: opts.checkpoint_every.unwrap_or(0),
+            checkpoint_every: every,
             quiet: opts.quiet,
             pool: pool.clone(),
         };
@@ -244,17 +217,67 @@ fn start_run(
     })
 }
 
+/// What the build tells while the liquid settles for `settle` simulated
+/// seconds: a line as it starts, then one per tenth with the time left.
+fn settling_progress(settle: f64, quiet: bool) -> impl FnMut(f64) {
+    if settle > 0.0 && !quiet {
+        eprintln!("settling the liquid for {settle} s (simulated) before the run starts");
+    }
+    let start = std::time::Instant::now();
+    let mut told = 0;
+    move |t: f64| {
+        let tenth = (10.0 * t / settle).floor() as i32;
+        if !quiet && tenth > told && t < settle {
+            told = tenth;
+            let left = start.elapsed().as_secs_f64() * (settle - t) / t;
+            eprintln!("settling: {t:.2} of {settle} s, about {left:.0} s left");
+        }
+    }
+}
+
+/// Make the opened folder `dir` ready for a run of `file` from frame 0
+/// (`floe run`, `floe serve --out`): the names of the whole-run files and
+/// of the first frames reserved (so that a name the user's file holds
+/// stops the run before anything is removed), the earlier run's outputs
+/// removed, the resolved scene written. `checkpoints`: the interval of a
+/// `floe run` (which ends at the scene's last frame), `None` for the
+/// viewer's open-ended run. Returns the first frame not reserved yet and
+/// the resolved scene's text.
+pub(crate) fn prepare_out(
+    dir: &OutDir,
+    file: &scene::SceneFile,
+    checkpoints: Option<u32>,
+    quiet: bool,
+) -> Result<(u32, String), Error> {
+    let mut names = vec![SCENE_COPY.to_string(), sink::STATS.to_string()];
+    if file.output.format.contains(&Format::Vtu) {
+        names.push(sink::SERIES.into());
+    }
+    dir.reserve(names).map_err(Error)?;
+    let mut ahead = 0;
+    reserve_ahead(dir, &mut ahead, 0, file, checkpoints).map_err(Error)?;
+    tell_left(&dir.clear(), dir.root(), quiet);
+    let text = scene::to_toml(file);
+    dir.write(SCENE_COPY, |w| w.write_all(text.as_bytes()))
+        .map_err(|(p, e)| io_error("the resolved scene", &p, e))?;
+    Ok((ahead, text))
+}
+
 /// Reserve the files of the frames from `frame` on ([`OutDir::reserve_frames`]):
-/// the sinks' and the checkpoints due every `every` frames.
+/// the sinks'; with `checkpoints` (a `floe run`, up to the scene's last
+/// frame), the checkpoints due every so many frames; without (the
+/// viewer's run, which goes on past it), no last frame.
 fn reserve_ahead(
     dir: &OutDir,
     ahead: &mut u32,
     frame: u32,
     file: &scene::SceneFile,
-    every: u32,
+    checkpoints: Option<u32>,
 ) -> Result<(), String> {
     let frames = file.simulation.frames;
-    dir.reserve_frames(ahead, frame, Some(frames), |f, v| {
+    let last = checkpoints.map(|_| frames);
+    let every = checkpoints.unwrap_or(0);
+    dir.reserve_frames(ahead, frame, last, |f, v| {
         sink::frame_files(file, f, v);
         if every > 0 && f > 0 && f % every == 0 && f < frames {
             v.push(checkpoint::file_of(f));
@@ -266,7 +289,7 @@ fn reserve_ahead(
 const SCENE_COPY: &str = "scene.toml";
 
 /// The worker threads the scene asks for.
-fn pool(resolved: &scene::Scene) -> Result<rayon::ThreadPool, Error> {
+pub(crate) fn pool(resolved: &scene::Scene) -> Result<rayon::ThreadPool, Error> {
     let threads = resolved.file.simulation.threads;
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -318,7 +341,7 @@ fn resume_in(opts: &RunOptions, dir: &OutDir) -> Result<RunSummary, Error> {
     let text = scene::to_toml(&resolved.file);
     let mut ahead = frame + 1;
     let every = opts.checkpoint_every.unwrap_or(loaded.checkpoint_every);
-    reserve_ahead(dir, &mut ahead, frame + 1, &resolved.file, every).map_err(Error)?;
+    reserve_ahead(dir, &mut ahead, frame + 1, &resolved.file, Some(every)).map_err(Error)?;
     dir.write(SCENE_COPY, |w| w.write_all(text.as_bytes()))
         .map_err(|(p, e)| io_error("the resolved scene", &p, e))?;
     let series = cut_back(dir, &resolved.file, frame)?;
@@ -485,163 +508,60 @@ fn frame_loop(
     ahead: u32,
     series: Vec<(f64, String)>,
 ) -> Result<RunSummary, Error> {
-    let (out, scene) = (ctx.out, ctx.scene);
-    let formats = &scene.file.output.format;
-    let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
-    let mut sinks: Vec<Box<dyn sink::Sink>> = Vec::new();
-    if formats.contains(&Format::Vtu) {
-        sinks.push(Box::new(sink::Vtu::new(out, series)));
-    }
-    if formats.contains(&Format::Ply) {
-        sinks.push(Box::new(sink::Ply::new(out)));
-    }
-    let surface = &scene.file.output.surface;
-    let times = surface.enabled.then(sink::SurfaceTimes::default);
-    if let Some(times) = &times {
-        let radius = scene.setup.params.particle_radius;
-        sinks.push(Box::new(sink::Surface::new(
-            out,
-            radius,
-            surface.clone(),
-            ctx.pool.clone(),
-            times.clone(),
-        )));
-    }
-    // Last: its lines wait for the surfaces' times (`surface_ms`).
-    sinks.push(Box::new(sink::Stats::open(out, times).map_err(failed)?));
-    let result = frames_into(sim, ctx, first, ahead, &mut sinks);
+    let mut recorder = Recorder::open(
+        ctx.out,
+        ctx.scene,
+        ahead,
+        Some(ctx.checkpoint_every),
+        series,
+        ctx.pool.clone(),
+    )?;
+    let result = frames_into(sim, ctx, first, &mut recorder);
     // Whatever happened, what was handed to the sinks is written.
-    let finished = sinks
-        .iter_mut()
-        .try_for_each(|s| s.finish())
-        .map_err(failed);
+    let finished = recorder.finish();
     let summary = result?;
     finished?;
     Ok(summary)
 }
 
-/// The frame loop of [`frame_loop`], handing each frame to `sinks`.
+/// The frame loop of [`frame_loop`]: advance, measure, record, tell, and
+/// checkpoint when due.
 fn frames_into(
     sim: &mut Simulation,
     ctx: &Context,
     first: u32,
-    mut ahead: u32,
-    sinks: &mut [Box<dyn sink::Sink>],
+    recorder: &mut Recorder,
 ) -> Result<RunSummary, Error> {
-    let (dir, scene, quiet) = (ctx.out, ctx.scene, ctx.quiet);
-    let out = dir.root();
-    let frames = scene.file.simulation.frames;
-    let rate = scene.file.simulation.frame_rate;
-    let failed = |(path, e): (PathBuf, std::io::Error)| io_error("the output", &path, e);
-    let mut piece = Vec::new();
-    let progress = Progress::new(frames, quiet);
+    let out = ctx.out.root();
+    let frames = ctx.scene.file.simulation.frames;
+    let rate = ctx.scene.file.simulation.frame_rate;
+    let progress = Progress::new(frames, ctx.quiet);
     let start = Instant::now();
     let mut last = Instant::now();
     let mut report = floe_core::FrameReport::default();
     let mut warned_clamped = false;
     for frame in first..=frames {
         if frame > 0 {
-            report = sim.advance(1.0 / rate).map_err(|e| {
-                Error(format!(
-                    "{e}; frames up to {} are in {}",
-                    frame - 1,
-                    out.display()
-                ))
-            })?;
+            report = sim
+                .advance(1.0 / rate)
+                .map_err(|e| Error(format!("{e}{}", frames_so_far(frame, out))))?;
         }
         let wall_ms = last.elapsed().as_secs_f64() * 1e3;
         last = Instant::now();
-        let m = sim.measure();
-        let solid = sim.solid_stats();
-        let per_step = |n: u64| {
-            if report.steps > 0 {
-                n as f64 / report.steps as f64
-            } else {
-                0.0
-            }
-        };
-        let time = frame as f64 / rate;
-        let stats = FrameStats {
-            frame,
-            time,
-            steps: report.steps,
-            particles: m.particles,
-            liquid: m.liquid,
-            solid: m.solid,
-            max_speed: m.max_speed,
-            mean_density_error: m.mean_density_error,
-            max_density_error: m.max_density_error,
-            solver_iterations: per_step(report.pressure_iterations),
-            divergence_iterations: per_step(report.divergence_iterations),
-            kinetic_energy: m.kinetic_energy,
-            wall_ms,
-            topology_ms: report.times.topology * 1e3,
-            stage_ms: StageMs::of(&report.times),
-            dt_min: report.min_dt,
-            dt_max: report.max_dt,
-            clamped: report.clamped,
-            total_energy_j: m.total_energy_j,
-            air_energy_j: sim.air_energy_j(),
-            wall_energy_j: sim.wall_energy_j(),
-            mean_temperature: m.mean_temperature,
-            melted: report.melted,
-            frozen: report.frozen,
-            tets: solid.tets,
-            clusters: solid.clusters,
-            mean_cluster_size: solid.mean_cluster_size,
-            solid_pieces: solid.pieces,
-            contacts: report.contacts,
-            retried_steps: report.retried,
-            surface_ms: None,
-        };
-        if report.clamped > 0 && !warned_clamped && !quiet {
-            // The first frame whose particles reached the container guard:
-            // a warning, since a few may (a splash at a coarse resolution);
-            // more than 1% in one step stops the run (`UnstableReason::Escaping`).
+        let stats = frame_stats(sim, frame, frame as f64 / rate, &report, wall_ms);
+        if report.clamped > 0 && !warned_clamped && !ctx.quiet {
             warned_clamped = true;
-            progress.warn(&format!(
-                "frame {frame}: the container guard stopped {} particle moves (the flow outran the time step there); if it recurs, lower cfl or dt_max",
-                report.clamped
-            ));
+            progress.warn(&clamped_warning(frame, report.clamped));
         }
-        sim.piece_labels(&mut piece);
-        reserve_ahead(dir, &mut ahead, frame, &scene.file, ctx.checkpoint_every).map_err(|e| {
-            Error(format!(
-                "{e}; frames up to {} are in {}",
-                frame.max(1) - 1,
-                out.display()
-            ))
-        })?;
-        let f = sink::Frame {
-            index: frame,
-            time,
-            particles: sim.particles(),
-            piece: &piece,
-            stats: &stats,
-        };
-        for s in sinks.iter_mut() {
-            s.frame(&f).map_err(failed)?;
-        }
+        recorder.frame(sim, &stats)?;
         progress.frame(
             frame,
-            time,
+            stats.time,
             wall_ms,
             report.steps,
             start.elapsed().as_secs_f64() / (frame - first + 1) as f64 * frame.max(1) as f64,
         );
-        let every = ctx.checkpoint_every;
-        let stop = interrupt::requested() && frame < frames;
-        if stop || (every > 0 && frame > 0 && frame % every == 0 && frame < frames) {
-            let file = checkpoint::write(frame, sim, ctx)?;
-            if stop {
-                progress.finish();
-                return Err(Error(format!(
-                    "interrupted after frame {frame} of {frames}: every file is complete, and {} holds the state; go on with `floe run --resume {}`",
-                    file.display(),
-                    out.display()
-                )));
-            }
-        }
+        checkpoint_if_due(sim, ctx, frame, &progress)?;
     }
     progress.finish();
     Ok(RunSummary {
@@ -651,6 +571,202 @@ fn frames_into(
         steps: sim.steps(),
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// "; frames up to N are in OUT", for an error at frame `frame`.
+fn frames_so_far(frame: u32, out: &Path) -> String {
+    format!(
+        "; frames up to {} are in {}",
+        frame.max(1) - 1,
+        out.display()
+    )
+}
+
+/// The warning of the first frame whose particles reached the container
+/// guard: a warning, since a few may (a splash at a coarse resolution);
+/// more than 1% in one step stops the run (`UnstableReason::Escaping`).
+fn clamped_warning(frame: u32, clamped: u64) -> String {
+    format!(
+        "frame {frame}: the container guard stopped {clamped} particle moves (the flow outran the time step there); if it recurs, lower cfl or dt_max"
+    )
+}
+
+/// After frame `frame`: the checkpoint due every `checkpoint_every`
+/// frames, or the one of Ctrl-C, which then stops the run (an error that
+/// says how to go on).
+fn checkpoint_if_due(
+    sim: &Simulation,
+    ctx: &Context,
+    frame: u32,
+    progress: &Progress,
+) -> Result<(), Error> {
+    let frames = ctx.scene.file.simulation.frames;
+    let every = ctx.checkpoint_every;
+    let stop = interrupt::requested() && frame < frames;
+    if !(stop || (every > 0 && frame > 0 && frame % every == 0 && frame < frames)) {
+        return Ok(());
+    }
+    let file = checkpoint::write(frame, sim, ctx)?;
+    if !stop {
+        return Ok(());
+    }
+    progress.finish();
+    Err(Error(format!(
+        "interrupted after frame {frame} of {frames}: every file is complete, and {} holds the state; go on with `floe run --resume {}`",
+        file.display(),
+        ctx.out.root().display()
+    )))
+}
+
+/// The stats line of frame `frame` at time `time` (s), which `report`
+/// ended (the default report for the initial state) after `wall_ms` of
+/// wall time.
+pub(crate) fn frame_stats(
+    sim: &mut Simulation,
+    frame: u32,
+    time: f64,
+    report: &floe_core::FrameReport,
+    wall_ms: f64,
+) -> FrameStats {
+    let m = sim.measure();
+    let solid = sim.solid_stats();
+    let per_step = |n: u64| {
+        if report.steps > 0 {
+            n as f64 / report.steps as f64
+        } else {
+            0.0
+        }
+    };
+    FrameStats {
+        frame,
+        time,
+        steps: report.steps,
+        particles: m.particles,
+        liquid: m.liquid,
+        solid: m.solid,
+        max_speed: m.max_speed,
+        mean_density_error: m.mean_density_error,
+        max_density_error: m.max_density_error,
+        solver_iterations: per_step(report.pressure_iterations),
+        divergence_iterations: per_step(report.divergence_iterations),
+        kinetic_energy: m.kinetic_energy,
+        wall_ms,
+        topology_ms: report.times.topology * 1e3,
+        stage_ms: StageMs::of(&report.times),
+        dt_min: report.min_dt,
+        dt_max: report.max_dt,
+        clamped: report.clamped,
+        total_energy_j: m.total_energy_j,
+        air_energy_j: sim.air_energy_j(),
+        wall_energy_j: sim.wall_energy_j(),
+        mean_temperature: m.mean_temperature,
+        melted: report.melted,
+        frozen: report.frozen,
+        tets: solid.tets,
+        clusters: solid.clusters,
+        mean_cluster_size: solid.mean_cluster_size,
+        solid_pieces: solid.pieces,
+        contacts: report.contacts,
+        retried_steps: report.retried,
+        surface_ms: None,
+    }
+}
+
+/// Where a run's frames go: the sinks of its scene's `[output]`
+/// ([`sink::Outputs`]), the names of the frames ahead reserved as it goes
+/// ([`OutDir::reserve_frames`]), and each frame's pieces of the solid.
+/// `floe run` and `floe serve --out` both write through one, so that they
+/// write the same files.
+pub(crate) struct Recorder {
+    dir: OutDir,
+    file: scene::SceneFile,
+    sinks: sink::Outputs,
+    /// The first frame whose files are not reserved yet.
+    ahead: u32,
+    /// `Some(every)`: a `floe run`, its checkpoints; `None`: the viewer's.
+    checkpoints: Option<u32>,
+    piece: Vec<i32>,
+    /// What the sinks are opened again with ([`Recorder::restart`]).
+    radius: f32,
+    pool: std::sync::Arc<rayon::ThreadPool>,
+}
+
+impl Recorder {
+    /// Open the sinks of `scene` in `dir`, frames up to `ahead` reserved
+    /// already ([`prepare_out`]); the VTU series starts with `series`.
+    pub(crate) fn open(
+        dir: &OutDir,
+        scene: &scene::Scene,
+        ahead: u32,
+        checkpoints: Option<u32>,
+        series: Vec<(f64, String)>,
+        pool: std::sync::Arc<rayon::ThreadPool>,
+    ) -> Result<Self, Error> {
+        let radius = scene.setup.params.particle_radius;
+        let sinks = sink::Outputs::open(dir, &scene.file, radius, series, pool.clone())
+            .map_err(|(path, e)| io_error("the output", &path, e))?;
+        Ok(Self {
+            dir: dir.clone(),
+            file: scene.file.clone(),
+            sinks,
+            ahead,
+            checkpoints,
+            piece: Vec::new(),
+            radius,
+            pool,
+        })
+    }
+
+    /// Start again at frame 0 (the viewer's Reset): what the sinks hold
+    /// is written, then every frame and surface file, the stats and the
+    /// series are removed and the sinks opened afresh, so that the folder
+    /// holds what a `floe run` of the frames written from now on would
+    /// (its scene copy stays; the manifest records the removals). The
+    /// names stay reserved.
+    pub(crate) fn restart(&mut self) -> Result<(), Error> {
+        let finished = self.finish();
+        let dir = &self.dir;
+        let mut files = dir.owned("frames/");
+        files.extend(dir.owned("surfaces/"));
+        files.extend([sink::STATS.to_string(), sink::SERIES.to_string()]);
+        let left: Vec<String> = files.into_iter().filter(|rel| !dir.remove(rel)).collect();
+        tell_left(&left, dir.root(), false);
+        self.sinks =
+            sink::Outputs::open(dir, &self.file, self.radius, Vec::new(), self.pool.clone())
+                .map_err(|(path, e)| io_error("the output", &path, e))?;
+        finished
+    }
+
+    /// Write the frame `stats.frame` of `sim`, its stats line `stats`.
+    pub(crate) fn frame(&mut self, sim: &Simulation, stats: &FrameStats) -> Result<(), Error> {
+        let frame = stats.frame;
+        sim.piece_labels(&mut self.piece);
+        reserve_ahead(
+            &self.dir,
+            &mut self.ahead,
+            frame,
+            &self.file,
+            self.checkpoints,
+        )
+        .map_err(|e| Error(format!("{e}{}", frames_so_far(frame, self.dir.root()))))?;
+        let f = sink::Frame {
+            index: frame,
+            time: stats.time,
+            particles: sim.particles(),
+            piece: &self.piece,
+            stats,
+        };
+        self.sinks
+            .frame(&f)
+            .map_err(|(path, e)| io_error("the output", &path, e))
+    }
+
+    /// Write what the sinks still hold.
+    pub(crate) fn finish(&mut self) -> Result<(), Error> {
+        self.sinks
+            .finish()
+            .map_err(|(path, e)| io_error("the output", &path, e))
+    }
 }
 
 /// A progress bar on a terminal, plain lines otherwise.

@@ -1,9 +1,10 @@
 //! Outputs as sinks: the frame loop hands every frame to the sinks the run
 //! asked for (VTU frames with their series file, PLY frames, surface
 //! meshes, the stats line), each of which writes it its own way, and
-//! finishes them however the run ends. (Pictures are made afterwards from
-//! the frames, `post.rs`; the live viewer runs a loop of its own,
-//! `serve/`.) Every file goes through the output folder
+//! finishes them however the run ends. [`Outputs`] is the set a scene's
+//! `[output]` asks for; `floe run` and `floe serve --out` both write
+//! through it (`run.rs`'s `Recorder`). (Pictures are made afterwards from
+//! the frames, `post.rs`.) Every file goes through the output folder
 //! ([`crate::io::out_dir`]), which lists it as floe's.
 
 use crate::io::{self, out_dir::OutDir, stats::FrameStats};
@@ -29,8 +30,9 @@ pub struct Frame<'a> {
 /// An error of a sink: the file it could not write, and why.
 pub type SinkError = (PathBuf, std::io::Error);
 
-/// Where frames go. An error names the file it could not write.
-pub trait Sink {
+/// Where frames go. An error names the file it could not write. (`Send`:
+/// the viewer's run writes from a thread of its own.)
+pub trait Sink: Send {
     fn frame(&mut self, frame: &Frame) -> Result<(), SinkError>;
     /// Write what is still in hand (at the end of a run, or when it stops).
     fn finish(&mut self) -> Result<(), SinkError> {
@@ -64,6 +66,67 @@ pub fn frame_files(file: &SceneFile, index: u32, names: &mut Vec<String>) {
                 names.push(surface_file(part, index, format));
             }
         }
+    }
+}
+
+/// The sinks a scene's `[output]` section asks for, in the order they
+/// take a frame: VTU frames (and their series), PLY frames, the surface
+/// meshes, then the stats line (last: with surfaces on, its line waits for
+/// their `surface_ms`). `floe run` and `floe serve --out` both write
+/// through this one set, so that they write the same files.
+pub struct Outputs {
+    sinks: Vec<Box<dyn Sink>>,
+}
+
+impl Outputs {
+    /// Open the sinks of `file`'s `[output]` in `out`: the VTU series
+    /// starts with `series` (a resumed run's frames so far), the surfaces
+    /// of particles of radius `radius` (m) are made on `pool`.
+    pub fn open(
+        out: &OutDir,
+        file: &SceneFile,
+        radius: f32,
+        series: Vec<(f64, String)>,
+        pool: Arc<rayon::ThreadPool>,
+    ) -> Result<Self, SinkError> {
+        let formats = &file.output.format;
+        let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+        if formats.contains(&Format::Vtu) {
+            sinks.push(Box::new(Vtu::new(out, series)));
+        }
+        if formats.contains(&Format::Ply) {
+            sinks.push(Box::new(Ply::new(out)));
+        }
+        let surface = &file.output.surface;
+        let times = surface.enabled.then(SurfaceTimes::default);
+        if let Some(times) = &times {
+            sinks.push(Box::new(Surface::new(
+                out,
+                radius,
+                surface.clone(),
+                pool,
+                times.clone(),
+            )));
+        }
+        sinks.push(Box::new(Stats::open(out, times)?));
+        Ok(Self { sinks })
+    }
+
+    /// Hand `frame` to every sink, in order; the first error stops it.
+    pub fn frame(&mut self, frame: &Frame) -> Result<(), SinkError> {
+        self.sinks.iter_mut().try_for_each(|s| s.frame(frame))
+    }
+
+    /// Finish every sink (each, even after one fails); the first error.
+    pub fn finish(&mut self) -> Result<(), SinkError> {
+        let mut first = Ok(());
+        for s in &mut self.sinks {
+            let done = s.finish();
+            if first.is_ok() {
+                first = done;
+            }
+        }
+        first
     }
 }
 

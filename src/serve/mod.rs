@@ -29,11 +29,23 @@
 //! page's own assets are served (exact paths; anything else 404), a
 //! request header over 8 KiB gets 431, a malformed one 400, a WebSocket
 //! message over 64 KiB closes that socket; none of these stops the server.
+//!
+//! **`--out DIR`.** The live run writes through the same sinks as `floe
+//! run` (`crate::run::Recorder`): the resolved scene, `stats.jsonl`, the
+//! frames in the formats of the scene's `[output]` (with `frames.pvd`),
+//! the surfaces when `[output.surface]` is on, all listed in the folder's
+//! manifest; no checkpoints (the run is steered, so it could not be
+//! resumed as it ran). The viewer's Reset starts the
+//! folder again: frame, surface, stats and series files are removed (the
+//! manifest records it) and frame 0 is written anew, so the folder always
+//! holds what `floe run` would write for the frames since the last Reset.
+//! A file that cannot be written is told of and ends the writing; the run
+//! goes on in the page.
 
 mod http;
 
 use crate::io::out_dir::OutDir;
-use crate::run::Error;
+use crate::run::{Error, Recorder};
 use crate::scene::{self, Source};
 use floe_core::Simulation;
 use http::{drain, respond};
@@ -159,7 +171,11 @@ pub fn start(opts: &ServeOptions) -> Result<Server, Error> {
     let (commands, inbox) = mpsc::channel::<Command>();
     let sim_thread = {
         let (stop, published) = (stop.clone(), published.clone());
-        std::thread::spawn(move || run.serve(inbox, &published, &stop))
+        // A live run steps on the scene's worker threads, as `floe run` does.
+        std::thread::spawn(move || match run.pool() {
+            Some(pool) => pool.install(|| run.serve(inbox, &published, &stop)),
+            None => run.serve(inbox, &published, &stop),
+        })
     };
     let rules = http::HostRules::new(&host, local.port(), &opts.allow_hosts);
     let accept_thread = {
@@ -205,6 +221,8 @@ fn is_loopback(host: &str) -> bool {
 /// What the server shows: a live simulation, or a recorded run.
 struct Run {
     kind: Kind,
+    /// Frames follow one another (else only those asked for by `step`).
+    playing: bool,
     rate: f64,
     bounds: [[f32; 3]; 2],
     radius: f32,
@@ -218,9 +236,10 @@ enum Kind {
         sim: Box<Simulation>,
         resolved: Box<scene::Scene>,
         src: Source,
-        /// `--out`: the folder, and the first frame whose file is not
-        /// reserved yet.
-        out: Option<(OutDir, u32)>,
+        /// The scene's worker threads, which the run and its surfaces use.
+        pool: Arc<rayon::ThreadPool>,
+        /// `--out`: the live run's outputs.
+        out: Option<LiveOut>,
     },
     Replay {
         frames: Vec<(u32, PathBuf)>,
@@ -229,6 +248,40 @@ enum Kind {
         controls: serde_json::Value,
         at: usize,
     },
+}
+
+/// `--out`: the folder, and its outputs as `floe run` writes them.
+struct LiveOut {
+    dir: OutDir,
+    recorder: Recorder,
+}
+
+impl LiveOut {
+    /// Open `dir` for the live run of `resolved` ([`crate::run::prepare_out`]).
+    fn open(
+        opts: &ServeOptions,
+        dir: &std::path::Path,
+        resolved: &scene::Scene,
+        src: &Source,
+        pool: &Arc<rayon::ThreadPool>,
+    ) -> Result<Self, Error> {
+        let how = crate::io::out_dir::Open {
+            create: true,
+            force: opts.force,
+            inputs: scene::input_files(&resolved.file, src),
+        };
+        let dir = crate::run::open_out(dir, how, opts.quiet)?;
+        let (ahead, _) = crate::run::prepare_out(&dir, &resolved.file, None, opts.quiet)?;
+        let recorder = Recorder::open(&dir, resolved, ahead, None, Vec::new(), pool.clone())?;
+        Ok(Self { dir, recorder })
+    }
+
+    /// Write everything still in hand and record it in the manifest.
+    fn finish(&mut self) -> Result<(), Error> {
+        let sinks = self.recorder.finish();
+        let manifest = self.dir.finish().map_err(Error);
+        sinks.and(manifest)
+    }
 }
 
 fn scene_json(file: &scene::SceneFile, replay: bool) -> serde_json::Value {
@@ -249,25 +302,15 @@ impl Run {
             None => Source::default_scene(),
         };
         let resolved = src.resolve(crate::run::available_memory())?;
-        let sim = scene::build(&resolved, &src)?;
+        let pool = Arc::new(crate::run::pool(&resolved)?);
+        let sim = pool.install(|| scene::build(&resolved, &src))?;
         let out = match &opts.out {
-            Some(dir) => {
-                let how = crate::io::out_dir::Open {
-                    create: true,
-                    force: opts.force,
-                    inputs: scene::input_files(&resolved.file, &src),
-                };
-                let dir = crate::run::open_out(dir, how, opts.quiet)?;
-                let mut ahead = 0;
-                dir.reserve_frames(&mut ahead, 0, None, live_frame_file)
-                    .map_err(Error)?;
-                crate::run::tell_left(&dir.clear(), dir.root(), opts.quiet);
-                Some((dir, ahead))
-            }
+            Some(dir) => Some(LiveOut::open(opts, dir, &resolved, &src, &pool)?),
             None => None,
         };
         let f = &resolved.file;
         Ok(Self {
+            playing: true,
             rate: f.simulation.frame_rate,
             bounds: [f.container.min, f.container.max],
             radius: f.simulation.particle_radius,
@@ -277,6 +320,7 @@ impl Run {
                 sim: Box::new(sim),
                 resolved: Box::new(resolved),
                 src,
+                pool,
                 out,
             },
         })
@@ -298,6 +342,7 @@ impl Run {
             "time_scale": file.thermal.time_scale,
         });
         Ok(Self {
+            playing: true,
             rate: file.simulation.frame_rate,
             bounds: [file.container.min, file.container.max],
             radius: file.simulation.particle_radius,
@@ -310,6 +355,14 @@ impl Run {
                 at: 0,
             },
         })
+    }
+
+    /// The live run's worker threads (a replay has none).
+    fn pool(&self) -> Option<Arc<rayon::ThreadPool>> {
+        match &self.kind {
+            Kind::Live { pool, .. } => Some(pool.clone()),
+            Kind::Replay { .. } => None,
+        }
     }
 
     /// Publish the current frame and its stats.
@@ -345,6 +398,7 @@ impl Run {
                     "mean_temperature": m.mean_temperature,
                     "controls": controls_json(&sim.controls()),
                     "scene": self.scene,
+                    "playing": self.playing,
                 });
                 (bytes, stats)
             }
@@ -392,6 +446,7 @@ impl Run {
                     "mean_temperature": field("mean_temperature"),
                     "controls": controls,
                     "scene": self.scene,
+                    "playing": self.playing,
                     "last": *at + 1 == frames.len(),
                 });
                 (bytes, stats)
@@ -403,37 +458,56 @@ impl Run {
         p.stats = Arc::new(stats.to_string());
     }
 
-    /// Write the live frame into `--out`, if asked.
-    fn write(&mut self) {
-        let Kind::Live {
-            sim,
-            out: Some((dir, ahead)),
-            ..
-        } = &mut self.kind
-        else {
+    /// Write the live frame into `--out`, if asked: `report` ended it
+    /// after `wall_ms` (the default report for the initial state). A
+    /// frame that cannot be written is told of, and ends the writing
+    /// (the run goes on in the page).
+    fn write(&mut self, report: &floe_core::FrameReport, wall_ms: f64) {
+        let Kind::Live { sim, out, .. } = &mut self.kind else {
             return;
         };
+        let Some(o) = out else { return };
         let frame = (sim.time() * self.rate).round() as u32;
-        let mut piece = Vec::new();
-        sim.piece_labels(&mut piece);
-        let written = dir
-            .reserve_frames(ahead, frame, None, live_frame_file)
-            .map_err(|e| {
-                (
-                    dir.path(&crate::sink::frame_file(frame, "vtu")),
-                    std::io::Error::other(e),
-                )
-            })
-            .and_then(|()| {
-                dir.write(&crate::sink::frame_file(frame, "vtu"), |w| {
-                    crate::io::vtu::write_frame_to(w, sim.particles(), &piece)
-                })
-            });
-        if let Err((path, e)) = written {
+        let stats = crate::run::frame_stats(sim, frame, frame as f64 / self.rate, report, wall_ms);
+        if let Err(e) = o.recorder.frame(sim, &stats) {
+            let finished = o.finish();
             if !self.quiet {
-                eprintln!("warning: cannot write {}: {e}", path.display());
+                eprintln!("warning: {e}; no more frames are written to --out");
+                if let Err(e) = finished {
+                    eprintln!("warning: {e}");
+                }
             }
+            *out = None;
         }
+    }
+
+    /// The page's Reset: the scene built again from its start with its
+    /// own controls, and with `--out`, that folder started again
+    /// ([`Recorder::restart`]); frame 0 published and written.
+    fn reset(&mut self, published: &RwLock<Published>) {
+        match &mut self.kind {
+            Kind::Live {
+                sim,
+                resolved,
+                src,
+                pool,
+                out,
+            } => {
+                if let Ok(fresh) = pool.install(|| scene::build(resolved, src)) {
+                    **sim = fresh;
+                }
+                if let Some(o) = out {
+                    if let Err(e) = o.recorder.restart() {
+                        if !self.quiet {
+                            eprintln!("warning: {e}");
+                        }
+                    }
+                }
+            }
+            Kind::Replay { at, .. } => *at = 0,
+        }
+        self.publish(published, 0.0, 0.0);
+        self.write(&floe_core::FrameReport::default(), 0.0);
     }
 
     /// Frames while playing (or while steps are asked for), the page's
@@ -445,110 +519,108 @@ impl Run {
         published: &RwLock<Published>,
         stop: &AtomicBool,
     ) {
-        let mut playing = true;
         let mut steps_left = 0u32;
         let mut wall = Instant::now();
         self.publish(published, 0.0, 0.0);
-        self.write();
+        self.write(&floe_core::FrameReport::default(), 0.0);
         while !stop.load(Ordering::SeqCst) {
-            let wait = if playing || steps_left > 0 {
+            let wait = if self.playing || steps_left > 0 {
                 Duration::ZERO
             } else {
                 Duration::from_millis(50)
             };
             match inbox.recv_timeout(wait) {
-                Ok(Command::Play) => playing = true,
-                Ok(Command::Pause) => playing = false,
-                Ok(Command::Step(n)) => {
-                    playing = false;
-                    steps_left = steps_left.saturating_add(n.min(10_000));
-                }
-                Ok(Command::Reset) => {
-                    match &mut self.kind {
-                        Kind::Live {
-                            sim, resolved, src, ..
-                        } => {
-                            if let Ok(fresh) = scene::build(resolved, src) {
-                                **sim = fresh;
-                            }
-                        }
-                        Kind::Replay { at, .. } => *at = 0,
-                    }
-                    self.publish(published, 0.0, 0.0);
-                    continue;
-                }
-                Ok(Command::Controls(v, reply)) => {
-                    let result = match &mut self.kind {
-                        Kind::Live { sim, .. } => apply_controls(sim, &v),
-                        Kind::Replay { .. } => {
-                            Err("a recorded run: its conditions are those it ran with".into())
-                        }
-                    };
-                    let _ = reply.send(result);
-                    self.publish(published, 0.0, 0.0);
+                Ok(command) => {
+                    self.obey(command, &mut steps_left, published);
                     continue;
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
             }
-            if !(playing || steps_left > 0) {
+            if !(self.playing || steps_left > 0) {
                 wall = Instant::now();
                 continue;
             }
-            let start = Instant::now();
-            let advanced = match &mut self.kind {
-                Kind::Live { sim, .. } => match sim.advance(1.0 / self.rate) {
-                    Ok(r) => Some(start.elapsed().as_secs_f64() * 1e3 / r.steps.max(1) as f64),
-                    Err(e) => {
-                        if !self.quiet {
-                            eprintln!("the run stopped: {e}; reset it from the page");
-                        }
-                        None
-                    }
-                },
-                Kind::Replay { frames, at, .. } => {
-                    if *at + 1 < frames.len() {
-                        // At the recorded run's own pace.
-                        let due = Duration::from_secs_f64(1.0 / self.rate);
-                        std::thread::sleep(due.saturating_sub(wall.elapsed()));
-                        *at += 1;
-                        Some(0.0)
-                    } else {
-                        None
-                    }
-                }
-            };
-            match advanced {
+            match self.advance(wall) {
                 Some(ms) => {
                     steps_left = steps_left.saturating_sub(1);
                     let ratio = (1.0 / self.rate) / wall.elapsed().as_secs_f64().max(1e-9);
                     wall = Instant::now();
                     self.publish(published, ms, ratio);
-                    self.write();
                 }
                 None => {
-                    playing = false;
+                    self.playing = false;
                     steps_left = 0;
                 }
             }
         }
-        if let Kind::Live {
-            out: Some((dir, _)),
-            ..
-        } = &self.kind
-        {
-            if let Err(e) = dir.finish() {
+        if let Kind::Live { out: Some(o), .. } = &mut self.kind {
+            if let Err(e) = o.finish() {
                 if !self.quiet {
                     eprintln!("warning: {e}");
                 }
             }
         }
     }
-}
 
-/// The file the live run writes for a frame into `--out`.
-fn live_frame_file(frame: u32, names: &mut Vec<String>) {
-    names.push(crate::sink::frame_file(frame, "vtu"));
+    /// Act on one command of the page. A change of state is published
+    /// (the stats say whether the run plays), so the page sees it take
+    /// effect.
+    fn obey(&mut self, command: Command, steps_left: &mut u32, published: &RwLock<Published>) {
+        match command {
+            Command::Play => self.playing = true,
+            Command::Pause => self.playing = false,
+            Command::Step(n) => {
+                self.playing = false;
+                *steps_left = steps_left.saturating_add(n.min(10_000));
+            }
+            Command::Reset => return self.reset(published),
+            Command::Controls(v, reply) => {
+                let result = match &mut self.kind {
+                    Kind::Live { sim, .. } => apply_controls(sim, &v),
+                    Kind::Replay { .. } => {
+                        Err("a recorded run: its conditions are those it ran with".into())
+                    }
+                };
+                let _ = reply.send(result);
+            }
+        }
+        self.publish(published, 0.0, 0.0);
+    }
+
+    /// The next frame: the live run advanced one frame (and written to
+    /// `--out`), or the replay's next frame at the run's own pace (`wall`:
+    /// when the last was shown). The wall time per step (ms), or `None`
+    /// when there is no next frame (the run stopped, or the replay is at
+    /// its end).
+    fn advance(&mut self, wall: Instant) -> Option<f64> {
+        let start = Instant::now();
+        let (ms, report) = match &mut self.kind {
+            Kind::Live { sim, .. } => match sim.advance(1.0 / self.rate) {
+                Ok(r) => (
+                    start.elapsed().as_secs_f64() * 1e3 / r.steps.max(1) as f64,
+                    r,
+                ),
+                Err(e) => {
+                    if !self.quiet {
+                        eprintln!("the run stopped: {e}; reset it from the page");
+                    }
+                    return None;
+                }
+            },
+            Kind::Replay { frames, at, .. } => {
+                if *at + 1 >= frames.len() {
+                    return None;
+                }
+                let due = Duration::from_secs_f64(1.0 / self.rate);
+                std::thread::sleep(due.saturating_sub(wall.elapsed()));
+                *at += 1;
+                return Some(0.0);
+            }
+        };
+        self.write(&report, start.elapsed().as_secs_f64() * 1e3);
+        Some(ms)
+    }
 }
 
 fn controls_json(c: &floe_core::Controls) -> serde_json::Value {

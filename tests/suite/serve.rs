@@ -156,16 +156,36 @@ fn answer(ws: &mut Ws) -> serde_json::Value {
     }
 }
 
-/// Pause, then take `n` frames one step at a time; returns the air's heat
-/// per simulated second over them (W).
-fn air_rate(ws: &mut Ws, n: u32) -> f64 {
-    let (s0, _) = next(ws);
+/// Pause the run and wait until it has (its stats say it no longer
+/// plays); the stats of the frame it holds.
+fn pause(ws: &mut Ws) -> serde_json::Value {
+    ws.send(Message::text(r#"{"type":"pause"}"#)).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let (s, _) = next(ws);
+        if s["playing"] == false {
+            return s;
+        }
+        assert!(Instant::now() < deadline, "still playing after a minute");
+    }
+}
+
+/// Step `n` frames from the one of `s0` (the run paused); the stats of the
+/// last.
+fn step(ws: &mut Ws, s0: &serde_json::Value, n: u32) -> serde_json::Value {
     ws.send(Message::text(format!(r#"{{"type":"step","frames":{n}}}"#)))
         .unwrap();
     let mut last = s0.clone();
     while last["frame"].as_u64() < Some(s0["frame"].as_u64().unwrap() + n as u64) {
         last = next(ws).0;
     }
+    last
+}
+
+/// From the paused frame of `s0`, take `n` frames one step at a time;
+/// returns the air's heat per simulated second over them (W).
+fn air_rate(ws: &mut Ws, s0: serde_json::Value, n: u32) -> f64 {
+    let last = step(ws, &s0, n);
     let dt = last["time"].as_f64().unwrap() - s0["time"].as_f64().unwrap();
     (last["air_energy_j"].as_f64().unwrap() - s0["air_energy_j"].as_f64().unwrap()) / dt
 }
@@ -187,9 +207,8 @@ fn the_socket_streams_frames_and_takes_the_controls() {
         "header, positions, temperatures, phases, β"
     );
     // Paused, it moves only when stepped, by as many frames as asked.
-    ws.send(Message::text(r#"{"type":"pause"}"#)).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
-    let still = air_rate(&mut ws, 2);
+    let paused = pause(&mut ws);
+    let still = air_rate(&mut ws, paused, 2);
     assert!(
         still.abs() < 1.0,
         "water at the air's temperature gains nothing: {still} W"
@@ -200,7 +219,10 @@ fn the_socket_streams_frames_and_takes_the_controls() {
     ))
     .unwrap();
     assert_eq!(answer(&mut ws)["type"], "controls_ok");
-    let warm = air_rate(&mut ws, 3);
+    // The frame published with the new controls.
+    let (changed, _) = next(&mut ws);
+    assert_eq!(changed["controls"]["air_temperature"], 80.0);
+    let warm = air_rate(&mut ws, changed, 3);
     println!("heat from the air: {still:.3} W at 20 °C, {warm:.1} W at 80 °C");
     assert!(warm > 1.0, "{warm} W");
     // The engine refuses what makes no sense, and says which control.
@@ -285,27 +307,83 @@ fn a_recorded_run_replays_frame_by_frame_and_refuses_controls() {
     server.stop();
 }
 
+/// The files floe's manifest in `out` lists, but the scene's copy (whose
+/// `frames` a `floe run --frames` changes); sorted.
+fn listed_outputs(out: &std::path::Path) -> Vec<String> {
+    let mut files = floe::io::out_dir::listed(out).expect("a manifest");
+    files.retain(|f| f != "scene.toml");
+    files.sort();
+    files
+}
+
+/// The frame numbers of `out/stats.jsonl`, in order.
+fn stats_frames(out: &std::path::Path) -> Vec<u64> {
+    std::fs::read_to_string(out.join("stats.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["frame"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect()
+}
+
 #[test]
-fn with_out_the_live_run_writes_frames_others_read() {
+fn with_out_the_live_run_writes_what_floe_run_writes_and_reset_starts_it_again() {
     let dir = super::scratch_dir("serve_out");
-    std::fs::write(dir.join("pool.toml"), SCENE).unwrap();
-    let out = dir.join("live");
+    // Both frame formats, so that every sink of the scene's [output] shows.
+    let scene = dir.join("pool.toml");
+    std::fs::write(
+        &scene,
+        format!("{SCENE}[output]\nformat = [\"vtu\", \"ply\"]\n"),
+    )
+    .unwrap();
+    let live = dir.join("live");
     let server = start(&ServeOptions {
-        scene: Some(dir.join("pool.toml")),
+        scene: Some(scene.clone()),
         port: 0,
-        out: Some(out.clone()),
+        out: Some(live.clone()),
         quiet: true,
         ..Default::default()
     })
     .unwrap();
-    let frame = out.join("frames/frame_00002.vtu");
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !frame.exists() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(20));
+    let (mut ws, _) = tungstenite::connect(format!("ws://{}/ws", server.address)).unwrap();
+    // A frame or more past the first, then Reset: the folder starts again
+    // at frame 0; two frames more, and stop.
+    let paused = pause(&mut ws);
+    step(&mut ws, &paused, 1);
+    ws.send(Message::text(r#"{"type":"reset"}"#)).unwrap();
+    let mut s = next(&mut ws).0;
+    while s["frame"] != 0 {
+        s = next(&mut ws).0;
     }
+    step(&mut ws, &s, 2);
     server.stop();
+    assert_eq!(stats_frames(&live), [0, 1, 2], "stats from the reset on");
+    // `floe run` of the same frames writes the same files, frames alike.
+    let run = dir.join("run");
+    floe::run::run(&floe::run::RunOptions {
+        scene: Some(scene),
+        out: Some(run.clone()),
+        frames: Some(2),
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let files = listed_outputs(&live);
+    assert_eq!(files, listed_outputs(&run));
+    for name in ["frames.pvd", "frames/frame_00002.ply", "stats.jsonl"] {
+        assert!(files.iter().any(|f| f == name), "{name} in {files:?}");
+    }
+    for f in files.iter().filter(|f| f.starts_with("frames/")) {
+        let bytes = |out: &std::path::Path| std::fs::read(out.join(f)).unwrap();
+        assert!(bytes(&live) == bytes(&run), "{f} differs");
+    }
+    assert!(live.join("scene.toml").exists());
     for k in 0..=2 {
-        let points = floe::io::frames::read(&out.join(format!("frames/frame_{k:05}.vtu"))).unwrap();
+        let points =
+            floe::io::frames::read(&live.join(format!("frames/frame_{k:05}.vtu"))).unwrap();
         assert_eq!(points.x.len(), 120, "frame {k}");
     }
 }
