@@ -8,7 +8,7 @@
 //! (Martin & Moyce, a = 0.057 m, quasi-2D as in the tests) runs once at
 //! particle radius 0.71, 0.36 and 0.18 mm ([`fine_resolution`]).
 
-use crate::run::Error;
+use crate::error::Error;
 use crate::scene::{self, Source};
 use floe_core::Simulation;
 use std::time::Instant;

@@ -20,8 +20,8 @@
 //! the last two are kept, so a run killed while writing one still has the
 //! one before.
 
-use crate::io;
-use crate::run::{Context, Error};
+use crate::error::Error;
+use crate::io::{self, out_dir::OutDir};
 use floe_core::{Simulation, State};
 use std::path::{Path, PathBuf};
 
@@ -41,11 +41,23 @@ pub(crate) fn file_of(frame: u32) -> String {
     format!("checkpoints/checkpoint_{frame:05}.bin")
 }
 
+/// The run a checkpoint belongs to, which it carries besides the state.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub(crate) struct Origin<'a> {
+    /// The scene file's path (meshes and point clouds are found
+    /// relative to it).
+    pub(crate) scene_file: &'a str,
+    /// The resolved scene (TOML).
+    pub(crate) scene: &'a str,
+    /// The run's `--checkpoint-every` (0: none).
+    pub(crate) checkpoint_every: u32,
+}
+
+/// In postcard a struct is its fields in order, so the origin's fields
+/// come first, as [`Loaded`] reads them.
 #[derive(serde::Serialize)]
 struct Saved<'a> {
-    scene_file: &'a str,
-    scene: &'a str,
-    checkpoint_every: u32,
+    origin: Origin<'a>,
     state: State<'a>,
 }
 
@@ -69,17 +81,19 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-/// Write the checkpoint of frame `frame` of the run `ctx` and keep only
-/// the last two; returns its path.
-pub(crate) fn write(frame: u32, sim: &Simulation, ctx: &Context) -> Result<PathBuf, Error> {
-    let out = ctx.out;
+/// Write the checkpoint of frame `frame` of the run `origin` into `out`
+/// and keep only the last two; returns its path.
+pub(crate) fn write(
+    frame: u32,
+    sim: &Simulation,
+    out: &OutDir,
+    origin: &Origin,
+) -> Result<PathBuf, Error> {
     let rel = file_of(frame);
     out.reserve([rel.clone()])
         .map_err(|e| Error(format!("cannot write the checkpoint of frame {frame}: {e}")))?;
     let payload = postcard::to_stdvec(&Saved {
-        scene_file: ctx.scene_file,
-        scene: ctx.scene_text,
-        checkpoint_every: ctx.checkpoint_every,
+        origin: *origin,
         state: sim.state(),
     })
     .map_err(|e| {

@@ -9,6 +9,7 @@
 //! - [`render`] — a small software renderer (PNG, GIF)
 //! - [`serve`] — `floe serve`: the live viewer (HTTP + WebSocket, WebGL2 page)
 //! - [`checkpoint`] — checkpoint files
+//! - [`error`] — the app's error type, shared by the commands
 //! - [`mesh`] — OBJ/PLY readers for mesh and point-cloud blocks
 //! - [`io`] — `.vtu`/`.pvd` (ParaView), `.ply` (Blender, Houdini), `stats.jsonl`
 //! - [`bench`] — `floe bench`
@@ -26,6 +27,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod cli;
+pub mod error;
 pub mod io;
 pub mod mesh;
 pub mod post;

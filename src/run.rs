@@ -2,43 +2,20 @@
 //! handing each frame to the sinks (`sink.rs`), checkpoints, Ctrl-C,
 //! `--resume`, progress.
 
+pub(crate) use crate::error::io_error;
+pub use crate::error::Error;
 use crate::io::{
     self,
     out_dir::{self, OutDir},
     stats::{FrameStats, StageMs},
 };
-use crate::scene::{self, Format, SceneError, Source};
+use crate::scene::{self, Format, Source};
 use crate::{checkpoint, sink};
 use floe_core::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::fmt;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// An error of the command line program: a message that says what to fix.
-#[derive(Debug)]
-pub struct Error(pub String);
-
-impl fmt::Display for Error {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for Error {}
-
-impl From<floe_core::Unstable> for Error {
-    fn from(e: floe_core::Unstable) -> Self {
-        Error(e.to_string())
-    }
-}
-
-impl From<SceneError> for Error {
-    fn from(e: SceneError) -> Self {
-        Error(e.to_string())
-    }
-}
 
 /// What `floe run` was asked to do.
 #[derive(Clone, Debug, Default)]
@@ -118,13 +95,6 @@ fn resolve_source(src: Source, opts: &RunOptions) -> Result<(Source, scene::Scen
     }
     let resolved = scene::resolve(parsed, &src, available_memory())?;
     Ok((src, resolved))
-}
-
-pub(crate) fn io_error(what: &str, path: &Path, e: std::io::Error) -> Error {
-    Error(format!(
-        "cannot write {what} {}: {e} (choose a writable folder with --out)",
-        path.display()
-    ))
 }
 
 /// Open the output folder `out` for a command ([`OutDir::open`]), telling
@@ -207,9 +177,11 @@ fn start_run(
         let ctx = Context {
             out: dir,
             scene: &resolved,
-            scene_file: &src.file,
-            scene_text: &text,
-            checkpoint_every: every,
+            origin: checkpoint::Origin {
+                scene_file: &src.file,
+                scene: &text,
+                checkpoint_every: every,
+            },
             quiet: opts.quiet,
             pool: pool.clone(),
         };
@@ -363,9 +335,11 @@ fn resume_in(opts: &RunOptions, dir: &OutDir) -> Result<RunSummary, Error> {
         let ctx = Context {
             out: dir,
             scene: &resolved,
-            scene_file: &src.file,
-            scene_text: &loaded.scene,
-            checkpoint_every: every,
+            origin: checkpoint::Origin {
+                scene_file: &src.file,
+                scene: &loaded.scene,
+                checkpoint_every: every,
+            },
             quiet: opts.quiet,
             pool: pool.clone(),
         };
@@ -487,12 +461,10 @@ pub mod interrupt {
 
 /// What the frame loop needs to know of the run.
 pub(crate) struct Context<'a> {
-    pub(crate) out: &'a OutDir,
+    out: &'a OutDir,
     scene: &'a scene::Scene,
-    /// The scene file and the resolved scene, for checkpoints.
-    pub(crate) scene_file: &'a str,
-    pub(crate) scene_text: &'a str,
-    pub(crate) checkpoint_every: u32,
+    /// What its checkpoints carry besides the state.
+    origin: checkpoint::Origin<'a>,
     quiet: bool,
     /// The run's worker threads, which the surfaces share.
     pool: std::sync::Arc<rayon::ThreadPool>,
@@ -512,7 +484,7 @@ fn frame_loop(
         ctx.out,
         ctx.scene,
         ahead,
-        Some(ctx.checkpoint_every),
+        Some(ctx.origin.checkpoint_every),
         series,
         ctx.pool.clone(),
     )?;
@@ -601,12 +573,12 @@ fn checkpoint_if_due(
     progress: &Progress,
 ) -> Result<(), Error> {
     let frames = ctx.scene.file.simulation.frames;
-    let every = ctx.checkpoint_every;
+    let every = ctx.origin.checkpoint_every;
     let stop = interrupt::requested() && frame < frames;
     if !(stop || (every > 0 && frame > 0 && frame % every == 0 && frame < frames)) {
         return Ok(());
     }
-    let file = checkpoint::write(frame, sim, ctx)?;
+    let file = checkpoint::write(frame, sim, ctx.out, &ctx.origin)?;
     if !stop {
         return Ok(());
     }

@@ -44,8 +44,9 @@
 
 mod http;
 
+use crate::error::Error;
 use crate::io::out_dir::OutDir;
-use crate::run::{Error, Recorder};
+use crate::run::Recorder;
 use crate::scene::{self, Source};
 use floe_core::Simulation;
 use http::{drain, respond};
