@@ -16,6 +16,10 @@
 //! different ones. At most [`MAX_CONNECTIONS`] connections are served at
 //! once (a page holds one socket; the rest are short requests); one more
 //! is answered 503 and closed.
+//!
+//! **What is served** ([`route`]): the page's two files, embedded in the
+//! binary, at exact paths (`/`, `/index.html`, `/viewer.js`); a WebSocket
+//! upgrade at `/ws` is handed on; anything else is 404.
 
 use std::io::{Read, Write};
 use std::net::{IpAddr, TcpStream};
@@ -242,6 +246,51 @@ pub fn busy(stream: TcpStream) {
         "text/plain",
         b"busy: the viewer serves 16 connections at once; close a tab and reload\n",
     );
+}
+
+/// The viewer's page, embedded in the binary.
+const INDEX_HTML: &str = include_str!("viewer/index.html");
+const VIEWER_JS: &str = include_str!("viewer/viewer.js");
+
+/// What [`route`] made of a connection.
+pub enum Route {
+    /// Answered (a page file, or a refusal); nothing more to do.
+    Answered,
+    /// A WebSocket upgrade that passed the rules: its handshake is still
+    /// unread, for the socket to take.
+    Socket,
+}
+
+/// Read a connection's request head and answer it by the rules of the
+/// module doc: a page file, a refusal, or [`Route::Socket`].
+pub fn route(stream: &TcpStream, rules: &HostRules) -> std::io::Result<Route> {
+    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+    let head = match peek_head(stream) {
+        Ok(h) => h,
+        Err(status) => {
+            respond(stream, status, "text/plain", b"bad request\n")?;
+            return Ok(Route::Answered);
+        }
+    };
+    // The Host must name the server, and a page's Origin be that same
+    // host: the page served from here, not another one.
+    if let Err((status, text)) = rules.check(&head, stream.local_addr()?.ip()) {
+        drain(stream);
+        respond(stream, status, "text/plain", text)?;
+        return Ok(Route::Answered);
+    }
+    let upgrade = head
+        .header("Upgrade")
+        .is_some_and(|u| u.eq_ignore_ascii_case("websocket"));
+    let (status, kind, body): (u16, &str, &[u8]) = match head.path.as_str() {
+        "/ws" if upgrade => return Ok(Route::Socket),
+        "/" | "/index.html" => (200, "text/html; charset=utf-8", INDEX_HTML.as_bytes()),
+        "/viewer.js" => (200, "text/javascript; charset=utf-8", VIEWER_JS.as_bytes()),
+        _ => (404, "text/plain", b"not found\n"),
+    };
+    drain(stream);
+    respond(stream, status, kind, body)?;
+    Ok(Route::Answered)
 }
 
 #[cfg(test)]
