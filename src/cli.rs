@@ -263,225 +263,33 @@ struct BenchArgs {
     dt: Option<f64>,
 }
 
-/// The tables of `floe bench`, in the order they print.
-const BENCH_TABLES: [&str; 7] = [
-    "dam-break",
-    "heat",
-    "solid",
-    "table1",
-    "surface",
-    "melt",
-    "events",
-];
-
-/// Particle counts `floe bench` takes: a dam break of 100 particles is
-/// mostly walls, and 20 million would not fit this kind of machine.
-const BENCH_SIZES: std::ops::RangeInclusive<usize> = 100..=20_000_000;
-
-/// The longest run `floe bench` takes (simulated s): a 10k dam break
-/// runs about 4 s per simulated second here.
-const MAX_BENCH_SECONDS: f64 = 3600.0;
-
-/// Above this particle count the solid table times only the default
-/// clusters (n = 2 over particles): the other seven rows would take hours.
-const SOLID_SWEEP_MAX: usize = 200_000;
-
-/// `floe bench`: check the options, then print the tables asked for.
+/// `floe bench`: check the options, then print the tables asked for (or
+/// time the one scene of `--scene`).
 fn bench_command(a: BenchArgs) -> Result<(), run::Error> {
-    let sizes = a
-        .sizes
-        .iter()
-        .map(|s| parse_size(s))
-        .collect::<Result<Vec<_>, _>>()?;
-    if sizes.is_empty() {
-        return Err(run::Error(
-            "--sizes: give at least one particle count".into(),
-        ));
-    }
-    if a.solver != "dfsph" && a.solver != "wcsph" {
-        return Err(run::Error(format!(
-            "--solver: unknown solver \"{}\": use dfsph or wcsph",
-            a.solver
-        )));
-    }
-    if !a.fine.is_finite() || a.fine < 0.0 || a.fine > MAX_BENCH_SECONDS {
-        return Err(run::Error(format!(
-            "--fine must be 0 (skip) or simulated seconds up to {MAX_BENCH_SECONDS}, got {}",
-            a.fine
-        )));
-    }
-    if !a.duration.is_finite() || a.duration <= 0.0 || a.duration > MAX_BENCH_SECONDS {
-        return Err(run::Error(format!(
-            "--duration must be a positive number of simulated seconds up to {MAX_BENCH_SECONDS}, got {}",
-            a.duration
-        )));
-    }
-    if a.runs == 0 {
-        return Err(run::Error("--runs must be at least 1".into()));
-    }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if a.threads > 4 * cores {
-        return Err(run::Error(format!(
-            "--threads {}: this machine has {cores} cores; use at most {} (0 = one per core)",
-            a.threads,
-            4 * cores
-        )));
-    }
-    if let Some(scene) = &a.scene {
-        if let Some(dt) =
-            a.dt.filter(|dt| !(dt.is_finite() && *dt > 0.0 && *dt <= a.duration))
-        {
-            return Err(run::Error(format!(
-                "--dt must be a time step in seconds, above 0 and at most --duration ({}), got {dt}",
-                a.duration
-            )));
-        }
-        for r in bench::scene_runs(scene, a.duration, a.runs, a.threads, a.dt)? {
-            println!(
-                "{}",
-                serde_json::to_string(&r).map_err(|e| run::Error(e.to_string()))?
-            );
-        }
-        return Ok(());
-    }
-    let only = match &a.only {
-        None => BENCH_TABLES.to_vec(),
-        Some(list) => {
-            for t in list {
-                if !BENCH_TABLES.contains(&t.as_str()) {
-                    return Err(run::Error(format!(
-                        "--only: unknown table \"{t}\": use {}",
-                        BENCH_TABLES.join(", ")
-                    )));
-                }
-            }
-            BENCH_TABLES
-                .into_iter()
-                .filter(|t| list.iter().any(|x| x == t))
-                .collect()
-        }
-    };
     let opts = BenchOptions {
-        sizes,
+        sizes: bench::parse_sizes(&a.sizes)?,
         runs: a.runs,
         duration: a.duration,
         threads: a.threads,
         solver: a.solver,
     };
-    let threads = bench::thread_count(opts.threads);
-    for table in only {
-        match table {
-            "dam-break" => {
-                let rows = bench::bench(&opts)?;
-                print!("{}", bench::table(&rows, &opts));
-            }
-            "heat" => {
-                println!(
-                    "\nheat stage (conduction, air, hot floor; thermal-only cube), median of {} runs",
-                    opts.runs
-                );
-                println!("particles  threads  ns per particle-step");
-                for &size in &opts.sizes {
-                    let steps = (2_000_000 / size.max(1)).clamp(5, 200);
-                    let (n, ns) = bench::heat_cost(size, opts.runs, steps, opts.threads)?;
-                    println!("{n:>9}  {threads:>7}  {ns:>20.1}");
-                }
-            }
-            "solid" => {
-                println!();
-                let mut rows = Vec::new();
-                for &size in &opts.sizes {
-                    let sweep: Vec<(&'static str, u32)> = if size <= SOLID_SWEEP_MAX {
-                        ["particle", "tet"]
-                            .into_iter()
-                            .flat_map(|k| (1..=4).map(move |d| (k, d)))
-                            .collect()
-                    } else {
-                        vec![("particle", 2)]
-                    };
-                    for (kind, depth) in sweep {
-                        let steps = (200_000 / size.max(1)).clamp(3, 20);
-                        rows.push(bench::solid_cost(
-                            size,
-                            depth,
-                            kind,
-                            opts.runs,
-                            steps,
-                            opts.threads,
-                        )?);
-                    }
-                }
-                print!("{}", bench::solid_table(&rows, threads));
-            }
-            "table1" => {
-                println!();
-                let rows = bench::table1(a.duration, opts.threads)?;
-                print!("{}", bench::table1_table(&rows, a.duration, threads));
-            }
-            "surface" => {
-                println!();
-                let rows = bench::surface_cost(a.duration, opts.runs, opts.threads)?;
-                print!("{}", bench::surface_table(&rows, a.duration, threads));
-            }
-            "melt" => {
-                println!();
-                // Default clusters at every size; deep ones (n = 1..4, up
-                // to 1000 particles) at the smallest.
-                let mut rows = opts
-                    .sizes
-                    .iter()
-                    .map(|&size| bench::melt_cost(size, opts.runs.max(5), 2, 64))
-                    .collect::<Result<Vec<_>, _>>()?;
-                if let Some(&size) = opts.sizes.iter().min() {
-                    for depth in 1..=4 {
-                        rows.push(bench::melt_cost(size, opts.runs.max(5), depth, 1000)?);
-                    }
-                }
-                print!("{}", bench::melt_table(&rows));
-            }
-            "events" => {
-                let events = bench::frame_events(6.0, opts.threads)?;
-                print!("{}", bench::frame_events_table(&events, threads));
-            }
-            _ => unreachable!("checked above"),
+    opts.check()?;
+    bench::check_fine(a.fine)?;
+    if let Some(scene) = &a.scene {
+        bench::check_dt(a.dt, a.duration)?;
+        for r in bench::scene_runs(scene, a.duration, a.runs, a.threads, a.dt)? {
+            let line = serde_json::to_string(&r).map_err(|e| run::Error(e.to_string()))?;
+            println!("{line}");
         }
+        return Ok(());
+    }
+    for table in bench::tables(a.only.as_deref())? {
+        print!("{}", bench::report(table, &opts)?);
     }
     if a.fine > 0.0 {
-        let radii = [0.71e-3, 0.36e-3, 0.18e-3];
-        let rows = bench::fine_resolution(&radii, a.fine, opts.threads)?;
-        println!();
-        print!("{}", bench::fine_table(&rows, a.fine, threads));
+        print!("{}", bench::fine_report(a.fine, opts.threads)?);
     }
     Ok(())
-}
-
-fn parse_size(s: &str) -> Result<usize, run::Error> {
-    let t = s.trim().to_ascii_lowercase();
-    let (num, mult) = match t.strip_suffix('k') {
-        Some(n) => (n, 1000.0),
-        None => match t.strip_suffix('m') {
-            Some(n) => (n, 1.0e6),
-            None => (t.as_str(), 1.0),
-        },
-    };
-    let n = num
-        .parse::<f64>()
-        .ok()
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .map(|v| (v * mult).round())
-        .ok_or_else(|| {
-            run::Error(format!(
-                "--sizes: \"{s}\" is not a particle count (e.g. 10k, 100000, 1m)"
-            ))
-        })?;
-    if n < *BENCH_SIZES.start() as f64 || n > *BENCH_SIZES.end() as f64 {
-        return Err(run::Error(format!(
-            "--sizes: {s} is outside what the benchmark takes ({} to {} particles)",
-            BENCH_SIZES.start(),
-            BENCH_SIZES.end()
-        )));
-    }
-    Ok(n as usize)
 }
 
 /// The subcommands, as typed.
