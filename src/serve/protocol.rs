@@ -78,21 +78,24 @@ pub(super) fn controls_answer(result: Result<(), String>) -> String {
     }
 }
 
-/// The container's floor among the boundary bodies (and so in
-/// `Controls::body_temperature`).
-fn floor_body() -> usize {
-    floe_core::CONTAINER_BODIES
+/// The container's floor among the simulation's boundary bodies (and so
+/// its slot in `Controls::body_temperature`), if it has one: found by its
+/// kind, not by where the container puts it.
+fn floor_body(sim: &Simulation) -> Option<usize> {
+    sim.bodies()
         .iter()
         .position(|b| *b == floe_core::BodyKind::Floor)
-        .expect("the container has a floor")
 }
 
-/// The controls as the page shows them.
-pub(super) fn controls_json(c: &floe_core::Controls) -> Value {
+/// The controls of `sim` as the page shows them (the plate: the floor's
+/// held temperature, null when insulated or without a floor).
+pub(super) fn controls_json(sim: &Simulation) -> Value {
+    let c = sim.controls();
+    let plate = floor_body(sim).and_then(|f| c.body_temperature.get(f).copied().flatten());
     json!({
         "air_temperature": c.air_temperature,
         "heat_transfer": c.air_heat_transfer,
-        "plate_temperature": c.body_temperature.get(floor_body()).copied().flatten(),
+        "plate_temperature": plate,
         "time_scale": c.thermal_time_scale,
     })
 }
@@ -127,8 +130,10 @@ pub(super) fn apply_controls(sim: &mut Simulation, v: &Value) -> Result<(), Stri
                     .ok_or("plate_temperature must be a number or null")?,
             )
         };
-        if let Some(slot) = c.body_temperature.get_mut(floor_body()) {
-            *slot = held;
+        let slot = floor_body(sim).and_then(|f| c.body_temperature.get_mut(f));
+        match slot {
+            Some(slot) => *slot = held,
+            None => return Err("plate_temperature: this container has no floor".into()),
         }
     }
     sim.set_controls(c).map_err(|e| e.to_string())
@@ -159,7 +164,7 @@ pub(super) fn live_stats(sim: &mut Simulation, frame: u32, pace: &Pace) -> Value
         "sim_to_wall": pace.sim_to_wall,
         "air_energy_j": sim.air_energy_j(),
         "mean_temperature": m.mean_temperature,
-        "controls": controls_json(&sim.controls()),
+        "controls": controls_json(sim),
         "scene": pace.scene,
         "playing": pace.playing,
     })
