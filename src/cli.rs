@@ -54,7 +54,7 @@ enum Command {
         #[arg(long = "allow-host", value_name = "NAME")]
         allow_host: Vec<String>,
         /// Also write the live run's outputs into this folder, as `floe
-        /// run` does (the scene's [output]); Reset starts it again.
+        /// run` does (the scene's output section); Reset starts it again.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Write into an --out folder that holds files floe did not write

@@ -575,7 +575,7 @@ fn checkpoint_if_due(
     let frames = ctx.scene.file.simulation.frames;
     let every = ctx.origin.checkpoint_every;
     let stop = interrupt::requested() && frame < frames;
-    if !(stop || (every > 0 && frame > 0 && frame % every == 0 && frame < frames)) {
+    if !(stop || (every > 0 && frame > 0 && frame.is_multiple_of(every) && frame < frames)) {
         return Ok(());
     }
     let file = checkpoint::write(frame, sim, ctx.out, &ctx.origin)?;

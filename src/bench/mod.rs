@@ -1,6 +1,6 @@
 //! `floe bench`: timed runs, a table per subject (a file each): the dam
-//! break ([`dam_break`]), the heat stage ([`heat`]), shape matching
-//! ([`solid`]), the paper's experiments ([`table1`]), their surfaces
+//! break ([`dam_break`](mod@dam_break)), the heat stage ([`heat`]), shape matching
+//! ([`solid`]), the paper's experiments ([`table1`](mod@table1)), their surfaces
 //! ([`surface`]), melt events ([`melt`]), the fine dam break ([`fine`]),
 //! and one scene as it is, for a comparison ([`compare`]). The options and their checks are in
 //! [`options`], their errors in [`error`]; this file holds what the

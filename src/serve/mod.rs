@@ -1,16 +1,16 @@
 //! `floe serve` (and `floe view`, which replays a recorded run in the same
 //! page): the live viewer. One simulation runs on its own thread
-//! ([`run`]); a small HTTP server on loopback ([`http`]) serves the
-//! viewer's page (embedded in the binary) and a WebSocket ([`socket`])
+//! (`run`); a small HTTP server on loopback (`http`) serves the
+//! viewer's page (embedded in the binary) and a WebSocket (`socket`)
 //! that streams frames to it and takes its controls, in the wire format
-//! of [`protocol`]. Every tab shares the one run and its controls (the
+//! of `protocol`. Every tab shares the one run and its controls (the
 //! last write wins). The run publishes each frame it shows
-//! ([`Published`]); every socket sends the newest one when its page has
+//! (`Published`); every socket sends the newest one when its page has
 //! drawn the last.
 //!
 //! **Safety.** Only loopback unless `--host` says otherwise (with a
 //! warning). A request is answered only when its `Host` names the server
-//! itself and its `Origin`, if any, is the server's own page ([`http`]:
+//! itself and its `Origin`, if any, is the server's own page (`http`:
 //! any web page could otherwise drive the socket, on a public interface
 //! through DNS rebinding); a duplicate `Host` or `Origin` is refused as
 //! malformed, and at most 16 connections are served at once. Only the
@@ -53,7 +53,7 @@ pub struct ServeOptions {
     /// Address to listen on; default 127.0.0.1.
     pub host: Option<String>,
     /// Names the server answers to besides its own addresses (`Host`
-    /// headers, [`http`]): those it is reached by on a public interface.
+    /// headers, `http`): those it is reached by on a public interface.
     pub allow_hosts: Vec<String>,
     /// Write frames of the live run here (as `floe run` does); default
     /// nothing on disk.

@@ -37,7 +37,7 @@ enum Kind {
         /// The scene's worker threads, which the run and its surfaces use.
         pool: Arc<rayon::ThreadPool>,
         /// `--out`: the live run's outputs.
-        out: Option<LiveOut>,
+        out: Option<Box<LiveOut>>,
     },
     Replay {
         frames: Vec<(u32, PathBuf)>,
@@ -103,7 +103,7 @@ impl Run {
         let pool = Arc::new(crate::run::pool(&resolved)?);
         let sim = pool.install(|| scene::build(&resolved, &src))?;
         let out = match &opts.out {
-            Some(dir) => Some(LiveOut::open(opts, dir, &resolved, &src, &pool)?),
+            Some(dir) => Some(Box::new(LiveOut::open(opts, dir, &resolved, &src, &pool)?)),
             None => None,
         };
         let f = &resolved.file;
