@@ -116,6 +116,7 @@ mod par;
 mod params;
 mod particles;
 mod reduce;
+mod rotation;
 mod rows;
 mod sampling;
 mod setup;
@@ -161,8 +162,8 @@ pub mod bench {
     pub use crate::boundary::{Boundary, CONTAINER_BODIES};
     pub use crate::heat::HeatKernel;
     pub use crate::kernel::CubicSpline;
+    pub use crate::rotation::extract_rotation;
     pub use crate::sampling::Lattice;
-    pub use crate::shape_matching::extract_rotation;
     pub use crate::simulation::SETTLE_DAMPING;
     pub use crate::solid::Solid;
     pub use crate::step::{all_finite, StepReport};

@@ -2,7 +2,7 @@
 //!
 //! Every default is defined here once: [`Params::default`] for the
 //! simulation, [`Material::water`] and [`Material::wax`] for the built-in
-//! materials. The scene layer (crate `floe`, `scene.rs`) fills a scene
+//! materials. The scene layer (crate `floe`, its `scene` module) fills a scene
 //! file's missing keys from them and validates; the engine trusts the
 //! values it is given.
 
@@ -58,7 +58,7 @@ pub enum ClusterKind {
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolidMaterial {
     /// Shape-matching stiffness α ∈ (0, 1]: the fraction of the gap to the
-    /// goal closed per `Params::solid_substep` (the shape-matching stage, `shape_matching.rs`).
+    /// goal closed per `Params::solid_substep` (the shape-matching stage, `shape_matching`).
     pub stiffness: f32,
     /// Cluster growth: layers of neighbour tets, min and max particles.
     pub clusters: crate::clusters::ClusterLimits,
@@ -86,7 +86,7 @@ pub struct SolidMaterial {
     /// Largest plastic strain a rest shape takes on.
     pub plastic_max: f32,
     /// Rigid: each piece of the solid moves as one rigid body (the best
-    /// rigid fit of the whole piece, `shape_matching.rs`) instead of
+    /// rigid fit of the whole piece, `shape_matching`) instead of
     /// by its clusters; stiffness, damping and the deformation options do
     /// not apply. Melting and freezing change its pieces as they do any
     /// solid's.
@@ -289,7 +289,7 @@ pub struct Params {
     pub coupling: Coupling,
     /// Shape-matching reference sub-step (s): the stiffness α is the gap
     /// closed per sub-step of this length whatever the time step, and steps
-    /// longer than it are split (`shape_matching.rs`).
+    /// longer than it are split (`shape_matching`).
     pub solid_substep: f32,
     /// Speed-up of every heat exchange (1 = physical time).
     pub thermal_time_scale: f64,
