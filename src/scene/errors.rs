@@ -3,7 +3,7 @@
 //! from a [`SetupError`]'s part and field to the scene key it is about.
 
 use super::{SceneError, SceneFile, Source};
-use floe_core::{Part, SetupError};
+use floe_core::{BodyKind, Part, SetupError, Side};
 use toml::de::{DeTable, DeValue};
 
 impl Source {
@@ -42,12 +42,36 @@ fn place<'a>(file: &'a SceneFile, e: &'a SetupError) -> (Vec<Key<'a>>, Option<&'
         Part::Params => {
             let table = match e.field {
                 Some("thermal_time_scale") => "thermal",
+                Some("air_temperature" | "air_heat_transfer") => "air",
                 Some("container_max" | "body_temperature") => "container",
                 Some("materials") => "materials",
                 _ => "simulation",
             };
             (vec![Key::Table(table)], field)
         }
+        // A body's held temperature: its key in [container], or its
+        // obstacle's.
+        Part::Body(BodyKind::Floor) => (vec![Key::Table("container")], Some("floor_temperature")),
+        Part::Body(BodyKind::Wall(side)) => {
+            let c = &file.container;
+            let (key, given) = match side {
+                Side::XMin => ("x_min_temperature", c.x_min_temperature),
+                Side::XMax => ("x_max_temperature", c.x_max_temperature),
+                Side::Lid => ("lid_temperature", c.lid_temperature),
+                Side::ZMin => ("z_min_temperature", c.z_min_temperature),
+                Side::ZMax => ("z_max_temperature", c.z_max_temperature),
+            };
+            // A face the file leaves to walls_temperature is its key.
+            let key = match (given, c.walls_temperature) {
+                (None, Some(_)) => "walls_temperature",
+                _ => key,
+            };
+            (vec![Key::Table("container")], Some(key))
+        }
+        Part::Body(BodyKind::Obstacle(k)) => (
+            vec![Key::Element("obstacle", *k as usize)],
+            Some("temperature"),
+        ),
         // The material's key, from the key table (of melting_point and
         // solidus/liquidus, the one the scene gives).
         Part::Material(k) => match file.materials.iter().nth(*k) {
@@ -79,7 +103,6 @@ fn place<'a>(file: &'a SceneFile, e: &'a SetupError) -> (Vec<Key<'a>>, Option<&'
             };
             (vec![Key::Element("liquid", *k)], field)
         }
-        Part::Control(key) => (control_key(file, key), None),
         Part::Settle => (vec![Key::Table("liquid")], field),
         _ => (Vec::new(), field),
     }
@@ -150,32 +173,12 @@ pub(super) fn line_col(text: &str, offset: usize) -> (usize, usize) {
 fn scene_key(field: &'static str) -> &'static str {
     match field {
         "thermal_time_scale" => "time_scale",
+        "air_temperature" => "temperature",
+        "air_heat_transfer" => "heat_transfer",
         "container_max" => "max",
         "shape" => "box",
         _ => field.rsplit('.').next().unwrap_or(field),
     }
-}
-
-/// The scene key path of a control's key (`air.temperature`,
-/// `obstacle[2].temperature`, `materials[0].stiffness`).
-fn control_key<'a>(scene: &'a SceneFile, key: &'a str) -> Vec<Key<'a>> {
-    let (head, field) = key.split_once('.').unwrap_or((key, ""));
-    let indexed = head
-        .strip_suffix(']')
-        .and_then(|h| h.split_once('['))
-        .and_then(|(name, k)| Some((name, k.parse::<usize>().ok()?)));
-    let mut at = match indexed {
-        Some(("materials", k)) => match scene.materials.keys().nth(k) {
-            Some(name) => vec![Key::Table("materials"), Key::Table(name)],
-            None => vec![Key::Table("materials")],
-        },
-        Some((name, k)) => vec![Key::Element(name, k.saturating_sub(1))],
-        None => vec![Key::Table(head)],
-    };
-    if !field.is_empty() {
-        at.push(Key::Field(field));
-    }
-    at
 }
 
 #[cfg(test)]

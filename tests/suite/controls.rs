@@ -1,9 +1,9 @@
 //! Controls (issue 10): what may change while a simulation runs, taken at
 //! any step, checked by the core with the scene file's rules, refused with
-//! the key when it would break them, and kept by a checkpoint.
+//! the part and field when it would break them, and kept by a checkpoint.
 
 use super::simulation;
-use floe_core::{BodyKind, Controls, Simulation, State, Vec3};
+use floe_core::{BodyKind, Controls, Part, Simulation, State, Vec3};
 
 /// A 6³ block of 20 °C water in 20 °C air on an insulated floor, an
 /// obstacle beside it.
@@ -76,67 +76,77 @@ fn a_control_that_breaks_the_rules_is_refused_and_changes_nothing() {
         .position(|b| matches!(b, BodyKind::Obstacle(_)))
         .unwrap();
     type Change = Box<dyn Fn(&mut Controls)>;
-    let cases: Vec<(&str, Change)> = vec![
+    let cases: Vec<((Part, &str), Change)> = vec![
         (
-            "materials[0].stiffness",
+            (Part::Material(0), "solid.stiffness"),
             Box::new(|c| c.materials[0].stiffness = 0.0),
         ),
         (
-            "materials[0].stiffness",
+            (Part::Material(0), "solid.stiffness"),
             Box::new(|c| c.materials[0].stiffness = 1.5),
         ),
         (
-            "materials[0].damping",
+            (Part::Material(0), "solid.damping"),
             Box::new(|c| c.materials[0].damping = -1.0),
         ),
         (
-            "materials[0].friction",
+            (Part::Material(0), "solid.friction"),
             Box::new(|c| c.materials[0].friction = f32::NAN),
         ),
-        ("air.temperature", Box::new(|c| c.air_temperature = -300.0)),
         (
-            "air.temperature",
+            (Part::Params, "air_temperature"),
+            Box::new(|c| c.air_temperature = -300.0),
+        ),
+        (
+            (Part::Params, "air_temperature"),
             Box::new(|c| c.air_temperature = f64::NAN),
         ),
         (
-            "air.heat_transfer",
+            (Part::Params, "air_heat_transfer"),
             Box::new(|c| c.air_heat_transfer = -1.0),
         ),
         (
-            "thermal.time_scale",
+            (Part::Params, "thermal_time_scale"),
             Box::new(|c| c.thermal_time_scale = 0.0),
         ),
         // Conduction this fast needs steps far below dt_min.
         (
-            "thermal.time_scale",
+            (Part::Params, "thermal_time_scale"),
             Box::new(|c| c.thermal_time_scale = 1e12),
         ),
         // So does gravity this strong.
         (
-            "simulation.gravity",
+            (Part::Params, "gravity"),
             Box::new(|c| c.gravity = Vec3::new(0.0, -1e9, 0.0)),
         ),
         (
-            "simulation.gravity",
+            (Part::Params, "gravity"),
             Box::new(|c| c.gravity = Vec3::new(0.0, f32::INFINITY, 0.0)),
         ),
         (
-            "obstacle[1].temperature",
+            (Part::Body(BodyKind::Obstacle(0)), "temperature"),
             Box::new(move |c| c.body_temperature[obstacle] = Some(-280.0)),
         ),
         (
-            "body_temperature",
+            (Part::Params, "body_temperature"),
             Box::new(|c| c.body_temperature.pop().map(|_| ()).unwrap()),
         ),
-        ("materials", Box::new(|c| c.materials.clear())),
+        (
+            (Part::Params, "materials"),
+            Box::new(|c| c.materials.clear()),
+        ),
     ];
     for (key, change) in cases {
         let mut c = before.clone();
         change(&mut c);
         let e = sim.set_controls(c).unwrap_err();
-        assert_eq!(e.key, key, "{e}");
+        assert_eq!(
+            (e.part.clone(), e.field),
+            (key.0.clone(), Some(key.1)),
+            "{e}"
+        );
         assert!(!e.reason.is_empty());
-        assert_eq!(sim.controls(), before, "a refused change changed {key}");
+        assert_eq!(sim.controls(), before, "a refused change changed {key:?}");
     }
     // The NaN temperature is called NaN, not "below absolute zero".
     let mut c = before.clone();

@@ -9,17 +9,19 @@
 //! after [`Controls::check`]: the scene file's rules for these keys, and
 //! that the step stays possible (gravity, or heat exchange sped up by the
 //! time scale, must not pin the time step below `dt_min`). A refused
-//! change leaves the simulation as it was and names the key.
+//! change leaves the simulation as it was and names the part and field of
+//! [`Params`] it is about, as a [`SetupError`]: the rules of these values
+//! are those of [`crate::Setup::check`], written once.
 //!
 //! [`Simulation::set_controls`]: crate::Simulation::set_controls
 
-use crate::boundary::{BodyKind, Side};
-use crate::enthalpy::ABSOLUTE_ZERO;
+use crate::boundary::BodyKind;
 use crate::heat::HeatKernel;
 use crate::params::Params;
+use crate::setup::check::check_controlled;
+use crate::setup::{Part, SetupError};
 use crate::timestep::{self, Limit};
 use glam::Vec3;
-use std::fmt;
 
 /// The parameters that may change during a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -50,40 +52,6 @@ pub struct MaterialControls {
     pub damping: f32,
     /// Coulomb friction coefficient, ≥ 0.
     pub friction: f32,
-}
-
-/// A control refused: which one (`key`, named as in a scene file: `air.temperature`,
-/// `materials[1].stiffness`, `obstacle[2].temperature`) and why.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ControlError {
-    /// The control, named as in a scene file.
-    pub key: String,
-    /// Why it was refused.
-    pub reason: String,
-}
-
-impl fmt::Display for ControlError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.key, self.reason)
-    }
-}
-
-impl std::error::Error for ControlError {}
-
-/// The key of body `kind`'s held temperature.
-fn body_key(kind: BodyKind) -> String {
-    let face = |side: Side| match side {
-        Side::XMin => "x_min",
-        Side::XMax => "x_max",
-        Side::Lid => "lid",
-        Side::ZMin => "z_min",
-        Side::ZMax => "z_max",
-    };
-    match kind {
-        BodyKind::Floor => "container.floor_temperature".into(),
-        BodyKind::Wall(side) => format!("container.{}_temperature", face(side)),
-        BodyKind::Obstacle(k) => format!("obstacle[{}].temperature", k + 1),
-    }
 }
 
 impl Controls {
@@ -125,148 +93,82 @@ impl Controls {
 
     /// Whether these controls may run with the fixed part of `params`
     /// (whose own controls are ignored), the boundary's `bodies` and the
-    /// conduction kernel `heat`.
+    /// conduction kernel `heat`: one entry per body and per material, the
+    /// rules of these values (the same as [`crate::Setup::check`]'s), and
+    /// a step at rest no shorter than `dt_min`. The error names the part
+    /// and field of `params` the control sets (`air_temperature`,
+    /// `solid.stiffness` of a material, `temperature` of a body).
     pub fn check(
         &self,
         params: &Params,
         bodies: &[BodyKind],
         heat: &HeatKernel,
-    ) -> Result<(), ControlError> {
-        let refuse = |key: &str, reason: String| {
-            Err(ControlError {
-                key: key.into(),
+    ) -> Result<(), SetupError> {
+        let refuse = |part, field, reason| {
+            Err(SetupError {
+                part,
+                field: Some(field),
                 reason,
             })
         };
-        let temperature = |key: &str, t: f64| {
-            if t.is_finite() && t > ABSOLUTE_ZERO {
-                Ok(())
-            } else if t.is_nan() {
-                refuse(key, "a temperature must be a number (°C), got NaN".into())
-            } else {
-                refuse(
-                    key,
-                    format!("{t} °C is not a temperature: it must be finite and above absolute zero (−273.15 °C)"),
-                )
-            }
-        };
-        temperature("air.temperature", self.air_temperature)?;
-        if !(self.air_heat_transfer >= 0.0 && self.air_heat_transfer.is_finite()) {
-            return refuse(
-                "air.heat_transfer",
-                format!(
-                    "heat_transfer is in W/(m²·K), zero or positive, got {}",
-                    self.air_heat_transfer
-                ),
-            );
-        }
         if self.body_temperature.len() != bodies.len() {
             return refuse(
+                Part::Params,
                 "body_temperature",
                 format!(
-                    "one entry per boundary body: {} given for {}",
+                    "needs one entry per boundary body: {} given for {}",
                     self.body_temperature.len(),
                     bodies.len()
                 ),
             );
         }
-        for (t, &kind) in self.body_temperature.iter().zip(bodies) {
-            if let Some(t) = *t {
-                temperature(&body_key(kind), t)?;
-            }
-        }
-        if !self.gravity.is_finite() {
-            return refuse(
-                "simulation.gravity",
-                "gravity must be three finite numbers in m/s²".into(),
-            );
-        }
-        if !(self.thermal_time_scale > 0.0 && self.thermal_time_scale.is_finite()) {
-            return refuse(
-                "thermal.time_scale",
-                format!(
-                    "time_scale must be positive (1 = real time), got {}",
-                    self.thermal_time_scale
-                ),
-            );
-        }
         if self.materials.len() != params.materials.len() {
             return refuse(
+                Part::Params,
                 "materials",
                 format!(
-                    "one entry per material: {} given for {}",
+                    "needs one entry of controls per material: {} given for {}",
                     self.materials.len(),
                     params.materials.len()
                 ),
             );
         }
-        for (k, m) in self.materials.iter().enumerate() {
-            let key = |f: &str| format!("materials[{k}].{f}");
-            if !(m.stiffness > 0.0 && m.stiffness <= 1.0) {
-                return refuse(
-                    &key("stiffness"),
-                    format!(
-                        "stiffness is the gap closed per sub-step, in (0, 1], got {}",
-                        m.stiffness
-                    ),
-                );
-            }
-            if !(m.damping >= 0.0 && m.damping.is_finite()) {
-                return refuse(
-                    &key("damping"),
-                    format!(
-                        "damping is a rate in 1/s, zero or positive, got {}",
-                        m.damping
-                    ),
-                );
-            }
-            if !(m.friction >= 0.0 && m.friction.is_finite()) {
-                return refuse(
-                    &key("friction"),
-                    format!(
-                        "friction is a Coulomb coefficient, zero or positive, got {}",
-                        m.friction
-                    ),
-                );
-            }
-        }
-        // The step at rest under these controls.
         let mut trial = params.clone();
         self.apply_to(&mut trial);
+        check_controlled(&trial)?;
+        // The step at rest under these controls.
         let (dt, limit) = timestep::rest_dt(&trial, heat);
-        if dt < trial.dt_min {
-            let (key, what) = match limit {
-                Limit::Heat => (
-                    "thermal.time_scale",
-                    "heat exchange sped up this much (conduction, or the air's heat_transfer)",
-                ),
-                Limit::Cfl | Limit::Gravity => ("simulation.gravity", "gravity this strong"),
-                Limit::Viscosity => ("viscosity", "a viscosity this high"),
-                _ => ("simulation.dt_min", "the scene"),
-            };
-            // The most viscous material, by its key.
-            let viscous = trial
-                .materials
-                .iter()
-                .enumerate()
-                .max_by(|a, b| {
-                    let (a, b) = (&a.1.fluid, &b.1.fluid);
-                    (a.viscosity / a.density).total_cmp(&(b.viscosity / b.density))
-                })
-                .map_or(0, |m| m.0);
-            let key = if key == "viscosity" {
-                format!("materials[{viscous}].viscosity")
-            } else {
-                key.to_string()
-            };
-            return refuse(
-                &key,
-                format!(
-                    "{what} needs time steps of {dt:.3e} s, below dt_min = {:.1e} s: lower it, or lower dt_min",
-                    trial.dt_min
-                ),
-            );
+        if dt >= trial.dt_min {
+            return Ok(());
         }
-        Ok(())
+        // The most viscous material.
+        let viscous = (trial.materials.iter().enumerate())
+            .max_by(|a, b| {
+                let (a, b) = (&a.1.fluid, &b.1.fluid);
+                (a.viscosity / a.density).total_cmp(&(b.viscosity / b.density))
+            })
+            .map_or(0, |m| m.0);
+        let (part, field, what) = match limit {
+            Limit::Heat => (
+                Part::Params,
+                "thermal_time_scale",
+                "heat exchange sped up this much (conduction, or the air's heat_transfer)",
+            ),
+            Limit::Cfl | Limit::Gravity => (Part::Params, "gravity", "gravity this strong"),
+            Limit::Viscosity => (
+                Part::Material(viscous),
+                "fluid.viscosity",
+                "a viscosity this high",
+            ),
+            _ => (Part::Params, "dt_min", "the scene"),
+        };
+        refuse(
+            part,
+            field,
+            format!(
+                "{what} needs time steps of {dt:.3e} s, below dt_min = {:.1e} s: lower it, or lower dt_min",
+                trial.dt_min
+            ),
+        )
     }
 }

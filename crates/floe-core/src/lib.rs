@@ -21,7 +21,7 @@
 //!   [`Simulation::last_phase_changes`].
 //! - **Control.** [`Controls`], what may change while it runs:
 //!   [`Simulation::controls`], [`Simulation::set_controls`]
-//!   ([`ControlError`]).
+//!   (refused with a [`SetupError`] naming the part and field).
 //! - **Save and restore.** [`Simulation::state`] lends a [`State`] that
 //!   serde saves in any format; [`Simulation::restore`] takes one back
 //!   ([`RestoreError`]) and the run goes on bit for bit.
@@ -133,7 +133,7 @@ mod unit;
 
 pub use boundary::{BodyKind, ContainerShape, Side, CONTAINER_BODIES};
 pub use clusters::ClusterLimits;
-pub use controls::{ControlError, Controls, MaterialControls};
+pub use controls::{Controls, MaterialControls};
 pub use enthalpy::{PhaseChange, ThermalMaterial};
 pub use glam::Vec3;
 pub use params::{

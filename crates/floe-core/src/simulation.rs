@@ -2,12 +2,13 @@
 //! and frames, and measures what the outputs report.
 
 use crate::boundary::Boundary;
-use crate::controls::{ControlError, Controls};
+use crate::controls::Controls;
 use crate::heat::HeatKernel;
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
 use crate::reduce;
+use crate::setup::SetupError;
 use crate::solid::Solid;
 use crate::step::{self, StepReport, Workspace};
 use crate::tetra::Tet;
@@ -288,7 +289,7 @@ pub enum RestoreError {
     /// Its solid refers to particles it does not have.
     Solid,
     /// Its controls do not fit this simulation.
-    Controls(ControlError),
+    Controls(SetupError),
 }
 
 impl std::fmt::Display for RestoreError {
@@ -337,7 +338,7 @@ impl Simulation {
 
     /// Change what may change during a run, from the next step on; refused
     /// (and nothing changed) when [`Controls::check`] refuses it.
-    pub fn set_controls(&mut self, controls: Controls) -> Result<(), ControlError> {
+    pub fn set_controls(&mut self, controls: Controls) -> Result<(), SetupError> {
         controls.check(&self.params, &self.boundary.bodies, &self.heat_kernel)?;
         controls.apply_to(&mut self.params);
         Ok(())

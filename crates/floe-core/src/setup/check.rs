@@ -8,6 +8,7 @@
 //! (called by [`Setup::build`]), not here.
 
 use super::{Part, Setup, SetupError};
+use crate::boundary::{BodyKind, CONTAINER_BODIES};
 use crate::enthalpy::ABSOLUTE_ZERO;
 use crate::params::{Material, Params, PressureSolver};
 use crate::sampling::Shape;
@@ -97,9 +98,6 @@ impl Setup {
                 format!("must be a positive length in m, got {}", p.particle_radius),
             );
         }
-        if !finite(p.gravity) {
-            return param("gravity", "must be three finite numbers in m/s²".into());
-        }
         if p.materials.is_empty() || p.materials.len() > u16::MAX as usize + 1 {
             return param(
                 "materials",
@@ -126,7 +124,8 @@ impl Setup {
         }
         check_solver(p)?;
         check_steps(p)?;
-        check_container(p, 6 + self.obstacles.len())
+        check_container(p, 6 + self.obstacles.len())?;
+        check_controlled(p)
     }
 
     fn check_blocks(&self) -> Checked {
@@ -324,6 +323,43 @@ fn check_steps(p: &Params) -> Checked {
             ),
         );
     }
+    if !(p.cfl > 0.0 && p.cfl <= 1.0) {
+        return param(
+            "cfl",
+            format!("must be in (0, 1], got {} (0.4 is the default)", p.cfl),
+        );
+    }
+    Ok(())
+}
+
+/// The rules of the values a run may change ([`crate::Controls`]): the
+/// air, the bodies' held temperatures, gravity, the thermal time scale and
+/// each material's stiffness, damping and friction. [`Setup::check`] and
+/// [`crate::Controls::check`] both keep them by calling this.
+pub(crate) fn check_controlled(p: &Params) -> Checked {
+    let param = |field, reason| refuse(Part::Params, field, reason);
+    temperature(Part::Params, "air_temperature", p.air_temperature)?;
+    if !non_negative(p.air_heat_transfer) {
+        return param(
+            "air_heat_transfer",
+            format!(
+                "is in W/(m²·K), zero or positive, got {}",
+                p.air_heat_transfer
+            ),
+        );
+    }
+    for (k, t) in p.body_temperature.iter().enumerate() {
+        if let Some(t) = *t {
+            let body = CONTAINER_BODIES
+                .get(k)
+                .copied()
+                .unwrap_or(BodyKind::Obstacle((k - CONTAINER_BODIES.len()) as u16));
+            temperature(Part::Body(body), "temperature", t)?;
+        }
+    }
+    if !finite(p.gravity) {
+        return param("gravity", "must be three finite numbers in m/s²".into());
+    }
     if !positive(p.thermal_time_scale) {
         return param(
             "thermal_time_scale",
@@ -333,11 +369,30 @@ fn check_steps(p: &Params) -> Checked {
             ),
         );
     }
-    if !(p.cfl > 0.0 && p.cfl <= 1.0) {
-        return param(
-            "cfl",
-            format!("must be in (0, 1], got {} (0.4 is the default)", p.cfl),
-        );
+    for (k, m) in p.materials.iter().enumerate() {
+        let sm = &m.solid;
+        if !(sm.stiffness > 0.0 && sm.stiffness <= 1.0) {
+            return refuse(
+                Part::Material(k),
+                "solid.stiffness",
+                format!(
+                    "is the gap closed per sub-step, a fraction in (0, 1], got {}",
+                    sm.stiffness
+                ),
+            );
+        }
+        for (field, v, what) in [
+            ("solid.damping", sm.damping, "a rate in 1/s"),
+            ("solid.friction", sm.friction, "a Coulomb coefficient"),
+        ] {
+            if !non_negative(v as f64) {
+                return refuse(
+                    Part::Material(k),
+                    field,
+                    format!("is {what}, zero or positive, got {v}"),
+                );
+            }
+        }
     }
     Ok(())
 }
@@ -438,13 +493,6 @@ fn check_material(k: usize, m: &Material) -> Checked {
         }
     }
     let sm = &m.solid;
-    if !(sm.stiffness > 0.0 && sm.stiffness <= 1.0) {
-        return refuse(
-            part(),
-            "solid.stiffness",
-            format!("is a fraction in (0, 1], got {}", sm.stiffness),
-        );
-    }
     let c = sm.clusters;
     if c.depth == 0 || c.min == 0 || c.min > c.max || c.max > MAX_CLUSTER {
         return refuse(
@@ -457,8 +505,6 @@ fn check_material(k: usize, m: &Material) -> Checked {
         );
     }
     for (field, v) in [
-        ("solid.damping", sm.damping),
-        ("solid.friction", sm.friction),
         ("solid.plastic_yield", sm.plastic_yield),
         ("solid.plastic_creep", sm.plastic_creep),
         ("solid.plastic_max", sm.plastic_max),

@@ -2,7 +2,7 @@
 //! obstacles — and the one place blocks become particles and tetrahedra.
 //!
 //! A [`Setup`] is what a scene file describes once validated (the `floe`
-//! crate's `scene.rs` makes one; an embedding program may write one
+//! crate's `scene` module makes one; an embedding program may write one
 //! directly). [`Setup::build`] samples every block on the global lattice
 //! ([`crate::sampling`]): solids first, each joined by its own tets
 //! (lattice tets, or Delaunay tets of a point cloud), then liquids fill
@@ -11,11 +11,11 @@
 //! ([`crate::controls`]) and lets the liquid blocks that ask for it settle.
 //! Its errors name the block they are about ([`Part`]).
 
-mod check;
+pub(crate) mod check;
 
 pub use check::{MAX_CLUSTER, MAX_ITERATIONS, MAX_SETTLE};
 
-use crate::boundary::{Boundary, ContainerShape};
+use crate::boundary::{BodyKind, Boundary, ContainerShape};
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
@@ -90,8 +90,8 @@ pub enum Part {
     Liquid(usize),
     /// A pinned region of `Setup::solids[k]`.
     PinnedRegion(usize),
-    /// A control ([`crate::ControlError::key`]).
-    Control(String),
+    /// A boundary body's held temperature (`Params::body_temperature`).
+    Body(BodyKind),
     /// The settling of the liquid blocks.
     Settle,
 }
@@ -120,7 +120,9 @@ impl std::fmt::Display for Part {
             Part::Solid(k) => write!(f, "solid block {}", k + 1),
             Part::Liquid(k) => write!(f, "liquid block {}", k + 1),
             Part::PinnedRegion(k) => write!(f, "the pinned region of solid block {}", k + 1),
-            Part::Control(key) => write!(f, "{key}"),
+            Part::Body(BodyKind::Floor) => f.write_str("the container's floor"),
+            Part::Body(BodyKind::Wall(side)) => write!(f, "the container's {side:?} face"),
+            Part::Body(BodyKind::Obstacle(k)) => write!(f, "obstacle {}", k + 1),
             Part::Settle => f.write_str("the settling liquid"),
         }
     }
@@ -369,13 +371,7 @@ impl Setup {
         let mut sim = Simulation::new(params, particles, boundary, cmin - margin, cmax + margin);
         // The rules for what may change while running: the step at the
         // setup's own controls must be possible too.
-        if let Err(e) = sim.set_controls(sim.controls()) {
-            return Err(SetupError {
-                part: Part::Control(e.key),
-                field: None,
-                reason: e.reason,
-            });
-        }
+        sim.set_controls(sim.controls())?;
         sim.set_tets(tets);
         let duration = self.settle_time();
         if let Some(progress) = settle.filter(|_| duration > 0.0) {

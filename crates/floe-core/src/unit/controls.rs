@@ -1,10 +1,11 @@
 //! `controls.rs`: what may change while a simulation runs, and its checks.
 
 use super::params;
-use crate::boundary::{BodyKind, CONTAINER_BODIES};
+use crate::boundary::{BodyKind, Side, CONTAINER_BODIES};
 use crate::controls::Controls;
 use crate::heat::HeatKernel;
 use crate::params::Params;
+use crate::setup::Part;
 use crate::{LiquidBlock, Setup, Shape};
 use glam::Vec3;
 
@@ -23,11 +24,12 @@ fn with_obstacle() -> Params {
     }
 }
 
-fn check(c: &Controls, params: &Params) -> Result<(), String> {
+/// The part and field a refusal names.
+fn check(c: &Controls, params: &Params) -> Result<(), (Part, &'static str)> {
     let heat = HeatKernel::new(params.support(), params.spacing());
     c.check(params, &bodies(), &heat).map_err(|e| {
         assert!(!e.reason.is_empty());
-        e.key
+        (e.part, e.field.expect("a field"))
     })
 }
 
@@ -67,57 +69,85 @@ fn controls_round_trip_through_the_parameters() {
     assert_eq!(Controls::of(&changed), c0);
 }
 
-/// Each control out of its rules is refused with its scene-file key;
+/// Each control out of its rules is refused, naming the part and field
+/// of the parameters it sets;
 /// absolute zero itself is not a temperature, just above it is.
 #[test]
 fn out_of_range_controls_are_refused_by_key() {
-    type Case = (fn(&mut Controls), &'static str);
+    type Case = (fn(&mut Controls), (Part, &'static str));
     let cases: [Case; 16] = [
-        (|c| c.air_temperature = -274.0, "air.temperature"),
-        (|c| c.air_temperature = -273.15, "air.temperature"),
-        (|c| c.air_temperature = f64::NAN, "air.temperature"),
-        (|c| c.air_temperature = f64::INFINITY, "air.temperature"),
-        (|c| c.air_heat_transfer = -1.0, "air.heat_transfer"),
+        (
+            |c| c.air_temperature = -274.0,
+            (Part::Params, "air_temperature"),
+        ),
+        (
+            |c| c.air_temperature = -273.15,
+            (Part::Params, "air_temperature"),
+        ),
+        (
+            |c| c.air_temperature = f64::NAN,
+            (Part::Params, "air_temperature"),
+        ),
+        (
+            |c| c.air_temperature = f64::INFINITY,
+            (Part::Params, "air_temperature"),
+        ),
+        (
+            |c| c.air_heat_transfer = -1.0,
+            (Part::Params, "air_heat_transfer"),
+        ),
         (
             |c| c.body_temperature[2] = Some(-300.0),
-            "container.floor_temperature",
+            (Part::Body(BodyKind::Floor), "temperature"),
         ),
         (
             |c| c.body_temperature[1] = Some(f64::NAN),
-            "container.x_max_temperature",
+            (Part::Body(BodyKind::Wall(Side::XMax)), "temperature"),
         ),
         (
             |c| c.body_temperature[6] = Some(-500.0),
-            "obstacle[1].temperature",
+            (Part::Body(BodyKind::Obstacle(0)), "temperature"),
         ),
         (
             |c| {
                 c.body_temperature.pop();
             },
-            "body_temperature",
+            (Part::Params, "body_temperature"),
         ),
-        (|c| c.gravity.y = f32::NAN, "simulation.gravity"),
-        (|c| c.thermal_time_scale = 0.0, "thermal.time_scale"),
-        (|c| c.materials.clear(), "materials"),
-        (|c| c.materials[0].stiffness = 1.5, "materials[0].stiffness"),
-        (|c| c.materials[0].damping = -1.0, "materials[0].damping"),
+        (|c| c.gravity.y = f32::NAN, (Part::Params, "gravity")),
+        (
+            |c| c.thermal_time_scale = 0.0,
+            (Part::Params, "thermal_time_scale"),
+        ),
+        (|c| c.materials.clear(), (Part::Params, "materials")),
+        (
+            |c| c.materials[0].stiffness = 1.5,
+            (Part::Material(0), "solid.stiffness"),
+        ),
+        (
+            |c| c.materials[0].damping = -1.0,
+            (Part::Material(0), "solid.damping"),
+        ),
         (
             |c| c.materials[0].friction = f32::NAN,
-            "materials[0].friction",
+            (Part::Material(0), "solid.friction"),
         ),
         // A step at rest below dt_min: gravity's reach needs 4.5e-7 s.
-        (|c| c.gravity.y = -1.0e9, "simulation.gravity"),
+        (|c| c.gravity.y = -1.0e9, (Part::Params, "gravity")),
     ];
     let params = with_obstacle();
     for (break_it, key) in cases {
         let mut c = Controls::of(&params);
         break_it(&mut c);
-        assert_eq!(check(&c, &params), Err(key.to_string()), "{c:?}");
+        assert_eq!(check(&c, &params), Err(key), "{c:?}");
     }
     // Heat exchange sped up until its step is below dt_min.
     let mut c = Controls::of(&params);
     c.thermal_time_scale = 1e12;
-    assert_eq!(check(&c, &params), Err("thermal.time_scale".into()));
+    assert_eq!(
+        check(&c, &params),
+        Err((Part::Params, "thermal_time_scale"))
+    );
     let mut c = Controls::of(&params);
     c.air_temperature = -273.0;
     c.body_temperature[0] = Some(-273.0);
@@ -155,6 +185,9 @@ fn a_simulation_takes_controls_or_keeps_its_own() {
     let mut bad = c.clone();
     bad.materials[0].stiffness = 0.0;
     let e = sim.set_controls(bad).unwrap_err();
-    assert_eq!(e.key, "materials[0].stiffness");
+    assert_eq!(
+        (e.part, e.field),
+        (Part::Material(0), Some("solid.stiffness"))
+    );
     assert_eq!(sim.controls(), c);
 }
