@@ -300,7 +300,6 @@ fn render_in(out_dir: &OutDir, o: &RenderOptions) -> Result<RenderSummary, Error
     );
     let cam = Camera::for_scene(&settings, lo, hi);
     let [w, h] = settings.size;
-    let radius = file.simulation.particle_radius;
     let rate = file.simulation.frame_rate as f32;
     let every = o.every.max(1);
     let frames: Vec<(u32, PathBuf)> = frame_files(out)?
@@ -315,44 +314,12 @@ fn render_in(out_dir: &OutDir, o: &RenderOptions) -> Result<RenderSummary, Error
         )));
     }
     let mut skipped = Vec::new();
-    // One temperature range for the whole animation.
     let by = if o.temperature {
-        let (mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, path) in &frames {
-            if let Ok(p) = io::frames::read(path) {
-                for &t in &p.temperature {
-                    t0 = t0.min(t);
-                    t1 = t1.max(t);
-                }
-            }
-        }
-        if t0 > t1 {
-            (t0, t1) = (0.0, 1.0);
-        }
-        ColourBy::Temperature(t0, t1.max(t0 + 1e-3))
+        temperature_range(&frames)
     } else {
         ColourBy::Phase
     };
-    // A camera that sees none of the first frame's particles is refused
-    // before anything is written.
-    if let Some(first) = frames.iter().find_map(|(_, p)| io::frames::read(p).ok()) {
-        let inside =
-            |(x, y, _): (f32, f32, f32)| x >= 0.0 && y >= 0.0 && x < w as f32 && y < h as f32;
-        let seen = first
-            .x
-            .iter()
-            .filter(|p| cam.project(**p).is_some_and(inside))
-            .count();
-        if seen == 0 && !first.x.is_empty() {
-            let centre = ((lo + hi) * 0.5).to_array();
-            return Err(Error(format!(
-                "the camera at {:?} looking at {:?} sees none of the {} particles: point it at the container (its centre is {centre:?}), or leave eye and target out for the default view",
-                cam.eye.to_array(),
-                settings.target.unwrap_or(centre),
-                first.x.len(),
-            )));
-        }
-    }
+    camera_sees_particles(&frames, &cam, &settings, (lo, hi))?;
     // Everything is made in a staging folder, then swapped in for the
     // pictures of an earlier render: the animation is of these.
     let batch = out_dir.batch().map_err(Error)?;
@@ -373,40 +340,7 @@ fn render_in(out_dir: &OutDir, o: &RenderOptions) -> Result<RenderSummary, Error
             continue;
         };
         let mut canvas = Canvas::new(w, h);
-        canvas.container(&cam, lo, hi, 4.0 * 2.0 * radius);
-        for o in &file.obstacle {
-            // Held hot or cold, or insulated: reddish, bluish, grey.
-            let colour = match o.temperature {
-                Some(t) if t > 30.0 => [0.75, 0.45, 0.38],
-                Some(t) if t < 0.0 => [0.45, 0.55, 0.75],
-                _ => [0.55, 0.56, 0.6],
-            };
-            canvas.solid_box(&cam, Vec3::from(o.box_.min), Vec3::from(o.box_.max), colour);
-        }
-        match o.style {
-            Style::Particles => {
-                let colours: Vec<[f32; 3]> = (0..frame.x.len())
-                    .map(|i| match by {
-                        ColourBy::Phase => render::phase_colour(frame.phase[i], frame.beta[i]),
-                        ColourBy::Temperature(t0, t1) => {
-                            render::temperature_colour(frame.temperature[i], t0, t1)
-                        }
-                    })
-                    .collect();
-                canvas.spheres(&cam, &frame.x, radius, &colours);
-            }
-            Style::Surface => {
-                // The solid first and opaque, the liquid over it
-                // see-through, so that ice under water shows.
-                for (part, solid, opacity) in
-                    [("solid", true, 1.0), ("liquid", false, LIQUID_OPACITY)]
-                {
-                    let mesh = surface_mesh(out, part, *n)?;
-                    let colours = vertex_colours(&mesh.vertices, solid, &frame, by, 4.0 * radius);
-                    canvas.mesh(&cam, &mesh.vertices, &mesh.triangles, &colours, opacity);
-                }
-            }
-        }
+        draw(&mut canvas, &file, &cam, (&frame, *n), by, o.style, out)?;
         render::overlay(&mut canvas, by, *n as f64 / rate as f64);
         let rel = format!("render/frame_{n:05}.png");
         let png_path = out.join(&rel);
@@ -447,6 +381,103 @@ fn render_in(out_dir: &OutDir, o: &RenderOptions) -> Result<RenderSummary, Error
         mp4,
         skipped,
     })
+}
+
+/// One temperature range (°C) over every frame, for the whole animation.
+fn temperature_range(frames: &[(u32, PathBuf)]) -> ColourBy {
+    let (mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, path) in frames {
+        if let Ok(p) = io::frames::read(path) {
+            for &t in &p.temperature {
+                t0 = t0.min(t);
+                t1 = t1.max(t);
+            }
+        }
+    }
+    if t0 > t1 {
+        (t0, t1) = (0.0, 1.0);
+    }
+    ColourBy::Temperature(t0, t1.max(t0 + 1e-3))
+}
+
+/// A camera that sees none of the first frame's particles is refused
+/// before anything is written.
+fn camera_sees_particles(
+    frames: &[(u32, PathBuf)],
+    cam: &Camera,
+    settings: &RenderSettings,
+    (lo, hi): (Vec3, Vec3),
+) -> Result<(), Error> {
+    let Some(first) = frames.iter().find_map(|(_, p)| io::frames::read(p).ok()) else {
+        return Ok(());
+    };
+    let [w, h] = settings.size;
+    let inside = |(x, y, _): (f32, f32, f32)| x >= 0.0 && y >= 0.0 && x < w as f32 && y < h as f32;
+    let seen = (first.x.iter())
+        .filter(|p| cam.project(**p).is_some_and(inside))
+        .count();
+    if seen == 0 && !first.x.is_empty() {
+        let centre = ((lo + hi) * 0.5).to_array();
+        return Err(Error(format!(
+            "the camera at {:?} looking at {:?} sees none of the {} particles: point it at the container (its centre is {centre:?}), or leave eye and target out for the default view",
+            cam.eye.to_array(),
+            settings.target.unwrap_or(centre),
+            first.x.len(),
+        )));
+    }
+    Ok(())
+}
+
+/// Frame `n` of the run in `out` on `canvas`: the container, the
+/// obstacles, then the particles or the surfaces in `style`.
+fn draw(
+    canvas: &mut Canvas,
+    file: &SceneFile,
+    cam: &Camera,
+    (frame, n): (&io::frames::FramePoints, u32),
+    by: ColourBy,
+    style: Style,
+    out: &Path,
+) -> Result<(), Error> {
+    let (lo, hi) = (
+        Vec3::from(file.container.min),
+        Vec3::from(file.container.max),
+    );
+    let radius = file.simulation.particle_radius;
+    canvas.container(cam, lo, hi, 4.0 * 2.0 * radius);
+    for o in &file.obstacle {
+        // Held hot or cold, or insulated: reddish, bluish, grey.
+        let colour = match o.temperature {
+            Some(t) if t > 30.0 => [0.75, 0.45, 0.38],
+            Some(t) if t < 0.0 => [0.45, 0.55, 0.75],
+            _ => [0.55, 0.56, 0.6],
+        };
+        canvas.solid_box(cam, Vec3::from(o.box_.min), Vec3::from(o.box_.max), colour);
+    }
+    match style {
+        Style::Particles => {
+            let colours: Vec<[f32; 3]> = (0..frame.x.len())
+                .map(|i| match by {
+                    ColourBy::Phase => render::phase_colour(frame.phase[i], frame.beta[i]),
+                    ColourBy::Temperature(t0, t1) => {
+                        render::temperature_colour(frame.temperature[i], t0, t1)
+                    }
+                })
+                .collect();
+            canvas.spheres(cam, &frame.x, radius, &colours);
+        }
+        Style::Surface => {
+            // The solid first and opaque, the liquid over it see-through,
+            // so that ice under water shows.
+            for (part, solid, opacity) in [("solid", true, 1.0), ("liquid", false, LIQUID_OPACITY)]
+            {
+                let mesh = surface_mesh(out, part, n)?;
+                let colours = vertex_colours(&mesh.vertices, solid, frame, by, 4.0 * radius);
+                canvas.mesh(cam, &mesh.vertices, &mesh.triangles, &colours, opacity);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `render/animation.mp4` from the PNGs, when ffmpeg is installed.
