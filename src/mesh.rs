@@ -1,6 +1,6 @@
 //! Reading triangle meshes and point clouds (OBJ, PLY) for `[[solid]]`
-//! blocks into the core's [`TriMesh`](floe_core::TriMesh) (which fills a closed mesh with
-//! lattice particles, `floe_core::bench`).
+//! blocks into the core's [`TriMesh`](floe_core::TriMesh), which the
+//! engine fills with lattice particles when it builds the block.
 //!
 //! Readers: OBJ (`v` and `f` lines; `f a/b/c …` index forms; negative
 //! indices; polygons fanned into triangles) and PLY (ASCII and binary,

@@ -15,7 +15,7 @@ use floe_core::Particles;
 use std::io::{self, Write};
 
 /// Write one frame; `piece` is each particle's piece of the solid (−1:
-/// none, [`floe_core::bench::Solid::piece_labels`]).
+/// none, [`floe_core::Simulation::piece_labels`]).
 pub fn write_frame_to(w: &mut dyn Write, p: &Particles, piece: &[i32]) -> io::Result<()> {
     assert_eq!(piece.len(), p.len(), "one piece label per particle");
     writeln!(w, "ply")?;

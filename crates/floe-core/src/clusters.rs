@@ -235,23 +235,7 @@ impl Grower {
             layer.extend(keyed.iter().map(|k| k.1));
             let room = (limits.max as usize).saturating_sub(out.len() - start);
             let full = layer.len() >= room;
-            let mut take = room.min(layer.len());
-            if take < layer.len() && take > 0 {
-                // Do not split a shell of equally distant particles: which
-                // of them to keep would be an arbitrary (id) choice that
-                // makes a symmetric solid respond lopsidedly. Keep the
-                // shells that fit, unless that leaves a cluster too small
-                // to match (under 4 particles): then cut by id.
-                let dist = |k: usize| f32::from_bits((keyed[k].0 >> 32) as u32);
-                let edge = dist(take);
-                let mut shell = take;
-                while shell > 0 && (dist(shell - 1) - edge).abs() <= 1e-6 * edge {
-                    shell -= 1;
-                }
-                if out.len() - start + shell >= 4 {
-                    take = shell;
-                }
-            }
+            let take = take_of_layer(keyed, room, out.len() - start);
             out.extend(layer.iter().take(take));
             *work += layer.len() as u64;
             let size = out.len() - start;
@@ -282,6 +266,31 @@ impl Grower {
             std::mem::swap(frontier, next);
             depth += 1;
         }
+    }
+}
+
+/// How many particles of a layer, sorted by distance (`keyed`: the
+/// distance's bits in the high half of each key), a cluster of `size`
+/// members with `room` for more takes: all that fit, but not part of a
+/// shell of equally distant particles. Which of them to keep would be an
+/// arbitrary (id) choice that makes a symmetric solid respond lopsidedly;
+/// so the shells that fit are kept, unless that leaves a cluster too
+/// small to match (under 4 particles): then the cut is by id.
+fn take_of_layer(keyed: &[(u64, u32)], room: usize, size: usize) -> usize {
+    let take = room.min(keyed.len());
+    if take == keyed.len() || take == 0 {
+        return take;
+    }
+    let dist = |k: usize| f32::from_bits((keyed[k].0 >> 32) as u32);
+    let edge = dist(take);
+    let mut shell = take;
+    while shell > 0 && (dist(shell - 1) - edge).abs() <= 1e-6 * edge {
+        shell -= 1;
+    }
+    if size + shell >= 4 {
+        shell
+    } else {
+        take
     }
 }
 

@@ -18,8 +18,7 @@
 use crate::boundary::BodyKind;
 use crate::heat::HeatKernel;
 use crate::params::Params;
-use crate::setup::check::check_controlled;
-use crate::setup::{Part, SetupError};
+use crate::refusal::{check_controlled, Part, SetupError};
 use crate::timestep::{self, Limit};
 use glam::Vec3;
 

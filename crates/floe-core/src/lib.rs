@@ -116,6 +116,7 @@ mod par;
 mod params;
 mod particles;
 mod reduce;
+mod refusal;
 mod rotation;
 mod rows;
 mod sampling;

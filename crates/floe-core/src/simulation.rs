@@ -8,7 +8,7 @@ use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
 use crate::reduce;
-use crate::setup::SetupError;
+use crate::refusal::SetupError;
 use crate::solid::Solid;
 use crate::step::{self, StepReport, Workspace};
 use crate::tetra::Tet;

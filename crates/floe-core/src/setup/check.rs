@@ -4,13 +4,15 @@
 //! engine's; a scene file's layer maps the [`SetupError`]s to the file's
 //! keys and does not repeat them.
 //!
-//! What may change while running is checked by [`crate::Controls::check`]
-//! (called by [`Setup::build`]), not here.
+//! The rules of what may change while running are
+//! [`crate::refusal::check_controlled`]'s, which this check and
+//! [`crate::Controls::check`] both call.
 
 use super::{Part, Setup, SetupError};
-use crate::boundary::{BodyKind, CONTAINER_BODIES};
-use crate::enthalpy::ABSOLUTE_ZERO;
 use crate::params::{Material, Params, PressureSolver};
+use crate::refusal::{
+    check_controlled, finite, non_negative, positive, refuse, temperature, Checked,
+};
 use crate::sampling::Shape;
 use glam::Vec3;
 
@@ -33,47 +35,6 @@ const MAX_CELLS: u64 = u32::MAX as u64 / 2;
 
 /// Most particles (ids and indices are 32-bit).
 const MAX_PARTICLES: u64 = u32::MAX as u64 / 2;
-
-type Checked = Result<(), SetupError>;
-
-fn refuse(part: Part, field: &'static str, reason: String) -> Checked {
-    Err(SetupError {
-        part,
-        field: Some(field),
-        reason,
-    })
-}
-
-fn positive(v: f64) -> bool {
-    v.is_finite() && v > 0.0
-}
-
-fn non_negative(v: f64) -> bool {
-    v.is_finite() && v >= 0.0
-}
-
-fn temperature(part: Part, field: &'static str, t: f64) -> Checked {
-    if t.is_finite() && t > ABSOLUTE_ZERO {
-        Ok(())
-    } else {
-        refuse(part, field, not_a_temperature(t))
-    }
-}
-
-/// Why `t` is not a temperature.
-pub(crate) fn not_a_temperature(t: f64) -> String {
-    if t.is_nan() {
-        "a temperature must be a number (°C), got NaN".into()
-    } else {
-        format!(
-            "{t} °C is not a temperature: it must be finite and above absolute zero (−273.15 °C)"
-        )
-    }
-}
-
-fn finite(v: Vec3) -> bool {
-    v.is_finite()
-}
 
 impl Setup {
     /// Whether this setup can be built: every parameter, material, block
@@ -328,71 +289,6 @@ fn check_steps(p: &Params) -> Checked {
             "cfl",
             format!("must be in (0, 1], got {} (0.4 is the default)", p.cfl),
         );
-    }
-    Ok(())
-}
-
-/// The rules of the values a run may change ([`crate::Controls`]): the
-/// air, the bodies' held temperatures, gravity, the thermal time scale and
-/// each material's stiffness, damping and friction. [`Setup::check`] and
-/// [`crate::Controls::check`] both keep them by calling this.
-pub(crate) fn check_controlled(p: &Params) -> Checked {
-    let param = |field, reason| refuse(Part::Params, field, reason);
-    temperature(Part::Params, "air_temperature", p.air_temperature)?;
-    if !non_negative(p.air_heat_transfer) {
-        return param(
-            "air_heat_transfer",
-            format!(
-                "is in W/(m²·K), zero or positive, got {}",
-                p.air_heat_transfer
-            ),
-        );
-    }
-    for (k, t) in p.body_temperature.iter().enumerate() {
-        if let Some(t) = *t {
-            let body = CONTAINER_BODIES
-                .get(k)
-                .copied()
-                .unwrap_or(BodyKind::Obstacle((k - CONTAINER_BODIES.len()) as u16));
-            temperature(Part::Body(body), "temperature", t)?;
-        }
-    }
-    if !finite(p.gravity) {
-        return param("gravity", "must be three finite numbers in m/s²".into());
-    }
-    if !positive(p.thermal_time_scale) {
-        return param(
-            "thermal_time_scale",
-            format!(
-                "must be positive (1 = real time), got {}",
-                p.thermal_time_scale
-            ),
-        );
-    }
-    for (k, m) in p.materials.iter().enumerate() {
-        let sm = &m.solid;
-        if !(sm.stiffness > 0.0 && sm.stiffness <= 1.0) {
-            return refuse(
-                Part::Material(k),
-                "solid.stiffness",
-                format!(
-                    "is the gap closed per sub-step, a fraction in (0, 1], got {}",
-                    sm.stiffness
-                ),
-            );
-        }
-        for (field, v, what) in [
-            ("solid.damping", sm.damping, "a rate in 1/s"),
-            ("solid.friction", sm.friction, "a Coulomb coefficient"),
-        ] {
-            if !non_negative(v as f64) {
-                return refuse(
-                    Part::Material(k),
-                    field,
-                    format!("is {what}, zero or positive, got {v}"),
-                );
-            }
-        }
     }
     Ok(())
 }

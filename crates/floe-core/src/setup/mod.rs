@@ -11,11 +11,13 @@
 //! ([`crate::controls`]) and lets the liquid blocks that ask for it settle.
 //! Its errors name the block they are about ([`Part`]).
 
-pub(crate) mod check;
+mod check;
+
+pub use crate::refusal::{Part, SetupError};
 
 pub use check::{MAX_CLUSTER, MAX_ITERATIONS, MAX_SETTLE};
 
-use crate::boundary::{BodyKind, Boundary, ContainerShape};
+use crate::boundary::{Boundary, ContainerShape};
 use crate::kernel::CubicSpline;
 use crate::params::Params;
 use crate::particles::{Particles, Phase};
@@ -73,71 +75,6 @@ pub struct Setup {
     /// The liquid blocks, filling the lattice around the solids.
     pub liquids: Vec<LiquidBlock>,
 }
-
-/// What a [`SetupError`] is about.
-#[derive(Clone, Debug, PartialEq)]
-#[non_exhaustive]
-pub enum Part {
-    /// `Setup::params`, but for its materials.
-    Params,
-    /// `Setup::params.materials[k]`.
-    Material(usize),
-    /// `Setup::obstacles[k]`.
-    Obstacle(usize),
-    /// `Setup::solids[k]`.
-    Solid(usize),
-    /// `Setup::liquids[k]`.
-    Liquid(usize),
-    /// A pinned region of `Setup::solids[k]`.
-    PinnedRegion(usize),
-    /// A boundary body's held temperature (`Params::body_temperature`).
-    Body(BodyKind),
-    /// The settling of the liquid blocks.
-    Settle,
-}
-
-/// Why a setup cannot be built: the part it is about and what is wrong.
-#[derive(Clone, Debug, PartialEq)]
-#[non_exhaustive]
-pub struct SetupError {
-    /// The part of the setup it is about.
-    pub part: Part,
-    /// The field of that part, named as in the engine's types
-    /// (`"particle_radius"`, `"solver.density_tolerance"`,
-    /// `"fluid.density"`, `"temperature"`, `"shape"`), when the error is
-    /// about one.
-    pub field: Option<&'static str>,
-    /// What is wrong with it.
-    pub reason: String,
-}
-
-impl std::fmt::Display for Part {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Part::Params => f.write_str("the parameters"),
-            Part::Material(k) => write!(f, "material {k}"),
-            Part::Obstacle(k) => write!(f, "obstacle {}", k + 1),
-            Part::Solid(k) => write!(f, "solid block {}", k + 1),
-            Part::Liquid(k) => write!(f, "liquid block {}", k + 1),
-            Part::PinnedRegion(k) => write!(f, "the pinned region of solid block {}", k + 1),
-            Part::Body(BodyKind::Floor) => f.write_str("the container's floor"),
-            Part::Body(BodyKind::Wall(side)) => write!(f, "the container's {side:?} face"),
-            Part::Body(BodyKind::Obstacle(k)) => write!(f, "obstacle {}", k + 1),
-            Part::Settle => f.write_str("the settling liquid"),
-        }
-    }
-}
-
-impl std::fmt::Display for SetupError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.field {
-            Some(field) => write!(f, "{}, {field}: {}", self.part, self.reason),
-            None => write!(f, "{}: {}", self.part, self.reason),
-        }
-    }
-}
-
-impl std::error::Error for SetupError {}
 
 /// Estimated size of a setup before anything is allocated.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -221,128 +158,26 @@ impl Setup {
     }
 
     /// The particles of every block, their tets, and per particle whether
-    /// it settles.
+    /// it settles: the solid blocks first, in order, then the liquid
+    /// blocks, each on the lattice points no earlier block took.
     #[allow(clippy::type_complexity)]
     fn sample(&self) -> Result<(Particles, Vec<[u32; 4]>, Vec<bool>), SetupError> {
-        let params = &self.params;
-        let r = params.particle_radius;
-        let lattice = self.lattice();
-        let inside_obstacle = |p: Vec3| {
-            let g = Vec3::splat(0.99 * r);
-            self.obstacles
-                .iter()
-                .any(|&(lo, hi)| p.cmpgt(lo - g).all() && p.cmplt(hi + g).all())
+        let mut s = Sampling {
+            setup: self,
+            lattice: self.lattice(),
+            particles: Particles::default(),
+            taken: HashMap::new(),
+            tets: Vec::new(),
         };
-        let refuse = |part, reason: String| {
-            Err(SetupError {
-                part,
-                field: None,
-                reason,
-            })
-        };
-        let nothing = format!(
-            "the block gets no particles at particle_radius = {r} m (spacing {} m): make it at least one spacing wide on every axis or decrease particle_radius, and keep it out of obstacles and other blocks",
-            params.spacing()
-        );
-        let mut particles = Particles::default();
-        let mut taken: HashMap<[i64; 3], usize> = HashMap::new();
-        let mut tets = Vec::new();
-        for (k, b) in self.solids.iter().enumerate() {
-            let material = &params.materials[b.material as usize];
-            let rho0 = material.fluid.density;
-            let mass = rho0 * params.spacing().powi(3);
-            let points = b.shape.sample(&lattice);
-            if let Shape::Points(cloud) = &b.shape {
-                check_cloud(cloud, params.spacing()).map_err(|reason| SetupError {
-                    part: Part::Solid(k),
-                    field: Some("shape"),
-                    reason,
-                })?;
-            }
-            let mut keys = Vec::with_capacity(points.len());
-            let mut kept = Vec::with_capacity(points.len());
-            for p in points {
-                if inside_obstacle(p) {
-                    continue;
-                }
-                let key = lattice.key(p);
-                // (Points of one cloud may share a nearest lattice point.)
-                if let Some(&other) = taken.get(&key).filter(|&&other| other != k) {
-                    return refuse(Part::Solid(k), format!("the block overlaps solid block {} (both claim the particle at {p}): move one of them; blocks may touch but not overlap", other + 1));
-                }
-                taken.insert(key, k);
-                keys.push(key);
-                kept.push(p);
-            }
-            if kept.is_empty() {
-                return refuse(Part::Solid(k), nothing);
-            }
-            if let Some((lo, hi)) = b.pinned_region {
-                if !kept.iter().any(|x| x.cmpge(lo).all() && x.cmple(hi).all()) {
-                    return refuse(
-                        Part::PinnedRegion(k),
-                        "the pinned region holds none of the block's particles: move it over the part to hold".into(),
-                    );
-                }
-            }
-            let centre = kept.iter().sum::<Vec3>() / kept.len() as f32;
-            let first = particles.len() as u32;
-            for p in kept {
-                let v = b.velocity + b.angular_velocity.cross(p - centre);
-                particles.push(
-                    p,
-                    v,
-                    mass,
-                    rho0,
-                    b.material,
-                    &material.heat.state,
-                    b.temperature,
-                    Phase::Solid,
-                );
-                let held = b.pinned
-                    || b.pinned_region
-                        .is_some_and(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all());
-                *particles.pinned.last_mut().unwrap() = held;
-            }
-            let block_tets = if matches!(b.shape, Shape::Points(_)) {
-                tetra::delaunay_tetrahedra(
-                    &particles.x[first as usize..],
-                    tetra::CONNECTION * params.spacing(),
-                    tetra::QUALITY,
-                )
-            } else {
-                tetra::lattice_tetrahedra(&keys)
-            };
-            tets.extend(block_tets.into_iter().map(|t| t.map(|v| v + first)));
+        for k in 0..self.solids.len() {
+            s.solid(k)?;
         }
-        let mut settles = vec![false; particles.len()];
-        for (k, b) in self.liquids.iter().enumerate() {
-            let material = &params.materials[b.material as usize];
-            let rho0 = material.fluid.density;
-            let mass = rho0 * params.spacing().powi(3);
-            let before = particles.len();
-            for p in b.shape.sample(&lattice) {
-                let key = lattice.key(p);
-                if !inside_obstacle(p) && !taken.contains_key(&key) {
-                    taken.insert(key, usize::MAX);
-                    particles.push(
-                        p,
-                        b.velocity,
-                        mass,
-                        rho0,
-                        b.material,
-                        &material.heat.state,
-                        b.temperature,
-                        Phase::Liquid,
-                    );
-                }
-            }
-            if particles.len() == before {
-                return refuse(Part::Liquid(k), nothing);
-            }
-            settles.resize(particles.len(), b.settle > 0.0);
+        let mut settles = vec![false; s.particles.len()];
+        for k in 0..self.liquids.len() {
+            s.liquid(k)?;
+            settles.resize(s.particles.len(), self.liquids[k].settle > 0.0);
         }
-        Ok((particles, tets, settles))
+        Ok((s.particles, s.tets, settles))
     }
 
     /// Build the simulation, settling the liquid blocks that ask for it
@@ -426,4 +261,146 @@ fn median_nearest(points: &[Vec3], spacing: f32) -> f32 {
         .collect();
     nearest.sort_by(f32::total_cmp);
     nearest[nearest.len() / 2]
+}
+/// The sampling of a setup's blocks ([`Setup::sample`]): the particles so
+/// far, and which block took each lattice point (`usize::MAX`: a liquid).
+struct Sampling<'a> {
+    setup: &'a Setup,
+    lattice: Lattice,
+    particles: Particles,
+    taken: HashMap<[i64; 3], usize>,
+    tets: Vec<[u32; 4]>,
+}
+
+impl Sampling<'_> {
+    /// Whether `p` lies in an obstacle (or within 0.99 r of one).
+    fn inside_obstacle(&self, p: Vec3) -> bool {
+        let g = Vec3::splat(0.99 * self.setup.params.particle_radius);
+        (self.setup.obstacles.iter())
+            .any(|&(lo, hi)| p.cmpgt(lo - g).all() && p.cmplt(hi + g).all())
+    }
+
+    /// The refusal of block `part`, which got no particles.
+    fn nothing(&self, part: Part) -> SetupError {
+        let params = &self.setup.params;
+        SetupError {
+            part,
+            field: None,
+            reason: format!(
+                "the block gets no particles at particle_radius = {} m (spacing {} m): make it at least one spacing wide on every axis or decrease particle_radius, and keep it out of obstacles and other blocks",
+                params.particle_radius,
+                params.spacing()
+            ),
+        }
+    }
+
+    /// Solid block `k`: its particles (on points no other solid block
+    /// takes), their velocities and pins, and its tets.
+    fn solid(&mut self, k: usize) -> Result<(), SetupError> {
+        let params = &self.setup.params;
+        let b = &self.setup.solids[k];
+        let refuse = |part, reason: String| {
+            Err(SetupError {
+                part,
+                field: None,
+                reason,
+            })
+        };
+        let material = &params.materials[b.material as usize];
+        let rho0 = material.fluid.density;
+        let mass = rho0 * params.spacing().powi(3);
+        let points = b.shape.sample(&self.lattice);
+        if let Shape::Points(cloud) = &b.shape {
+            check_cloud(cloud, params.spacing()).map_err(|reason| SetupError {
+                part: Part::Solid(k),
+                field: Some("shape"),
+                reason,
+            })?;
+        }
+        let mut keys = Vec::with_capacity(points.len());
+        let mut kept = Vec::with_capacity(points.len());
+        for p in points {
+            if self.inside_obstacle(p) {
+                continue;
+            }
+            let key = self.lattice.key(p);
+            // (Points of one cloud may share a nearest lattice point.)
+            if let Some(&other) = self.taken.get(&key).filter(|&&other| other != k) {
+                return refuse(Part::Solid(k), format!("the block overlaps solid block {} (both claim the particle at {p}): move one of them; blocks may touch but not overlap", other + 1));
+            }
+            self.taken.insert(key, k);
+            keys.push(key);
+            kept.push(p);
+        }
+        if kept.is_empty() {
+            return Err(self.nothing(Part::Solid(k)));
+        }
+        let in_region = |x: &Vec3| {
+            b.pinned_region
+                .is_some_and(|(lo, hi)| x.cmpge(lo).all() && x.cmple(hi).all())
+        };
+        if b.pinned_region.is_some() && !kept.iter().any(in_region) {
+            return refuse(
+                Part::PinnedRegion(k),
+                "the pinned region holds none of the block's particles: move it over the part to hold".into(),
+            );
+        }
+        let centre = kept.iter().sum::<Vec3>() / kept.len() as f32;
+        let first = self.particles.len() as u32;
+        for p in kept {
+            let v = b.velocity + b.angular_velocity.cross(p - centre);
+            self.particles.push(
+                p,
+                v,
+                mass,
+                rho0,
+                b.material,
+                &material.heat.state,
+                b.temperature,
+                Phase::Solid,
+            );
+            *self.particles.pinned.last_mut().unwrap() = b.pinned || in_region(&p);
+        }
+        let block_tets = if matches!(b.shape, Shape::Points(_)) {
+            tetra::delaunay_tetrahedra(
+                &self.particles.x[first as usize..],
+                tetra::CONNECTION * params.spacing(),
+                tetra::QUALITY,
+            )
+        } else {
+            tetra::lattice_tetrahedra(&keys)
+        };
+        (self.tets).extend(block_tets.into_iter().map(|t| t.map(|v| v + first)));
+        Ok(())
+    }
+
+    /// Liquid block `k`: its particles on the points no block took.
+    fn liquid(&mut self, k: usize) -> Result<(), SetupError> {
+        let params = &self.setup.params;
+        let b = &self.setup.liquids[k];
+        let material = &params.materials[b.material as usize];
+        let rho0 = material.fluid.density;
+        let mass = rho0 * params.spacing().powi(3);
+        let before = self.particles.len();
+        for p in b.shape.sample(&self.lattice) {
+            let key = self.lattice.key(p);
+            if !self.inside_obstacle(p) && !self.taken.contains_key(&key) {
+                self.taken.insert(key, usize::MAX);
+                self.particles.push(
+                    p,
+                    b.velocity,
+                    mass,
+                    rho0,
+                    b.material,
+                    &material.heat.state,
+                    b.temperature,
+                    Phase::Liquid,
+                );
+            }
+        }
+        if self.particles.len() == before {
+            return Err(self.nothing(Part::Liquid(k)));
+        }
+        Ok(())
+    }
 }
