@@ -93,6 +93,20 @@ pub struct Estimate {
 /// arrays and solver scratch), rounded up.
 const BYTES_PER_PARTICLE: u64 = 1200;
 
+/// Bytes per member of a cluster (index, weight, rest offset, owner
+/// entry), rounded up.
+const BYTES_PER_MEMBER: u64 = 40;
+
+/// Bytes of tets per solid particle (about six tets of four corners, with
+/// their incidence rows and rest data), rounded up.
+const BYTES_OF_TETS: u64 = 200;
+
+/// Bytes per boundary particle (positions, volumes, body, lists).
+const BYTES_PER_BOUNDARY: u64 = 120;
+
+/// Bytes per cell of the neighbour grid (its offsets).
+const BYTES_PER_CELL: u64 = 8;
+
 impl Setup {
     /// The global particle lattice of the container.
     pub(crate) fn lattice(&self) -> Lattice {
@@ -121,13 +135,13 @@ impl Setup {
             };
             let m = &m.solid;
             // Clusters per particle (one per tet is about six) of up to
-            // `max` members at 40 bytes each, and 200 bytes of tets.
+            // `max` members each, and the particle's tets.
             let per_particle = match m.cluster_kind {
                 crate::ClusterKind::Tet => 6,
                 crate::ClusterKind::Particle => 1,
             };
-            let cluster = per_particle * m.clusters.max as u64 * 40;
-            solid_bytes = solid_bytes.saturating_add(bound.saturating_mul(200 + cluster));
+            let cluster = per_particle * m.clusters.max as u64 * BYTES_PER_MEMBER;
+            solid_bytes = solid_bytes.saturating_add(bound.saturating_mul(BYTES_OF_TETS + cluster));
             particles = particles.saturating_add(bound);
         }
         let surface = |lo: Vec3, hi: Vec3| {
@@ -148,8 +162,8 @@ impl Setup {
         let bytes = particles
             .saturating_mul(BYTES_PER_PARTICLE)
             .saturating_add(solid_bytes)
-            .saturating_add(boundary.saturating_mul(120))
-            .saturating_add(cells.saturating_mul(8));
+            .saturating_add(boundary.saturating_mul(BYTES_PER_BOUNDARY))
+            .saturating_add(cells.saturating_mul(BYTES_PER_CELL));
         Estimate {
             particles,
             boundary,

@@ -11,6 +11,16 @@ use crate::rotation::{extract_rotation_f64, MAX_ROTATION_ITERATIONS};
 use crate::solid::Solid;
 use glam::{DMat3, DQuat, DVec3, Mat3, Vec3};
 
+/// A cluster's inertia is singular (its members on a line: it gets no
+/// spin) when its determinant is below this fraction of its largest
+/// entry cubed.
+const SINGULAR: f64 = 1e-6;
+
+/// A linear fit or a plastic shape whose determinant is below this (a
+/// cluster squeezed flat, or inverted) is not used: the rotation alone,
+/// or the last plastic shape, stands instead.
+const FLAT: f32 = 1e-6;
+
 /// `N` running sums in f64, added term by term: a particle's terms of a
 /// cluster's sums, and the fits a particle sums over its clusters.
 #[derive(Clone, Copy, Debug)]
@@ -290,8 +300,8 @@ pub(super) fn match_clusters(
             .to_cols_array()
             .iter()
             .fold(0.0f64, |m, e| m.max(e.abs()));
-        let inverse =
-            (inertia.determinant().abs() > 1e-6 * scale * scale * scale).then(|| inertia.inverse());
+        let inverse = (inertia.determinant().abs() > SINGULAR * scale * scale * scale)
+            .then(|| inertia.inverse());
         let spin = inverse.map_or(DVec3::ZERO, |inv| inv * momentum);
         *fit = Fit::new(goal, centre, rest_centre, velocity, spin);
         if let Some(liquid_fit) = liquid_fit {
@@ -336,7 +346,7 @@ pub(super) fn deformed_goal(
     // The linear fit against the plastic rest shape: A A_qq⁻¹ S_p⁻¹.
     let fit = a * aqq_inv * sp.inverse();
     let det = fit.determinant();
-    let linear = if det > 1e-6 {
+    let linear = if det > FLAT {
         fit * det.powf(-1.0 / 3.0) // volume preserving
     } else {
         r
@@ -363,7 +373,7 @@ pub(super) fn deformed_goal(
                 next = Mat3::IDENTITY + off * (m.plastic_max / norm);
             }
             let d = next.determinant();
-            if d > 1e-6 {
+            if d > FLAT {
                 *sp = next * d.powf(-1.0 / 3.0);
             }
         }

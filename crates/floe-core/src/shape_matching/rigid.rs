@@ -10,6 +10,15 @@ use crate::rotation::{extract_rotation_f64, MAX_ROTATION_ITERATIONS};
 use crate::solid::Solid;
 use glam::{DMat3, DVec3, Vec3};
 
+/// A piece whose inertia's determinant is at most this (kg³·m⁶: a
+/// single particle, or none of its members counted) does not turn.
+const NO_INERTIA: f64 = 1e-30;
+
+/// The share of its trace added to the inertia of the particles a
+/// contact pass touched, so that a point or a line of contacts turns a
+/// piece about no axis it cannot tell.
+const CONTACT_REGULARISATION: f64 = 1e-6;
+
 /// The rigid members of a piece at positions `x` and velocities `v`: their
 /// centre of mass, rest centre (of the reference positions) and mean
 /// velocity, and whether one is pinned.
@@ -132,7 +141,7 @@ pub(super) fn rigid_contacts(p: &Particles, solid: &Solid, params: &Params, s: &
             inertia += point_inertia(d, m);
             spin += d.cross(s.before_v[j].as_dvec3() - vc) * m;
         }
-        if inertia.determinant().abs() <= 1e-30 {
+        if inertia.determinant().abs() <= NO_INERTIA {
             continue;
         }
         let omega = inertia.inverse() * spin;
@@ -166,9 +175,10 @@ pub(super) fn rigid_contacts(p: &Particles, solid: &Solid, params: &Params, s: &
             turn_v += d.cross((s.v[j] - s.before_v[j]).as_dvec3() - mean_dv) * m;
         }
         // A point or a line of contacts turns the piece about no axis it
-        // cannot tell: regularised by a millionth of the trace.
+        // cannot tell: regularised by a share of the trace.
         let trace = ic.x_axis.x + ic.y_axis.y + ic.z_axis.z;
-        let ic_inv = (ic + DMat3::IDENTITY * (1e-6 * trace + 1e-30)).inverse();
+        let ic_inv =
+            (ic + DMat3::IDENTITY * (CONTACT_REGULARISATION * trace + NO_INERTIA)).inverse();
         let dw = ic_inv * turn_v;
         // The changes at the centre of mass.
         let vc = vc + mean_dv + dw.cross(c - xc);
@@ -234,7 +244,7 @@ pub(super) fn project_rigid(p: &Particles, solid: &mut Solid, params: &Params, s
             let d = r * (reference[j].as_dvec3() - c0);
             inertia += point_inertia(d, p.mass[j] as f64);
         }
-        let omega = if inertia.determinant().abs() > 1e-30 {
+        let omega = if inertia.determinant().abs() > NO_INERTIA {
             inertia.inverse() * spin
         } else {
             DVec3::ZERO
