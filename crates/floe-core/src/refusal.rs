@@ -4,7 +4,7 @@
 //! [`crate::Controls::check`] refuse with it; the rules of the values a
 //! run may change are written once here ([`check_controlled`]).
 
-use crate::boundary::{BodyKind, CONTAINER_BODIES};
+use crate::boundary::{BodyKind, Side, CONTAINER_BODIES};
 use crate::enthalpy::ABSOLUTE_ZERO;
 use crate::params::Params;
 use glam::Vec3;
@@ -13,7 +13,7 @@ use glam::Vec3;
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum Part {
-    /// `Setup::params`, but for its materials.
+    /// `Setup::params` (or a running simulation's), but for its materials.
     Params,
     /// `Setup::params.materials[k]`.
     Material(usize),
@@ -56,7 +56,16 @@ impl std::fmt::Display for Part {
             Part::Liquid(k) => write!(f, "liquid block {}", k + 1),
             Part::PinnedRegion(k) => write!(f, "the pinned region of solid block {}", k + 1),
             Part::Body(BodyKind::Floor) => f.write_str("the container's floor"),
-            Part::Body(BodyKind::Wall(side)) => write!(f, "the container's {side:?} face"),
+            Part::Body(BodyKind::Wall(side)) => {
+                let face = match side {
+                    Side::XMin => "x_min",
+                    Side::XMax => "x_max",
+                    Side::Lid => "top (lid)",
+                    Side::ZMin => "z_min",
+                    Side::ZMax => "z_max",
+                };
+                write!(f, "the container's {face} face")
+            }
             Part::Body(BodyKind::Obstacle(k)) => write!(f, "obstacle {}", k + 1),
             Part::Settle => f.write_str("the settling liquid"),
         }

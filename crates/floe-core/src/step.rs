@@ -299,34 +299,23 @@ pub fn step(
         }
         // 6. Shape matching from the same start state gives v_SM and x_SM;
         // in coupled mode under the liquid's pressure force as well.
-        let sm = &mut ws.shape_matching;
         if has_solid {
-            let start = shape_matching::Start {
-                v0: &ws.v_start,
-                liquid: liquid_force.then_some(&ws.sph.liquid_force[..]),
-                boundary,
-                neighbours: &ws.fluid,
-            };
-            shape_matching::stage(p, solid, params, start, dt, sm, &mut ws.contact);
+            match_shapes(p, solid, fixed, ws, liquid_force, dt);
             r.times.shape_matching = watch.lap();
+            let sm = &ws.shape_matching;
             watch.check(Stage::ShapeMatching, || {
                 sm.x.iter().chain(&sm.v).all(|x| x.is_finite())
             })?;
         }
         // 7. Blend the two motions and integrate, guard the container; then
         // the solid's contacts.
+        let sm = &ws.shape_matching;
         let solid_motion = has_solid.then_some((&sm.x[..], &sm.v[..]));
         r.clamped =
             integrate::advance_positions(&mut p.x, &mut p.v, &p.beta, params, solid_motion, dt);
         watch.check(Stage::Integrate, || all_finite(p))?;
         if has_solid {
-            let (input, x, v) = contact::Input::split(p);
-            let around = contact::Around {
-                boundary,
-                solid,
-                neighbours: &ws.fluid,
-            };
-            r.contacts = contact::resolve(input, params, around, x, v, &mut ws.contact);
+            r.contacts = solid_contacts(p, solid, fixed, ws);
         }
         r.times.integrate = watch.lap();
         watch.check(Stage::Contacts, || all_finite(p))
@@ -465,6 +454,39 @@ fn liquid_motion(
     let outcome = sph::stage(p, around, &mut ws.sph, body_force, dt);
     *report = outcome.solver;
     outcome.liquid_force
+}
+
+/// Stage 6 ([`shape_matching::stage`]) of a step with a solid: from the
+/// step's start velocities (kept before stage 5), in coupled mode under
+/// the liquid's force, it leaves `x_SM` and `v_SM` in the workspace.
+fn match_shapes(
+    p: &Particles,
+    solid: &mut Solid,
+    fixed: Fixed,
+    ws: &mut Workspace,
+    liquid_force: bool,
+    dt: f32,
+) {
+    let start = shape_matching::Start {
+        v0: &ws.v_start,
+        liquid: liquid_force.then_some(&ws.sph.liquid_force[..]),
+        boundary: fixed.boundary,
+        neighbours: &ws.fluid,
+    };
+    let (sm, contacts) = (&mut ws.shape_matching, &mut ws.contact);
+    shape_matching::stage(p, solid, fixed.params, start, dt, sm, contacts);
+}
+
+/// The solid's contacts after stage 7 ([`contact::resolve`]): the number
+/// of particles they moved.
+fn solid_contacts(p: &mut Particles, solid: &Solid, fixed: Fixed, ws: &mut Workspace) -> u32 {
+    let (input, x, v) = contact::Input::split(p);
+    let around = contact::Around {
+        boundary: fixed.boundary,
+        solid,
+        neighbours: &ws.fluid,
+    };
+    contact::resolve(input, fixed.params, around, x, v, &mut ws.contact)
 }
 
 /// Reorder the particles along the Morton curve for cache locality, and
