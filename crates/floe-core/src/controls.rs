@@ -6,7 +6,7 @@
 //! built: the particles, the boundary and the solid were made for it.
 //!
 //! [`Simulation::set_controls`] takes a whole [`Controls`] at any step,
-//! after [`Controls::check`]: the scene file's rules for these keys, and
+//! after [`Controls::check`]: the engine's rules for these values, and
 //! that the step stays possible (gravity, or heat exchange sped up by the
 //! time scale, must not pin the time step below `dt_min`). A refused
 //! change leaves the simulation as it was and names the part and field of
@@ -37,7 +37,7 @@ pub struct Controls {
     pub gravity: Vec3,
     /// Speed-up of every heat exchange (1 = physical time).
     pub thermal_time_scale: f64,
-    /// Per material (as `Params::solids`).
+    /// Per material (as `Params::materials`).
     pub materials: Vec<MaterialControls>,
 }
 
