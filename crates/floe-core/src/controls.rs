@@ -134,7 +134,7 @@ impl Controls {
         }
         let mut trial = params.clone();
         self.apply_to(&mut trial);
-        check_controlled(&trial)?;
+        check_controlled(&trial, bodies)?;
         // The step at rest under these controls.
         let (dt, limit) = timestep::rest_dt(&trial, heat);
         if dt >= trial.dt_min {

@@ -41,7 +41,7 @@
 //! 1.28× along an edge): 1.105 and 1.055 in those slabs, fronts +4.7% and
 //! +2.5%. Stability: the Gershgorin row sums of the normalised pairs stay
 //! ≤ 4.6/d² on lattice blocks from 1 × 1 × 10 to 6³ (3.4/d² inside), below
-//! the 10/d² the time step's bound (below) allows.
+//! the 10/d² the time step's bound ([`crate::timestep::heat_dt`]) allows.
 //!
 //! **Air** (§2.4): Newton's law `Q_i = s h (T_air − T_i) A_i` with the
 //! exposed area estimated from the neighbour count, `A_i = a (N_max − N_i)`,

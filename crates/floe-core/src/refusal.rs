@@ -4,7 +4,7 @@
 //! [`crate::Controls::check`] refuse with it; the rules of the values a
 //! run may change are written once here ([`check_controlled`]).
 
-use crate::boundary::{BodyKind, Side, CONTAINER_BODIES};
+use crate::boundary::{BodyKind, Side};
 use crate::enthalpy::ABSOLUTE_ZERO;
 use crate::params::Params;
 use glam::Vec3;
@@ -110,7 +110,7 @@ pub(crate) fn temperature(part: Part, field: &'static str, t: f64) -> Checked {
 }
 
 /// Why `t` is not a temperature.
-pub(crate) fn not_a_temperature(t: f64) -> String {
+fn not_a_temperature(t: f64) -> String {
     if t.is_nan() {
         "a temperature must be a number (°C), got NaN".into()
     } else {
@@ -126,9 +126,11 @@ pub(crate) fn finite(v: Vec3) -> bool {
 
 /// The rules of the values a run may change ([`crate::Controls`]): the
 /// air, the bodies' held temperatures, gravity, the thermal time scale and
-/// each material's stiffness, damping and friction. [`Setup::check`] and
-/// [`crate::Controls::check`] both keep them by calling this.
-pub(crate) fn check_controlled(p: &Params) -> Checked {
+/// each material's stiffness, damping and friction, with `bodies` the
+/// boundary's bodies in the order of `Params::body_temperature`.
+/// [`crate::Setup::check`] and [`crate::Controls::check`] both keep them
+/// by calling this.
+pub(crate) fn check_controlled(p: &Params, bodies: &[BodyKind]) -> Checked {
     let param = |field, reason| refuse(Part::Params, field, reason);
     temperature(Part::Params, "air_temperature", p.air_temperature)?;
     if !non_negative(p.air_heat_transfer) {
@@ -140,12 +142,8 @@ pub(crate) fn check_controlled(p: &Params) -> Checked {
             ),
         );
     }
-    for (k, t) in p.body_temperature.iter().enumerate() {
+    for (t, &body) in p.body_temperature.iter().zip(bodies) {
         if let Some(t) = *t {
-            let body = CONTAINER_BODIES
-                .get(k)
-                .copied()
-                .unwrap_or(BodyKind::Obstacle((k - CONTAINER_BODIES.len()) as u16));
             temperature(Part::Body(body), "temperature", t)?;
         }
     }

@@ -97,7 +97,7 @@ pub(crate) mod tests {
 
     /// `Σ m (x − c)(x⁰ − c⁰)ᵀ` for positions `x` around `c` and rest positions
     /// `x0` around `c0`, with weights `m`.
-    pub(crate) fn moment_matrix(x: &[Vec3], x0: &[Vec3], m: &[f32], c: Vec3, c0: Vec3) -> Mat3 {
+    fn moment_matrix(x: &[Vec3], x0: &[Vec3], m: &[f32], c: Vec3, c0: Vec3) -> Mat3 {
         let mut a = Mat3::ZERO;
         for ((p, p0), &w) in x.iter().zip(x0).zip(m) {
             let (d, d0) = ((*p - c) * w, *p0 - c0);
@@ -110,7 +110,8 @@ pub(crate) mod tests {
         (a - b).to_cols_array().iter().all(|v| v.abs() <= tol)
     }
 
-    fn cluster() -> Vec<Vec3> {
+    /// Six points, not on a plane: a small cluster's rest shape.
+    pub(crate) fn cluster() -> Vec<Vec3> {
         vec![
             Vec3::new(0.0, 0.0, 0.0),
             Vec3::new(1.0, 0.0, 0.0),

@@ -9,6 +9,7 @@
 //! [`crate::Controls::check`] both call.
 
 use super::{Part, Setup, SetupError};
+use crate::boundary::{BodyKind, CONTAINER_BODIES};
 use crate::params::{Material, Params, PressureSolver};
 use crate::refusal::{
     check_controlled, finite, non_negative, positive, refuse, temperature, Checked,
@@ -38,8 +39,8 @@ const MAX_PARTICLES: u64 = u32::MAX as u64 / 2;
 
 impl Setup {
     /// Whether this setup can be built: every parameter, material, block
-    /// and obstacle within its rules (the controls' own rules are checked
-    /// by [`Setup::build`] with [`crate::Controls::check`]). The error
+    /// and obstacle within its rules, those of what a run may change
+    /// included (the same [`crate::Controls::check`] keeps). The error
     /// names the part and its field.
     pub fn check(&self) -> Result<(), SetupError> {
         self.check_params()?;
@@ -83,10 +84,13 @@ impl Setup {
                 ),
             );
         }
+        check_container(p, CONTAINER_BODIES.len() + self.obstacles.len())?;
+        // Before the solver's: its speed of sound may come from gravity.
+        let obstacles = (0..self.obstacles.len()).map(|k| BodyKind::Obstacle(k as u16));
+        let bodies: Vec<BodyKind> = CONTAINER_BODIES.into_iter().chain(obstacles).collect();
+        check_controlled(p, &bodies)?;
         check_solver(p)?;
-        check_steps(p)?;
-        check_container(p, 6 + self.obstacles.len())?;
-        check_controlled(p)
+        check_steps(p)
     }
 
     fn check_blocks(&self) -> Checked {

@@ -276,6 +276,7 @@ fn median_nearest(points: &[Vec3], spacing: f32) -> f32 {
     nearest.sort_by(f32::total_cmp);
     nearest[nearest.len() / 2]
 }
+
 /// The sampling of a setup's blocks ([`Setup::sample`]): the particles so
 /// far, and which block took each lattice point (`usize::MAX`: a liquid).
 struct Sampling<'a> {

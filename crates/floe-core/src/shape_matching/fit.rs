@@ -384,19 +384,9 @@ pub(super) fn deformed_goal(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rotation::tests::cluster;
     use crate::shape_matching::rigid::point_inertia;
     use glam::DVec3;
-
-    fn cluster() -> Vec<Vec3> {
-        vec![
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.0, 0.0, 1.0),
-            Vec3::new(1.0, 1.0, 0.3),
-            Vec3::new(0.2, 0.7, 1.1),
-        ]
-    }
 
     /// A cluster 2 cm across, 0.3 m from the origin, moved and turned,
     /// with velocities: positions, references, velocities and weights.
