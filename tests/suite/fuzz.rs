@@ -11,33 +11,23 @@
 
 use floe::scene::{self, Source};
 
-/// A small deterministic generator (SplitMix64).
-struct Rng(u64);
+#[path = "../../crates/floe-core/tests/common/splitmix.rs"]
+mod splitmix;
+use splitmix::SplitMix as Rng;
 
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
+/// A number of a scene file.
+trait Draw {
+    fn number(&mut self, lo: f64, hi: f64) -> String;
+}
+
+impl Draw for Rng {
     /// Usually a value in `[lo, hi]`; now and then one that breaks rules.
     fn number(&mut self, lo: f64, hi: f64) -> String {
         if self.chance(0.03) {
             let wild = [
                 "nan", "inf", "-inf", "0.0", "-1.0", "1e30", "-1e30", "1e-30",
             ];
-            wild[(self.next() % wild.len() as u64) as usize].to_string()
+            wild[self.below(wild.len() as u64) as usize].to_string()
         } else {
             format!("{:?}", self.range(lo, hi))
         }

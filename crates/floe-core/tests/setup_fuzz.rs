@@ -9,26 +9,19 @@
 use floe_core::*;
 use std::time::{Duration, Instant};
 
-/// A small deterministic generator (SplitMix64).
-struct Rng(u64);
+#[path = "common/splitmix.rs"]
+mod splitmix;
+use splitmix::SplitMix as Rng;
 
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
+/// The draws of a random setup.
+trait Draw {
+    fn num(&mut self, lo: f64, hi: f64) -> f64;
+    fn f(&mut self, lo: f64, hi: f64) -> f32;
+    fn vec(&mut self, lo: f64, hi: f64) -> Vec3;
+    fn count(&mut self, lo: u32, hi: u32) -> u32;
+}
+
+impl Draw for Rng {
     /// Usually a value in `[lo, hi]`; one time in `1 / WILD` a value that
     /// breaks a rule.
     fn num(&mut self, lo: f64, hi: f64) -> f64 {
@@ -46,7 +39,7 @@ impl Rng {
         if self.chance(0.005) {
             WILD[self.below(WILD.len() as u64) as usize]
         } else {
-            lo + (hi - lo) * self.unit()
+            self.range(lo, hi)
         }
     }
     fn f(&mut self, lo: f64, hi: f64) -> f32 {

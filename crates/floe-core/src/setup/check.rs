@@ -113,28 +113,34 @@ impl Setup {
                 )
             }
         };
-        for (k, b) in self.solids.iter().enumerate() {
-            let part = || Part::Solid(k);
-            if b.material as usize >= materials {
+        // What a solid and a liquid block share: a material, a shape in
+        // the container, a temperature and a velocity.
+        let block = |part: Part, material: u16, shape: &Shape, t: f64, v: Vec3| {
+            if material as usize >= materials {
                 return refuse(
-                    part(),
+                    part,
                     "material",
-                    format!("material {} of {materials}", b.material),
+                    format!("material {material} of {materials}"),
                 );
             }
-            check_shape(part(), &b.shape)?;
-            inside(part(), b.shape.bounds())?;
-            temperature(part(), "temperature", b.temperature)?;
-            let solidus = p.materials[b.material as usize].heat.state.solidus;
-            if b.temperature > solidus {
-                return refuse(part(), "temperature", format!("a solid block starts at or below its material's melting point ({solidus} °C), got {} °C: lower the temperature, or make it a liquid block", b.temperature));
-            }
-            if !finite(b.velocity) {
+            check_shape(part.clone(), shape)?;
+            inside(part.clone(), shape.bounds())?;
+            temperature(part.clone(), "temperature", t)?;
+            if !finite(v) {
                 return refuse(
-                    part(),
+                    part,
                     "velocity",
                     "must be three finite numbers in m/s".into(),
                 );
+            }
+            Ok(())
+        };
+        for (k, b) in self.solids.iter().enumerate() {
+            let part = || Part::Solid(k);
+            block(part(), b.material, &b.shape, b.temperature, b.velocity)?;
+            let solidus = p.materials[b.material as usize].heat.state.solidus;
+            if b.temperature > solidus {
+                return refuse(part(), "temperature", format!("a solid block starts at or below its material's melting point ({solidus} °C), got {} °C: lower the temperature, or make it a liquid block", b.temperature));
             }
             if !finite(b.angular_velocity) {
                 return refuse(
@@ -155,23 +161,7 @@ impl Setup {
         }
         for (k, b) in self.liquids.iter().enumerate() {
             let part = || Part::Liquid(k);
-            if b.material as usize >= materials {
-                return refuse(
-                    part(),
-                    "material",
-                    format!("material {} of {materials}", b.material),
-                );
-            }
-            check_shape(part(), &b.shape)?;
-            inside(part(), b.shape.bounds())?;
-            temperature(part(), "temperature", b.temperature)?;
-            if !finite(b.velocity) {
-                return refuse(
-                    part(),
-                    "velocity",
-                    "must be three finite numbers in m/s".into(),
-                );
-            }
+            block(part(), b.material, &b.shape, b.temperature, b.velocity)?;
             if !(b.settle >= 0.0 && b.settle <= MAX_SETTLE) {
                 return refuse(part(), "settle", format!("settle is how long (s) the block comes to rest before the run, from 0 to {MAX_SETTLE}; got {}", b.settle));
             }
