@@ -385,19 +385,11 @@ fn render_in(out_dir: &OutDir, o: &RenderOptions) -> Result<RenderSummary, Error
 
 /// One temperature range (°C) over every frame, for the whole animation.
 fn temperature_range(frames: &[(u32, PathBuf)]) -> ColourBy {
-    let (mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (_, path) in frames {
-        if let Ok(p) = io::frames::read(path) {
-            for &t in &p.temperature {
-                t0 = t0.min(t);
-                t1 = t1.max(t);
-            }
-        }
-    }
-    if t0 > t1 {
-        (t0, t1) = (0.0, 1.0);
-    }
-    ColourBy::Temperature(t0, t1.max(t0 + 1e-3))
+    let frames = frames
+        .iter()
+        .filter_map(|(_, path)| io::frames::read(path).ok());
+    let (t0, t1) = render::temperature_span(frames.flat_map(|p| p.temperature));
+    ColourBy::Temperature(t0, t1)
 }
 
 /// A camera that sees none of the first frame's particles is refused

@@ -479,6 +479,20 @@ pub fn phase_colour(phase: u8, beta: f32) -> [f32; 3] {
     }
 }
 
+/// The range (°C) of `temperatures` that colours and quantisation span:
+/// theirs, at least 1 mK wide; 0 to 1 when there are none.
+pub fn temperature_span(temperatures: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (t0, t1) = temperatures
+        .into_iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+            (a.min(t), b.max(t))
+        });
+    if t0 > t1 {
+        return (0.0, 1.0);
+    }
+    (t0, t1.max(t0 + 1e-3))
+}
+
 /// Temperature colour of `t` in `[lo, hi]` (°C): blue, cyan, white,
 /// yellow, red.
 pub fn temperature_colour(t: f64, lo: f64, hi: f64) -> [f32; 3] {
@@ -586,6 +600,15 @@ pub fn overlay(canvas: &mut Canvas, by: ColourBy, time: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_temperature_span_is_the_data_s_at_least_a_millikelvin_wide() {
+        assert_eq!(temperature_span([3.0, -2.0, 7.5]), (-2.0, 7.5));
+        assert_eq!(temperature_span([]), (0.0, 1.0));
+        let (t0, t1) = temperature_span([20.0, 20.0]);
+        assert_eq!(t0, 20.0);
+        assert!((t1 - 20.001).abs() < 1e-12, "{t1}");
+    }
 
     #[test]
     fn a_point_in_front_projects_to_the_centre_and_one_behind_does_not() {

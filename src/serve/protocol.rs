@@ -250,16 +250,9 @@ pub(super) fn encode_frame(p: Points, frame: u32, time: f64, view: Frame) -> Vec
     b
 }
 
-/// The temperature range (°C) a frame's temperatures are quantised over:
-/// theirs, at least 1 mK wide; 0 to 1 without particles.
+/// The temperature range (°C) a frame's temperatures are quantised over
+/// (`render::temperature_span`).
 fn temperature_range(temperature: &[f64]) -> (f32, f32) {
-    if temperature.is_empty() {
-        return (0.0, 1.0);
-    }
-    let (t0, t1) = temperature
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| {
-            (a.min(t), b.max(t))
-        });
+    let (t0, t1) = crate::render::temperature_span(temperature.iter().copied());
     (t0 as f32, (t1 as f32).max(t0 as f32 + 1e-3))
 }

@@ -132,6 +132,22 @@ pub struct ContainerShape {
 }
 
 impl Boundary {
+    /// No boundary particle at all (free space), with the container's
+    /// bodies listed and an empty grid over `[grid_min, grid_max]` of cell
+    /// size `support`.
+    pub fn empty(grid_min: Vec3, grid_max: Vec3, support: f32) -> Self {
+        Self {
+            x: Vec::new(),
+            pressure_x: Vec::new(),
+            volume: Vec::new(),
+            thermal_volume: Vec::new(),
+            body: Vec::new(),
+            bodies: CONTAINER_BODIES.to_vec(),
+            obstacles: Vec::new(),
+            grid: Grid::new(grid_min, grid_max, support),
+        }
+    }
+
     /// Sample the container and the box obstacles (`[min, max]` pairs, which
     /// liquid stays out of) at spacing `spacing`; `grid_min`/`grid_max` bound
     /// the neighbour grid. Volumes use the kernel `kernel`.
@@ -144,16 +160,8 @@ impl Boundary {
         grid_max: Vec3,
     ) -> Self {
         let r = 0.5 * spacing;
-        let mut b = Self {
-            x: Vec::new(),
-            pressure_x: Vec::new(),
-            volume: Vec::new(),
-            thermal_volume: Vec::new(),
-            body: Vec::new(),
-            bodies: CONTAINER_BODIES.to_vec(),
-            obstacles: obstacles.to_vec(),
-            grid: Grid::new(grid_min, grid_max, kernel.support()),
-        };
+        let mut b = Self::empty(grid_min, grid_max, kernel.support());
+        b.obstacles = obstacles.to_vec();
         let lo = container.min - Vec3::splat(r);
         let hi = container.max + Vec3::splat(r);
         // Each container face is a plane that runs one kernel support past

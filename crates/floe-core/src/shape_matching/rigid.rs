@@ -116,11 +116,16 @@ pub(super) fn rigid_contacts(p: &Particles, solid: &Solid, params: &Params, s: &
         let members = &solid.frame_members[f];
         let reference = solid.reference();
         let member = |j: &&u32| rigid(**j as usize) && !solid.owners(**j as usize).is_empty();
-        let touching = members
-            .iter()
-            .filter(member)
-            .filter(|j| touched(s, **j as usize))
-            .count();
+        // The piece's particles the contacts moved.
+        let contacted = || {
+            let s: &Scratch = s;
+            members
+                .iter()
+                .filter(member)
+                .map(|&j| j as usize)
+                .filter(move |&j| touched(s, j))
+        };
+        let touching = contacted().count();
         let Some(Piece { c, c0, vc, held }) = Piece::of(
             p,
             members.iter().filter(member),
@@ -149,12 +154,7 @@ pub(super) fn rigid_contacts(p: &Particles, solid: &Solid, params: &Params, s: &
         // the particles they touched (mass-weighted, about their centre).
         let (mut mc, mut xc, mut mean_dv, mut mean_dx) =
             (0.0, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
-        for &j in members
-            .iter()
-            .filter(member)
-            .filter(|j| touched(s, **j as usize))
-        {
-            let j = j as usize;
+        for j in contacted() {
             let m = p.mass[j] as f64;
             mc += m;
             xc += s.before_x[j].as_dvec3() * m;
@@ -163,12 +163,7 @@ pub(super) fn rigid_contacts(p: &Particles, solid: &Solid, params: &Params, s: &
         }
         let (xc, mean_dv, mean_dx) = (xc / mc, mean_dv / mc, mean_dx / mc);
         let (mut ic, mut turn_v) = (DMat3::ZERO, DVec3::ZERO);
-        for &j in members
-            .iter()
-            .filter(member)
-            .filter(|j| touched(s, **j as usize))
-        {
-            let j = j as usize;
+        for j in contacted() {
             let m = p.mass[j] as f64;
             let d = s.before_x[j].as_dvec3() - xc;
             ic += point_inertia(d, m);

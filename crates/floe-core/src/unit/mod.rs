@@ -15,9 +15,8 @@ mod timestep;
 mod topology;
 mod wcsph;
 
-use crate::boundary::{Boundary, ContainerShape, CONTAINER_BODIES};
+use crate::boundary::{Boundary, ContainerShape};
 use crate::kernel::CubicSpline;
-use crate::neighbors::Grid;
 use crate::params::{Material, Params};
 use crate::particles::{Particles, Phase};
 use crate::sph::{self, Pairs};
@@ -102,16 +101,7 @@ impl Bed {
     pub(crate) fn free(params: Params, p: Particles) -> Self {
         let kernel = CubicSpline::new(params.support());
         let (lo, hi) = Self::grid_bounds(&params);
-        let boundary = Boundary {
-            x: Vec::new(),
-            pressure_x: Vec::new(),
-            volume: Vec::new(),
-            thermal_volume: Vec::new(),
-            body: Vec::new(),
-            bodies: CONTAINER_BODIES.to_vec(),
-            obstacles: Vec::new(),
-            grid: Grid::new(lo, hi, kernel.support()),
-        };
+        let boundary = Boundary::empty(lo, hi, kernel.support());
         Self::with(params, p, boundary, kernel)
     }
 
