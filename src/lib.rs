@@ -12,7 +12,7 @@
 //! - [`error`] — the app's error type, shared by the commands
 //! - [`mesh`] — OBJ/PLY readers for mesh and point-cloud blocks
 //! - [`io`] — `.vtu`/`.pvd` (ParaView), `.ply` (Blender, Houdini), `stats.jsonl`
-//! - [`bench`] — `floe bench`
+//! - [`bench`](mod@bench) — `floe bench`
 //! - [`cli`] — argument parsing
 //!
 //! Embedding the engine directly:

@@ -4,7 +4,7 @@
 //! time, into PNG frames and an animated GIF.
 //!
 //! Written here rather than taken from a crate: what it needs is a camera,
-//! a depth buffer, sphere impostors, triangles and a few letters, some 400
+//! a depth buffer, sphere impostors, triangles and a few letters, some 600
 //! lines; the general renderers on crates.io bring a GPU or a scene graph.
 //! The PNG and GIF encoders are the `png` and `gif` crates.
 //!

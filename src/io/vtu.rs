@@ -11,8 +11,8 @@
 //! particle's piece of the solid, −1 for none).
 //!
 //! Surface meshes ([`write_mesh_to`]) are unstructured grids of triangles
-//! (VTK cell type 5), points in m. [`read_points`] reads back what
-//! [`write_frame_to`] wrote: the positions and one named point array.
+//! (VTK cell type 5), points in m. `io::frames::read` reads back what
+//! [`write_frame_to`] wrote.
 
 use super::base64;
 use floe_core::Particles;

@@ -7,7 +7,7 @@ use floe_core::{Coupling, DfsphParams, Params};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// A scene file as written (after [`resolve`]: with every default filled in).
+/// A scene file as written (after [`super::resolve`]: with every default filled in).
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneFile {

@@ -8,8 +8,8 @@
 //! [`Scene`]: the file with every default filled in — it serialises back
 //! to a complete `scene.toml` that parses to the same scene — and the
 //! engine's typed [`Setup`], meshes read, blocks placed. Every default comes
-//! from the core ([`Params::default`], the material presets
-//! [`Material::preset`]) except the file's own (frame_rate, frames,
+//! from the core ([`floe_core::Params::default`], the material presets
+//! [`floe_core::Material::preset`]) except the file's own (frame_rate, frames,
 //! threads, max_steps_per_frame, the output format, a solid block's
 //! temperature, WCSPH's speed of sound). [`build`]
 //! hands the setup to the core, which samples the blocks and builds the

@@ -78,7 +78,7 @@ pub struct Boundary {
     /// exposure count use these.
     pub x: Vec<Vec3>,
     /// Where each particle acts on the liquid's density and pressure (m):
-    /// container faces sit [`WALL_OFFSET`] spacings from the liquid's first
+    /// container faces sit `WALL_OFFSET` spacings from the liquid's first
     /// layer, obstacles at `x`. Never closer to the liquid than `x`.
     pub pressure_x: Vec<Vec3>,
     /// Volume in the density and pressure sums (m³).

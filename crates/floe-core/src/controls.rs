@@ -30,7 +30,7 @@ pub struct Controls {
     pub air_temperature: f64,
     /// Heat-transfer coefficient to the air (W/(m²·K)).
     pub air_heat_transfer: f64,
-    /// Per boundary body (as `Boundary::bodies`): the temperature (°C) it
+    /// Per boundary body (as [`crate::Simulation::bodies`]): the temperature (°C) it
     /// is held at, or `None` for insulated.
     pub body_temperature: Vec<Option<f64>>,
     /// m/s².

@@ -3,8 +3,9 @@
 //! Every default is defined here once: [`Params::default`] for the
 //! simulation, [`Material::water`] and [`Material::wax`] for the built-in
 //! materials. The scene layer (crate `floe`, its `scene` module) fills a scene
-//! file's missing keys from them and validates; the engine trusts the
-//! values it is given.
+//! file's missing keys from them. The engine checks the values itself
+//! (`Setup::check`, `Controls::check`: the rules of `refusal.rs`), and the
+//! scene layer places its refusals at the file's keys.
 
 use crate::enthalpy::ThermalMaterial;
 use glam::Vec3;
@@ -297,7 +298,7 @@ pub struct Params {
     pub air_temperature: f64,
     /// Heat-transfer coefficient to the air (W/(m²·K)).
     pub air_heat_transfer: f64,
-    /// Per boundary body (indexed like `Boundary::bodies`): the temperature
+    /// Per boundary body (indexed like [`crate::Simulation::bodies`]): the temperature
     /// (°C) it is held at, or `None` for insulated.
     pub body_temperature: Vec<Option<f64>>,
     /// CFL number: `Δt ≤ cfl · spacing / max speed`.

@@ -37,8 +37,8 @@
 //! goals: the force the liquid puts on a few surface particles (large where
 //! water is squeezed under a sinking cube) moves whole clusters instead of
 //! flinging those particles out, and momentum is still exchanged exactly.
-//! Pinned particles stay put. The step resolves the solid's contacts
-//! ([`crate::contact`]) after every sub-step ([`substep`]), so a resting
+//! Pinned particles stay put. The stage resolves the solid's contacts
+//! ([`crate::contact`], stage 7's solve) after every sub-step ([`substep`]), so a resting
 //! solid has a static equilibrium.
 //!
 //! Options per material: linear goals (`(β A' + (1 − β) R)`, [MHTG05 §4.3])

@@ -1,4 +1,4 @@
-//! The time step, `timestep.rs` (and the heat bound of `heat.rs`): each
+//! The time step, `timestep.rs` (its heat bound `heat_dt` too): each
 //! bound holds, and the one reported is the one that binds.
 
 use super::{params, water};
