@@ -237,7 +237,8 @@ pub struct LiquidBlock {
     pub velocity: [f32; 3],
     /// s: let the block come to rest before the run starts
     /// (`floe_core::Simulation::settle`); 0 = start on the lattice. Blocks
-    /// that settle do so together, for the longest `settle` of any block.
+    /// that settle do so together, for the longest `settle` of any block,
+    /// and must have no free side (`floe_core::LiquidBlock::settle`).
     #[serde(default)]
     pub settle: f64,
 }

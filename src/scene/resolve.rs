@@ -36,7 +36,6 @@ pub fn resolve(
     output(&scene, src)?;
     let setup = setup(&scene, liquids, solids);
     setup.check().map_err(|e| engine_error(&scene, src, e))?;
-    settling(&scene, src)?;
     speeds(&scene, &setup, src)?;
     obstacles(&scene, src)?;
     heat_step(&scene, &setup, src)?;
@@ -219,27 +218,6 @@ fn solids(scene: &mut SceneFile, src: &Source) -> Result<Vec<Shape>, SceneError>
         solids.push(shape);
     }
     Ok(solids)
-}
-
-/// `settle`: only a box block that fills the container in x and z can
-/// settle (nothing but the container holds it while it comes to rest).
-fn settling(scene: &SceneFile, src: &Source) -> Checked {
-    let c = &scene.container;
-    let eps = 1.0e-5 * (Vec3::from(c.max) - Vec3::from(c.min)).max_element();
-    for (k, b) in scene.liquid.iter().enumerate() {
-        let fills = b.box_.is_some_and(|bx| {
-            [0, 2]
-                .iter()
-                .all(|&a| bx.min[a] <= c.min[a] + eps && bx.max[a] >= c.max[a] - eps)
-        });
-        if b.settle > 0.0 && !fills {
-            return Err(src.error(
-                &[Key::Element("liquid", k), Key::Field("settle")],
-                "only a box block that fills the container in x and z can settle (nothing else holds it while it comes to rest): remove settle or widen the box to the container",
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// A block's starting speed must allow a first step of at least

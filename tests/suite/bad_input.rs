@@ -159,12 +159,12 @@ fn out_of_range_values() {
 }
 
 #[test]
-fn only_a_block_that_fills_the_container_sideways_can_settle() {
+fn only_liquid_with_no_free_side_can_settle() {
     // GOOD's block is 0.2 of the container's 0.6 in x: a free side.
     check(
         &format!("{GOOD}settle = 2.0\n"),
         Some(11),
-        &["settle", "fills the container in x and z"],
+        &["settle", "would flow out while it settles", "+x side"],
     );
     check(
         &format!("{GOOD}settle = -1.0\n"),
@@ -173,6 +173,42 @@ fn only_a_block_that_fills_the_container_sideways_can_settle() {
     );
     let filled = GOOD.replace("max = [0.2, 0.3, 0.4] }", "max = [0.6, 0.1, 0.4] }");
     resolve(&format!("{filled}settle = 2.0\n")).unwrap();
+    // Water standing around a cube, in blocks listed in any order, and
+    // over it: the cube and the other blocks hold each block's sides.
+    let around = r#"[simulation]
+particle_radius = 0.02
+frames = 2
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.6]
+[[liquid]]
+box = { min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.6] }
+settle = 1.0
+[[liquid]]
+box = { min = [0.4, 0.0, 0.0], max = [0.6, 0.2, 0.6] }
+settle = 1.0
+[[liquid]]
+box = { min = [0.2, 0.0, 0.0], max = [0.4, 0.2, 0.2] }
+settle = 1.0
+[[liquid]]
+box = { min = [0.2, 0.0, 0.4], max = [0.4, 0.2, 0.6] }
+settle = 1.0
+[[liquid]]
+box = { min = [0.0, 0.2, 0.0], max = [0.6, 0.28, 0.6] }
+settle = 1.0
+[[solid]]
+material = "water"
+box = { min = [0.2, 0.0, 0.2], max = [0.4, 0.2, 0.4] }
+temperature = -10.0
+"#;
+    resolve(around).unwrap();
+    // Without the cube, the blocks' inner sides are free.
+    let (no_cube, _) = around.split_once("[[solid]]").unwrap();
+    check(
+        no_cube,
+        Some(9),
+        &["liquid", "would flow out while it settles"],
+    );
 }
 
 #[test]

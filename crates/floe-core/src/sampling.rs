@@ -377,6 +377,14 @@ impl Lattice {
         let q = (p - self.origin) / self.spacing;
         [q.x.round() as i64, q.y.round() as i64, q.z.round() as i64]
     }
+
+    /// The point of lattice index `key`, if it is inside the container
+    /// (`None` past its walls).
+    pub fn point_of(&self, key: [i64; 3]) -> Option<Vec3> {
+        let p = self.point(key[0], key[1], key[2]);
+        let slack = SLACK * self.spacing;
+        (key.iter().all(|&k| k >= 0) && p.cmple(self.max + Vec3::splat(slack)).all()).then_some(p)
+    }
 }
 
 #[cfg(test)]

@@ -748,8 +748,8 @@ impl Simulation {
     /// `settles[i]` false (solids, liquid that is not to settle) are held
     /// where they are meanwhile. Nothing holds the settling liquid but the
     /// container and what is held: a block with a free side flows out of
-    /// it (the scene layer only lets blocks settle that fill the
-    /// container sideways).
+    /// it ([`Setup::build`](crate::Setup::build) refuses a settling block
+    /// with a free side).
     ///
     /// Why: a block sampled on the lattice is not at rest under gravity.
     /// Its top layer, which no density constraint holds, slides into the

@@ -58,7 +58,9 @@ pub struct LiquidBlock {
     /// m/s.
     pub velocity: Vec3,
     /// s: how long the block comes to rest before the run
-    /// ([`Simulation::settle`]); 0 = it starts on the lattice.
+    /// ([`Simulation::settle`]); 0 = it starts on the lattice. A block
+    /// that settles must have no free side: beside each of its particles
+    /// (sideways and below) a wall, an obstacle, a solid or another block.
     pub settle: f64,
 }
 
@@ -187,9 +189,17 @@ impl Setup {
             s.solid(k)?;
         }
         let mut settles = vec![false; s.particles.len()];
+        let mut blocks = Vec::with_capacity(self.liquids.len());
         for k in 0..self.liquids.len() {
+            let first = s.particles.len();
             s.liquid(k)?;
             settles.resize(s.particles.len(), self.liquids[k].settle > 0.0);
+            blocks.push(first..s.particles.len());
+        }
+        for (k, range) in blocks.into_iter().enumerate() {
+            if self.liquids[k].settle > 0.0 {
+                s.held_in(k, range)?;
+            }
         }
         Ok((s.particles, s.tets, settles))
     }
@@ -386,6 +396,43 @@ impl Sampling<'_> {
             tetra::lattice_tetrahedra(&keys)
         };
         (self.tets).extend(block_tets.into_iter().map(|t| t.map(|v| v + first)));
+        Ok(())
+    }
+
+    /// Refuse settling liquid block `k` (its particles `range`) if it
+    /// could flow out while it settles: every lattice point beside its
+    /// particles (sideways and below) must be past the container's walls,
+    /// in an obstacle, or taken by a block. Settling holds the solids and
+    /// the liquid that does not settle, so liquid standing around a cube
+    /// may settle too; a block with a free side would spread over the
+    /// floor before the run starts.
+    fn held_in(&self, k: usize, range: std::ops::Range<usize>) -> Result<(), SetupError> {
+        const BESIDE: [([i64; 3], &str); 5] = [
+            ([-1, 0, 0], "-x"),
+            ([1, 0, 0], "+x"),
+            ([0, 0, -1], "-z"),
+            ([0, 0, 1], "+z"),
+            ([0, -1, 0], "lower"),
+        ];
+        for &x in &self.particles.x[range] {
+            let key = self.lattice.key(x);
+            for (step, side) in BESIDE {
+                let next = [key[0] + step[0], key[1] + step[1], key[2] + step[2]];
+                let Some(p) = self.lattice.point_of(next) else {
+                    continue;
+                };
+                if self.taken.contains_key(&next) || self.inside_obstacle(p) {
+                    continue;
+                }
+                return Err(SetupError {
+                    part: Part::Liquid(k),
+                    field: Some("settle"),
+                    reason: format!(
+                        "the block would flow out while it settles: nothing holds its particle at {x} on its {side} side: fill that side with liquid, a solid or an obstacle, or remove settle"
+                    ),
+                });
+            }
+        }
         Ok(())
     }
 
