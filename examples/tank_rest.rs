@@ -64,6 +64,21 @@ fn main() {
             }
         }
         prev = v_now;
+        if std::env::var_os("PERFRAME").is_some() {
+            let solid = p.phase.iter().filter(|&&ph| ph == Phase::Solid).count();
+            let (mut s2, mut c) = (0.0f64, 0usize);
+            for i in 0..p.len() {
+                let x = p.x[i];
+                if !changed[p.id[i] as usize] && (x - x.clamp(lo, hi)).length() >= 0.03 {
+                    s2 += p.v[i].length_squared() as f64;
+                    c += 1;
+                }
+            }
+            println!(
+                "  frame {k} solid {solid} far rms {:.4}",
+                (s2 / c.max(1) as f64).sqrt()
+            );
+        }
         if k % 15 == 0 {
             let (mut s2, mut sn, mut n2, mut nn) = (0.0f64, 0usize, 0.0f64, 0usize);
             for i in 0..p.len() {

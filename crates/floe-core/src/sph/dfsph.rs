@@ -8,6 +8,9 @@
 //! `a_i = −Σ_j V_j (κ_i + κ_j) ∇W_ij − κ_i Σ_b V_b ∇W_ib`   ([BK17] eq. (9)),
 //!
 //! boundary particles `b` mirroring the pressure of `i` (Akinci et al. 2012).
+//! The solid's particles the solve does not move (rigid samples) are in
+//! the first sum, with the stiffness they had as liquid fading out
+//! ([`FROZEN_FADE`]).
 //! Asking one velocity update `Δt a` to cancel a density error `e_i` of
 //! particle `i`, with its neighbours' stiffness held fixed, gives
 //! `κ_i = e_i α_i / Δt²` for the density solve and `κ_i = (Dρ̂_i/Dt) α_i / Δt`
@@ -81,6 +84,19 @@ const CHEBYSHEV_FROM: u32 = 2;
 /// keeps falling (2 cm/s before), at 31 instead of 22 iterations a step
 /// (unaccelerated Jacobi).
 const WARM_START_FACTOR: f32 = 0.8;
+
+/// Time (s) over which a particle that froze (or was otherwise made a
+/// rigid sample) hands its push on to its liquid neighbours. In the
+/// pressure force a rigid sample `j` adds only its neighbours' own
+/// stiffness (`κ_i`, as a wall does), where as liquid it added `κ_i + κ_j`:
+/// dropping `κ_j` at once halved that pair's push, and the solve, whose
+/// tolerance is a mean over the whole liquid, let the few particles beside
+/// a freezing surface take it up over several steps. Measured around a
+/// pinned −60 °C cube in a settled tank (blend mode, the water more than
+/// 3 cm from the cube): a shell of 400 particles freezing in 0.4 s took
+/// that water from 1.0 to 4.0 cm/s rms; fading `κ_j` over 10 ms (the warm
+/// start's 0.8 a step), to 2.9 cm/s; over 0.1 s, to 1.2–1.4 cm/s.
+const FROZEN_FADE: f32 = 0.1;
 
 /// True when particle `i` has too few neighbours to take part in the
 /// divergence solve.
@@ -209,12 +225,7 @@ fn jacobi(
             }
         });
     }
-    // Rigid samples carry no stiffness (their neighbours mirror their own).
-    warm.par_iter_mut().enumerate().for_each(|(i, k)| {
-        if pairs.rigid[i] {
-            *k = 0.0
-        }
-    });
+
     // The mean error is over the particles the solve moves.
     let active = active(&pairs);
     s.adv.resize(n, 0.0);
@@ -229,8 +240,15 @@ fn jacobi(
     predicted_error(p, &pairs, ratio, dt, solve, &mut s.adv);
     warm.par_iter_mut()
         .zip(s.adv.par_iter())
-        .for_each(|(k, &e)| {
-            *k = if e <= 0.0 {
+        .enumerate()
+        .for_each(|(i, (k, &e))| {
+            *k = if pairs.rigid[i] {
+                // A rigid sample is not solved for (its neighbours' own
+                // stiffness holds them off it), but one that has just
+                // frozen keeps the stiffness it had as liquid, fading,
+                // so that its neighbours take over its push gradually.
+                *k * (-dt / FROZEN_FADE).exp()
+            } else if e <= 0.0 {
                 0.0
             } else {
                 *k * WARM_START_FACTOR

@@ -312,7 +312,7 @@ pub(crate) fn rest_density(p: &View, params: &Params, i: usize) -> f32 {
 /// The liquid's pressure force per unit mass (m/s²) on every moving
 /// boundary sample (`Pairs::rigid`, not pinned) in this step: the reaction
 /// of the boundary term in each liquid neighbour's pressure acceleration,
-/// `a_j = −Σ_i k_i (ρ₀_j/ρ₀_i) V_i ∇W_ji` with `k_i` as in
+/// `a_j = −Σ_i (k_i + k_j) (ρ₀_j/ρ₀_i) V_i ∇W_ji` with `k_i` as in
 /// [`boundary_forces`] (so the momentum the liquid loses to a solid is what
 /// the solid gains). Gathered per solid particle over its own neighbour
 /// row, so it is deterministic. Zero for every other particle. Plus the
@@ -325,18 +325,25 @@ pub fn solid_forces(p: &View, params: &Params, pairs: Pairs, xsph: &[Vec3], out:
         if !pairs.rigid[j] || p.pinned[j] {
             return;
         }
-        *a = liquid_push(
-            &pairs,
-            j,
-            |i| stiffness(p, params, i),
-            |i| rest_density(p, params, i),
-        ) + xsph[j];
+        // WCSPH mirrors i's pressure onto a rigid sample: no stiffness of
+        // its own.
+        let own = |i: usize| {
+            let wcsph = matches!(params.solver, PressureSolver::Wcsph(_));
+            if wcsph && pairs.rigid[i] {
+                0.0
+            } else {
+                stiffness(p, params, i)
+            }
+        };
+        *a = liquid_push(&pairs, j, own, |i| rest_density(p, params, i)) + xsph[j];
     });
 }
 
-/// `a_j = −Σ_i k_i (ρ₀_j/ρ₀_i) V_i ∇W_ji` over the liquid neighbours `i` of
-/// moving boundary sample `j`: the reaction of the boundary term of their
-/// pressure accelerations with stiffness `k` (`rest` gives rest densities).
+/// `a_j = −Σ_i (k_i + k_j) (ρ₀_j/ρ₀_i) V_i ∇W_ji` over the liquid
+/// neighbours `i` of moving boundary sample `j`: the reaction of their
+/// pressure accelerations' terms of `j`, with stiffness `k` (`k_j`: what a
+/// particle that froze keeps of its liquid stiffness while it fades,
+/// `dfsph::FROZEN_FADE`; `rest` gives rest densities).
 #[inline]
 pub(crate) fn liquid_push(
     pairs: &Pairs,
@@ -344,13 +351,13 @@ pub(crate) fn liquid_push(
     k: impl Fn(usize) -> f32,
     rest: impl Fn(usize) -> f32,
 ) -> Vec3 {
-    let rho_j = rest(j);
+    let (rho_j, k_j) = (rest(j), k(j));
     let r = pairs.fluid.range(j);
     let mut a = Vec3::ZERO;
     for (g, &i) in pairs.fluid_grad[r.clone()].iter().zip(pairs.fluid.of(j)) {
         let i = i as usize;
         if !pairs.rigid[i] {
-            a -= *g * (k(i) * rho_j / rest(i));
+            a -= *g * ((k(i) + k_j) * rho_j / rest(i));
         }
     }
     a
