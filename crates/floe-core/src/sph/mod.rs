@@ -320,21 +320,21 @@ pub(crate) fn rest_density(p: &View, params: &Params, i: usize) -> f32 {
 pub fn solid_forces(p: &View, params: &Params, pairs: Pairs, xsph: &[Vec3], out: &mut Vec<Vec3>) {
     use crate::par::*;
     out.resize(p.len(), Vec3::ZERO);
+    // WCSPH mirrors i's pressure onto a rigid sample: no stiffness of its
+    // own.
+    let wcsph = matches!(params.solver, PressureSolver::Wcsph(_));
+    let own = |i: usize| {
+        if wcsph && pairs.rigid[i] {
+            0.0
+        } else {
+            stiffness(p, params, i)
+        }
+    };
     out.par_iter_mut().enumerate().for_each(|(j, a)| {
         *a = Vec3::ZERO;
         if !pairs.rigid[j] || p.pinned[j] {
             return;
         }
-        // WCSPH mirrors i's pressure onto a rigid sample: no stiffness of
-        // its own.
-        let own = |i: usize| {
-            let wcsph = matches!(params.solver, PressureSolver::Wcsph(_));
-            if wcsph && pairs.rigid[i] {
-                0.0
-            } else {
-                stiffness(p, params, i)
-            }
-        };
         *a = liquid_push(&pairs, j, own, |i| rest_density(p, params, i)) + xsph[j];
     });
 }
