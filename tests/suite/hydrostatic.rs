@@ -378,16 +378,10 @@ fn a_sliver_of_a_frame_is_not_a_step() {
     assert!(speed < 0.5, "fastest particle {speed} m/s after a sliver");
 }
 
-#[test]
-fn water_standing_around_a_held_cube_settles() {
-    // Issue 25: four blocks around a pinned cube and one over it, none of
-    // which fills the container sideways, settle together (each holds
-    // the others' sides; the cube holds their inner ones). Released, the
-    // water stays at rest: its rms speed from 1 s to 2 s below 5 mm/s
-    // (measured up to 3.1 mm/s; started on the lattice instead, up to
-    // 2.6 cm/s), and its top within half a spacing of where
-    // it was sampled. Heat barely flows in 2 s at the real time scale:
-    // water at 1 °C, the cube at −1 °C.
+/// Water at `water` °C standing around a pinned cube at `cube` °C in
+/// four blocks, and over it in a fifth, all settling 4 s. Container 0.2 m
+/// wide, cube 8 cm, water 12 cm deep.
+fn around_a_held_cube(cube: f64, water: f64) -> String {
     let blocks = [
         ([0.0, 0.0, 0.0], [0.06, 0.08, 0.2]),
         ([0.14, 0.0, 0.0], [0.2, 0.08, 0.2]),
@@ -405,36 +399,51 @@ max = [0.2, 0.3, 0.2]
 [[solid]]
 material = "water"
 box = {{ min = [0.06, 0.0, 0.06], max = [0.14, 0.08, 0.14] }}
-temperature = -1.0
+temperature = {cube:?}
 pinned = true
 "#
     );
     for (lo, hi) in blocks {
         text += &format!(
-            "[[liquid]]\nbox = {{ min = {lo:?}, max = {hi:?} }}\ntemperature = 1.0\nsettle = 4.0\n"
+            "[[liquid]]\nbox = {{ min = {lo:?}, max = {hi:?} }}\ntemperature = {water:?}\nsettle = 4.0\n"
         );
     }
+    text
+}
+
+/// The rms speed (m/s) of the liquid whose latent fraction is whole.
+fn still_liquid_rms(sim: &floe_core::Simulation) -> f32 {
+    let p = sim.particles();
+    let (sum, n) = (0..p.len())
+        .filter(|&i| p.phase[i] == floe_core::Phase::Liquid && p.latent_fraction[i] == 1.0)
+        .fold((0.0, 0), |(s, n), i| (s + p.v[i].length_squared(), n + 1));
+    (sum / n.max(1) as f32).sqrt()
+}
+
+#[test]
+fn water_standing_around_a_held_cube_settles() {
+    // Issue 25: four blocks around a pinned cube and one over it, none of
+    // which fills the container sideways, settle together (each holds
+    // the others' sides; the cube holds their inner ones). Released, the
+    // water stays at rest: its rms speed from 1 s to 2 s below 5 mm/s
+    // (measured up to 3.1 mm/s; started on the lattice instead, up to
+    // 2.6 cm/s), and its top within half a spacing of where
+    // it was sampled. Heat barely flows in 2 s at the real time scale:
+    // water at 1 °C, the cube at −1 °C.
+    let text = around_a_held_cube(-1.0, 1.0);
     let (worst, top) = with_threads(2, || {
         let mut sim = simulation(&text);
-        let liquid = |sim: &floe_core::Simulation| -> Vec<usize> {
-            let p = sim.particles();
-            (0..p.len())
-                .filter(|&i| p.phase[i] == floe_core::Phase::Liquid)
-                .collect()
-        };
         sim.advance(1.0).unwrap();
         let mut worst = 0.0f32;
         for _ in 0..10 {
             sim.advance(0.1).unwrap();
-            let p = sim.particles();
-            let ids = liquid(&sim);
-            let rms = (ids.iter().map(|&i| p.v[i].length_squared()).sum::<f32>()
-                / ids.len() as f32)
-                .sqrt();
-            worst = worst.max(rms);
+            worst = worst.max(still_liquid_rms(&sim));
         }
         let p = sim.particles();
-        let mut ys: Vec<f32> = liquid(&sim).iter().map(|&i| p.x[i].y).collect();
+        let mut ys: Vec<f32> = (0..p.len())
+            .filter(|&i| p.phase[i] == floe_core::Phase::Liquid)
+            .map(|i| p.x[i].y)
+            .collect();
         ys.sort_by(f32::total_cmp);
         // The top layer: 10 × 10 particles, sampled at 0.12 − r.
         let top = ys[ys.len() - 100..].iter().sum::<f32>() / 100.0 - (0.12 - R);
