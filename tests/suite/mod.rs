@@ -4,6 +4,7 @@ mod controls;
 mod dam_break;
 mod determinism;
 mod docs;
+mod films;
 mod fuzz;
 mod golden;
 mod heat;

@@ -1,5 +1,7 @@
 //! Stage 7 of the step (docs/design.md §2), second half, and after every
-//! shape-matching sub-step of stage 6: contacts of the solid.
+//! shape-matching sub-step of stage 6: contacts of the solid; then, once
+//! per step, those of drops and films of liquid with the container and
+//! the obstacles ([`resolve_liquid`]).
 //!
 //! Shape matching alone does not see the ground: without this stage ice
 //! would fall through the floor in blend mode. Every solid particle (β < 1,
@@ -132,6 +134,71 @@ pub fn resolve(
         .sum()
 }
 
+/// Keep every liquid particle (β = 1, not pinned) at positions `x` and
+/// velocities `v` that is more than 1% under rest density ([`FILM_RATIO`],
+/// from the step's densities `ratio`) where a resting particle lies: its
+/// centre at least `r` from the container's faces and the obstacles, as
+/// the solid's are ([`Walls`]). Returns how many it moved.
+///
+/// The pressure solves keep liquid off a wall only while it is
+/// compressed: the wall's boundary particles add to its density as if a
+/// full lattice stood behind them, and a particle with few liquid
+/// neighbours (alone, or in a film one or two particles thick) is under
+/// rest density, so nothing pushes it, until it has sunk into the wall far
+/// enough for the wall's share to make up its missing neighbours. Alone on
+/// the floor it sank to 0.28 r above the face (0.72 r into it). The
+/// contact stops it where its sphere touches the face: its velocity into
+/// the face is removed and along it the particle slips freely, as the
+/// walls' pressure lets liquid slip. Liquid within 1% of rest density is
+/// left to the pressure, which holds it at `r` within the solve's
+/// tolerance: stopping it there too (the bottom of a column sits a few
+/// parts in 10⁵ under rest density) took 6% of a column's weight off the
+/// floor's pressure. Two more places are left to the pressure, as before
+/// (DECISIONS.md, "Drops and films lie on the walls"): liquid with a solid
+/// particle among its neighbours `around.neighbours` (held at `r` it has
+/// no room under ice that its own contact holds at `r`: squeezed, it was
+/// thrown at 13 m/s), and a particle past two faces at once (in an edge or
+/// a corner, where particles stopped on one point could not be parted).
+pub fn resolve_liquid(
+    p: Input,
+    ratio: &[f32],
+    params: &Params,
+    around: Around,
+    x: &mut [Vec3],
+    v: &mut [Vec3],
+) -> u32 {
+    let walls = Walls {
+        region: params.solid_region(),
+        obstacles: &around.boundary.obstacles,
+        radius: params.particle_radius,
+    };
+    let has_solid = !around.solid.is_empty();
+    let near_solid = |i: usize| {
+        has_solid
+            && around
+                .neighbours
+                .of(i)
+                .iter()
+                .any(|&j| p.beta[j as usize] < 1.0)
+    };
+    x.par_iter_mut()
+        .zip(v.par_iter_mut())
+        .enumerate()
+        .with_min_len(256)
+        .map(|(i, (x, v))| {
+            let film = p.beta[i] >= 1.0 && !p.pinned[i] && ratio[i] < FILM_RATIO;
+            let held = film && !near_solid(i) && walls.crossed(*x) == 1;
+            (held && walls.resolve(x, v, 0.0)) as u32
+        })
+        .sum()
+}
+
+/// The density ratio `ρ/ρ₀` below which [`resolve_liquid`] holds a liquid
+/// particle: 1% under rest density, outside the range within which either
+/// solver keeps compressed liquid (DFSPH's tolerance is 0.05%; WCSPH's
+/// speed of sound is set for 1%).
+pub const FILM_RATIO: f32 = 0.99;
+
 /// Each solid particle's push `s.dx` and velocity change `s.dv` from the
 /// particles of other pieces (or parts of its piece it shares no tet with)
 /// closer than a spacing, at positions and velocities `xv`.
@@ -237,6 +304,20 @@ struct Walls<'a> {
 }
 
 impl Walls<'_> {
+    /// How many faces `x` is past: of the container (one per axis) and of
+    /// the obstacles (one per box it is inside).
+    fn crossed(&self, x: Vec3) -> u32 {
+        let (lo, hi) = self.region;
+        let r = Vec3::splat(self.radius);
+        let container = (x.cmplt(lo) | x.cmpgt(hi)).bitmask().count_ones();
+        let obstacles = self
+            .obstacles
+            .iter()
+            .filter(|&&(omin, omax)| x.cmpgt(omin - r).all() && x.cmplt(omax + r).all())
+            .count() as u32;
+        container + obstacles
+    }
+
     /// Put `x` back inside and stop its velocity into what it crossed
     /// (friction `mu`); true when it touched something.
     fn resolve(&self, x: &mut Vec3, v: &mut Vec3, mu: f32) -> bool {

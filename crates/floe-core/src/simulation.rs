@@ -191,6 +191,9 @@ pub struct FrameReport {
     pub clamped: u64,
     /// Solid particle contacts resolved, summed over the steps.
     pub contacts: u64,
+    /// Liquid particles held on a face by the walls' contacts (drops and
+    /// films under rest density), summed over the steps.
+    pub films: u64,
     /// Wall time of each stage (s), summed over every step taken, those
     /// taken again shorter included.
     pub times: step::StageTimes,
@@ -720,6 +723,7 @@ impl Simulation {
             report.divergence_iterations += r.solver.divergence_iterations as u64;
             report.clamped += r.clamped as u64;
             report.contacts += r.contacts as u64;
+            report.films += r.films as u64;
             report.melted += r.heat.melted as u64;
             report.frozen += r.heat.frozen as u64;
             report.min_dt = report.min_dt.min(dt);

@@ -181,6 +181,9 @@ pub struct StepReport {
     pub clamped: u32,
     /// Solid particles the contact stage moved.
     pub contacts: u32,
+    /// Liquid particles under rest density the walls' contacts stopped
+    /// ([`contact::resolve_liquid`]): drops and films lying on a face.
+    pub films: u32,
     /// Wall time of each stage (s).
     pub times: StageTimes,
     /// What stage 4 changed in the solid (read by tests).
@@ -317,6 +320,13 @@ pub fn step(
         if has_solid {
             r.contacts = solid_contacts(p, solid, fixed, ws);
         }
+        let (input, x, v) = contact::Input::split(p);
+        let around = contact::Around {
+            boundary: fixed.boundary,
+            solid,
+            neighbours: &ws.fluid,
+        };
+        r.films = contact::resolve_liquid(input, &ws.ratio, params, around, x, v);
         r.times.integrate = watch.lap();
         watch.check(Stage::Contacts, || all_finite(p))
     };
