@@ -28,9 +28,10 @@
 //! conserve momentum and the result does not depend on the order.
 //!
 //! Reads ([`Input`], [`Around`]): β, pinned, materials, the solid's tets
-//! and surface normals, the neighbour lists of the step, the boundary.
-//! Writes: the positions and velocities it is given (the particles' own,
-//! or shape matching's sub-step state) of solid particles.
+//! and surface normals, the neighbour lists of the step, the boundary;
+//! for the liquid, the step's density ratios. Writes: the positions and
+//! velocities it is given (the particles' own, or shape matching's
+//! sub-step state) of solid particles, and the liquid's own.
 
 use crate::boundary::Boundary;
 use crate::neighbors::NeighborLists;
