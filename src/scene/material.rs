@@ -169,6 +169,7 @@ material_keys! {
     }, "°C", "where it ends (wax: 62)";
     latent_heat: f64 = (heat.state.latent_heat), "J/kg", "";
     viscosity: f32 = (fluid.viscosity), "Pa·s", "dynamic, of the liquid";
+    surface_tension: f32 = (fluid.surface_tension), "N/m", "σ of the liquid against air; 0 (the default for now) is none; water's is 0.0756 at 0 °C, molten wax's about 0.027";
     phase_blend: PhaseBlend = (solid.blend), "", "\"binary\" or \"continuous\": β follows the latent fraction; a liquid then freezes as it enters the range";
     stiffness: f32 = (solid.stiffness), "", "shape matching α, (0, 1]: gap closed per solid_substep";
     cluster_depth: u32 = (solid.clusters.depth), "", "n: layers of neighbour tetrahedra, 1–16; larger is stiffer";
@@ -195,6 +196,7 @@ impl MaterialSection {
     pub(super) fn own_defaults() -> Self {
         Self {
             rigid: Some(false),
+            surface_tension: Some(0.0),
             ..Self::default()
         }
     }

@@ -17,6 +17,7 @@ mod rigid;
 mod serve;
 mod serve_scene;
 mod solid;
+mod surface_tension;
 mod surfaces;
 mod topology;
 

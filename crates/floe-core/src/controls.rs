@@ -159,6 +159,11 @@ impl Controls {
                 "fluid.viscosity",
                 "a viscosity this high",
             ),
+            Limit::Capillary => (
+                Part::Material(most_tense(&trial)),
+                "fluid.surface_tension",
+                "a surface tension this high",
+            ),
             _ => (Part::Params, "dt_min", "the scene"),
         };
         refuse(
@@ -170,4 +175,14 @@ impl Controls {
             ),
         )
     }
+}
+
+/// The material whose capillary bound is the shortest (largest `σ/ρ`).
+fn most_tense(params: &Params) -> usize {
+    (params.materials.iter().enumerate())
+        .max_by(|a, b| {
+            let (a, b) = (&a.1.fluid, &b.1.fluid);
+            (a.surface_tension / a.density).total_cmp(&(b.surface_tension / b.density))
+        })
+        .map_or(0, |m| m.0)
 }

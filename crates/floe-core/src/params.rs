@@ -17,6 +17,9 @@ pub struct FluidMaterial {
     pub density: f32,
     /// Dynamic viscosity (Pa·s).
     pub viscosity: f32,
+    /// Surface tension σ of the liquid against air (N/m); 0 for none
+    /// (`sph::surface_tension`).
+    pub surface_tension: f32,
 }
 
 /// A material's thermal properties used by the heat stage.
@@ -104,7 +107,7 @@ impl SolidMaterial {
 /// A material: what the liquid solver, the heat stage and the solid use of it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
-    /// What the liquid solver uses: rest density, viscosity.
+    /// What the liquid solver uses: rest density, viscosity, surface tension.
     pub fluid: FluidMaterial,
     /// What the heat stage uses: conductivities, heat capacities, latent heat.
     pub heat: HeatMaterial,
@@ -122,6 +125,9 @@ impl Material {
             fluid: FluidMaterial {
                 density: 1000.0,
                 viscosity: 0.001,
+                // Off until the surface model holds with ice (issue 26);
+                // water's σ against air is 0.0756 N/m at 0 °C.
+                surface_tension: 0.0,
             },
             heat: HeatMaterial {
                 state: ThermalMaterial {
@@ -162,6 +168,10 @@ impl Material {
             fluid: FluidMaterial {
                 density: 900.0,
                 viscosity: 0.005,
+                // Off as water's is; molten paraffin's σ is about
+                // 0.027 N/m (n-alkanes of 20–24 carbons near their melting
+                // points: Jasper 1972, J. Phys. Chem. Ref. Data 1, 841).
+                surface_tension: 0.0,
             },
             heat: HeatMaterial {
                 state: ThermalMaterial {

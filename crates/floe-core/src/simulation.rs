@@ -147,6 +147,7 @@ impl std::fmt::Display for Unstable {
                     Limit::Cfl | Limit::Gravity => "the flow is too fast for the particle spacing: lower gravity or the initial velocities, or raise particle_radius",
                     Limit::SoundSpeed => "WCSPH's speed of sound is too high: lower speed_of_sound or use solver = \"dfsph\"",
                     Limit::Viscosity => "the viscosity is too high for the particle spacing: lower the materials' viscosity or raise particle_radius",
+                    Limit::Capillary => "the surface tension is too high for the particle spacing: lower the materials' surface_tension or raise particle_radius",
                     Limit::Heat => "heat conduction is too fast for the particle spacing: lower [thermal] time_scale or the conductivities",
                     Limit::Max => "dt_max is below dt_min",
                 };

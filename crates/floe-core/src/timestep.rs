@@ -1,5 +1,5 @@
-//! The time step: CFL condition on the speed a step will reach, solver and
-//! viscosity limits, heat limits, and bounds.
+//! The time step: CFL condition on the speed a step will reach, solver,
+//! viscosity and capillary limits, heat limits, and bounds.
 //!
 //! The CFL condition asks that no particle moves more than `cfl · d` (`d` the
 //! particle spacing) in one step. It is applied to the speed at the *end* of
@@ -24,6 +24,7 @@
 //! the default scene.
 //!
 //! Then `Δt = min(Δt_cfl, √(0.01 d/g), cfl · d / (c + v_max) [WCSPH], 0.1 d²/ν_max,
+//! C √(ρ d³/(4π σ)) [capillary],
 //! 0.1 ρ c d²/(s k) [conduction], air, dt_max)`. The frame loop
 //! ([`crate::Simulation::advance`]) splits each frame into equal sub-steps
 //! no longer than this, so frames land on exact times, and stops with
@@ -41,6 +42,13 @@ use crate::params::{Params, PressureSolver};
 /// 0.01 d (1.2 ms there) the front matches it within 3.9%, and steps at
 /// centimetre spacings are not touched (4.5 ms at 1 cm radius).
 pub const GRAVITY_REACH: f32 = 0.01;
+
+/// `C` of the capillary bound ([`capillary_dt`]): the fraction of the
+/// particle-scale capillary wave's time a step may take. Water at
+/// r = 0.5 mm gets 0.51 ms, at which drops of R = 5 to 20 spacings read
+/// Young–Laplace within 10% (DECISIONS.md, "Surface tension"); at the
+/// dam break's spacings (r ≥ 1.25 mm) gravity's bound is the shorter.
+pub const CAPILLARY_STEP: f32 = 0.5;
 use crate::particles::Particles;
 use crate::reduce;
 
@@ -57,6 +65,8 @@ pub enum Limit {
     SoundSpeed,
     /// The viscous diffusion limit `0.1 d²/ν`.
     Viscosity,
+    /// The capillary wave's limit `C √(ρ̄ d³/(2π σ))`.
+    Capillary,
     /// Explicit heat conduction or air exchange.
     Heat,
 }
@@ -112,9 +122,30 @@ fn bounds(v_max: f32, params: &Params, heat: &crate::heat::HeatKernel) -> (f32, 
         if nu_max > 0.0 {
             bound(0.1 * d * d / nu_max, Limit::Viscosity);
         }
+        if let Some(dt) = capillary_dt(params) {
+            bound(dt, Limit::Capillary);
+        }
     }
     bound(heat_dt(params, heat) as f32, Limit::Heat);
     (dt, limit)
+}
+
+/// The capillary bound of Brackbill, Kothe & Zemach 1992 (eq. (61)),
+/// `Δt ≤ C √(ρ̄ d³/(2π σ))` with `ρ̄ = ρ/2` (the liquid's and the air's
+/// mean, the air's taken as none) and `C` = [`CAPILLARY_STEP`], over the
+/// materials with a surface tension (s); `None` without one.
+pub fn capillary_dt(params: &Params) -> Option<f32> {
+    let d = params.spacing();
+    params
+        .materials
+        .iter()
+        .filter(|m| m.fluid.surface_tension > 0.0)
+        .map(|m| {
+            let rho = 0.5 * m.fluid.density;
+            CAPILLARY_STEP
+                * (rho * d * d * d / (2.0 * std::f32::consts::PI * m.fluid.surface_tension)).sqrt()
+        })
+        .reduce(f32::min)
 }
 
 /// The largest time step explicit conduction and air exchange are stable at (s).

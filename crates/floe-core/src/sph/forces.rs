@@ -1,4 +1,5 @@
-//! Non-pressure forces of the liquid: gravity and viscosity.
+//! Non-pressure forces of the liquid: gravity, viscosity and surface
+//! tension ([`super::surface_tension`]).
 //!
 //! Viscosity uses the SPH Laplacian of Morris, Fox & Zhu 1997 [MFZ97]
 //! (eq. (8) there, in the 3D form of SPlisHSPlasH's "standard" model):
@@ -27,7 +28,7 @@
 //! Writes: velocities (`v += Δt a`, then XSPH).
 
 use super::View;
-use super::{rest_density, Pairs, Scratch};
+use super::{rest_density, surface_tension, Pairs, Scratch};
 use crate::kernel::CubicSpline;
 use crate::par::*;
 use crate::params::{Coupling, Params};
@@ -45,14 +46,19 @@ pub fn apply(
     s: &mut Scratch,
     dt: f32,
 ) {
+    viscosity_and_gravity(p, params, pairs, &mut s.accel, dt);
+    let tension = surface_tension::active(params);
+    if tension {
+        surface_tension::apply(p, params, kernel, pairs, &s.liquid, &mut s.surface, dt);
+    }
     let (accel, reaction) = (&mut s.accel, &mut s.xsph_reaction);
-    viscosity_and_gravity(p, params, pairs, accel, dt);
     reaction.clear();
     reaction.resize(p.len(), Vec3::ZERO);
-    if params.xsph > 0.0 {
+    if params.xsph > 0.0 || tension {
         let react = params.coupling == Coupling::Coupled;
         let reaction = react.then_some((reaction, dt));
-        xsph(p, params.xsph, kernel, pairs, accel, reaction);
+        let extra = tension.then_some((&s.surface.damping[..], &s.surface.normal[..]));
+        xsph(p, params.xsph, extra, kernel, pairs, accel, reaction);
     }
     if params.wall_friction > 0.0 {
         wall_friction(p, params.wall_friction, pairs, dt);
@@ -73,14 +79,18 @@ fn wall_friction(p: &mut View, k: f32, pairs: Pairs, dt: f32) {
         });
 }
 
-/// `v_i += ε Σ_j (m_j/ρ_j)(v_j − v_i) W_ij`, from the velocities before it.
-/// With `reaction = (out, Δt)`, each moving boundary sample `j` that is
-/// not pinned gets the reaction of its liquid neighbours' pull,
+/// `v_i += ε Σ_j (m_j/ρ_j)(v_j − v_i) W_ij`, from the velocities before
+/// it, plus the capillary damping (`extra = (e, n)`, [`surface_tension`]):
+/// `Σ_j (e_i + e_j)/2 (m_j/ρ_j) ((v_j − v_i)·n_i) n_i W_ij` over the moving
+/// neighbours, the relative velocity along `i`'s normal. With
+/// `reaction = (out, Δt)`, each moving boundary sample `j` that is not
+/// pinned gets the reaction of its liquid neighbours' pull,
 /// `out_j = ε Σ_i (m_i/ρ_j)(v_i − v_j) W_ij / Δt` (gathered over its own
 /// row: deterministic).
 fn xsph(
     p: &mut View,
     eps: f32,
+    extra: Option<(&[f32], &[Vec3])>,
     kernel: &CubicSpline,
     pairs: Pairs,
     delta: &mut Vec<Vec3>,
@@ -119,13 +129,20 @@ fn xsph(
                     return;
                 }
                 let (xi, vi) = (pr.x[i], pr.v[i]);
-                let mut sum = Vec3::ZERO;
+                let (mut sum, mut normal) = (Vec3::ZERO, 0.0);
                 for &j in pairs.fluid.of(i) {
                     let j = j as usize;
                     let w = kernel.w((xi - pr.x[j]).length());
-                    sum += (pr.v[j] - vi) * (pr.mass[j] / pr.density[j] * w);
+                    let dv = pr.v[j] - vi;
+                    sum += dv * (pr.mass[j] / pr.density[j] * w);
+                    if let Some((e, n)) = extra {
+                        if !pairs.rigid[j] {
+                            let e = 0.5 * (e[i] + e[j]);
+                            normal += n[i].dot(dv) * (pr.mass[j] / pr.density[j] * w * e);
+                        }
+                    }
                 }
-                *d = sum * eps;
+                *d = sum * eps + extra.map_or(Vec3::ZERO, |(_, n)| n[i] * normal);
             });
     }
     p.v.par_iter_mut()

@@ -11,6 +11,7 @@
 pub mod dfsph;
 pub mod forces;
 pub mod pieces;
+pub mod surface_tension;
 pub mod wcsph;
 
 use crate::boundary::Boundary;
@@ -18,7 +19,7 @@ use crate::density::PairCache;
 use crate::kernel::CubicSpline;
 use crate::neighbors::{NeighborLists, Neighbours};
 use crate::params::{Coupling, Params, PressureSolver};
-use crate::particles::Particles;
+use crate::particles::{Particles, Phase};
 use crate::solid::Solid;
 use glam::Vec3;
 
@@ -93,6 +94,12 @@ pub struct Pairs<'a> {
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     pub factor: Vec<f32>,
+    /// Per particle: liquid that surface tension pulls (in the liquid
+    /// phase, and not a moving boundary sample).
+    pub liquid: Vec<bool>,
+    pub surface: surface_tension::Surface,
+    /// The density solve's target `ρ/ρ₀` with the surface fill.
+    pub filled: Vec<f32>,
     pub adv: Vec<f32>,
     pub kappa_step: Vec<f32>,
     pub accel: Vec<Vec3>,
@@ -157,6 +164,9 @@ impl Work {
         } else {
             self.rigid.extend_from_slice(&p.pinned);
         }
+        let liquid = &mut self.solver.liquid;
+        liquid.clear();
+        liquid.extend((0..p.len()).map(|i| !self.rigid[i] && p.phase[i] == Phase::Liquid));
         self.rigid.iter().any(|&r| !r)
     }
 }
@@ -272,8 +282,11 @@ pub fn advance(
                 pieces.fall(p, params.gravity, dt);
             }
             let start_density_error = dfsph::mean_compression(p, pairs, ratio, &mut s.partials);
+            let filled = filled_ratio(params, pairs, s, ratio);
+            let target = filled.as_deref().unwrap_or(ratio);
             let (pressure_iterations, err) =
-                dfsph::correct_density(p, params, d, pairs, ratio, s, dt);
+                dfsph::correct_density(p, params, d, pairs, target, s, dt);
+            s.filled = filled.unwrap_or_default();
             SolverReport {
                 pressure_iterations,
                 divergence_iterations,
@@ -291,7 +304,10 @@ pub fn advance(
         }
         PressureSolver::Wcsph(w) => {
             forces::apply(p, params, kernel, pairs, s, dt);
-            wcsph::apply_pressure(p, params, w, pairs, ratio, &mut s.accel, dt);
+            let filled = filled_ratio(params, pairs, s, ratio);
+            let target = filled.as_deref().unwrap_or(ratio);
+            wcsph::apply_pressure(p, params, w, pairs, target, &mut s.accel, dt);
+            s.filled = filled.unwrap_or_default();
             SolverReport {
                 pressure_iterations: 1,
                 divergence_iterations: 0,
@@ -301,6 +317,17 @@ pub fn advance(
             }
         }
     }
+}
+
+/// `ρ/ρ₀` as the pressure solve is to hold it with the surface fill of
+/// [`surface_tension::fill`], when a liquid has a surface tension (in
+/// `s.filled`'s buffer, to be handed back); `None` for `ratio` itself.
+fn filled_ratio(params: &Params, pairs: Pairs, s: &mut Scratch, ratio: &[f32]) -> Option<Vec<f32>> {
+    surface_tension::active(params).then(|| {
+        let mut out = std::mem::take(&mut s.filled);
+        surface_tension::fill(params, pairs, &s.liquid, &s.surface, ratio, &mut out);
+        out
+    })
 }
 
 /// Rest density of particle `i`'s material.
