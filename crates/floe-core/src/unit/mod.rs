@@ -11,6 +11,7 @@ mod density;
 mod dfsph;
 mod integrate;
 mod setup;
+mod surface_tension;
 mod timestep;
 mod topology;
 mod wcsph;
